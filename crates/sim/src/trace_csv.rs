@@ -1,0 +1,124 @@
+//! Reading a trace from CSV: a header of signal names, one row per sample.
+//!
+//! A column named `t`, if present, is the sample index and is ignored. Every other cell must be
+//! a finite number. Errors name the file, the line and the column.
+
+use std::path::{Path, PathBuf};
+
+use stl::Trace;
+
+/// A trace file that could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum CsvError {
+    /// The file could not be opened or read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// The file is not valid CSV (ragged rows, bad UTF-8, ...).
+    #[error("{}:{line}: {message}", path.display())]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// What is wrong.
+        message: String,
+    },
+    /// A cell that is not a finite number.
+    #[error("{}:{line}:{column}: {problem} in column '{name}'", path.display())]
+    BadCell {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// The column's header.
+        name: String,
+        /// What is wrong with the cell.
+        problem: String,
+    },
+    /// A header problem: empty, no signal column, a repeated name.
+    #[error("{}:1: {message}", path.display())]
+    Header {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Reads the CSV trace at `path`.
+pub fn read(path: &Path) -> Result<Trace, CsvError> {
+    let file = std::fs::File::open(path)
+        .map_err(|source| CsvError::Io { path: path.to_owned(), source })?;
+    from_reader(file, path)
+}
+
+/// Reads a CSV trace from `reader`; `path` is only used in messages.
+pub fn from_reader(reader: impl std::io::Read, path: &Path) -> Result<Trace, CsvError> {
+    let malformed = |e: csv::Error| {
+        let line = e.position().map_or(1, csv::Position::line);
+        let message = match e.kind() {
+            csv::ErrorKind::UnequalLengths { expected_len, len, .. } => {
+                format!("row has {len} fields, but the header has {expected_len}")
+            }
+            csv::ErrorKind::Utf8 { .. } => "not valid UTF-8".to_owned(),
+            csv::ErrorKind::Io(err) => err.to_string(),
+            _ => e.to_string(),
+        };
+        CsvError::Malformed { path: path.to_owned(), line, message }
+    };
+    let header_error = |message: String| CsvError::Header { path: path.to_owned(), message };
+
+    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(reader);
+    let headers: Vec<String> =
+        rdr.headers().map_err(malformed)?.iter().map(str::to_owned).collect();
+    if headers.iter().all(String::is_empty) {
+        return Err(header_error("no header: the first line must name the signals".into()));
+    }
+    let keep: Vec<usize> = (0..headers.len()).filter(|&k| headers[k] != "t").collect();
+    if keep.is_empty() {
+        return Err(header_error("no signal columns (only 't')".into()));
+    }
+    for (i, &k) in keep.iter().enumerate() {
+        if headers[k].is_empty() {
+            return Err(header_error(format!("column {} has an empty name", k + 1)));
+        }
+        if keep[..i].iter().any(|&j| headers[j] == headers[k]) {
+            return Err(header_error(format!("column '{}' appears twice", headers[k])));
+        }
+    }
+
+    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); keep.len()];
+    let mut record = csv::StringRecord::new();
+    while rdr.read_record(&mut record).map_err(malformed)? {
+        let line = record.position().map_or(0, csv::Position::line);
+        for (col, &k) in columns.iter_mut().zip(&keep) {
+            let cell = record.get(k).unwrap_or("");
+            let bad = |problem: String| CsvError::BadCell {
+                path: path.to_owned(),
+                line,
+                column: k + 1,
+                name: headers[k].clone(),
+                problem,
+            };
+            let value: f64 = cell.parse().map_err(|_| bad(format!("'{cell}' is not a number")))?;
+            if !value.is_finite() {
+                return Err(bad(format!("'{cell}' is not a finite number")));
+            }
+            col.push(value);
+        }
+    }
+
+    let mut trace = Trace::new();
+    for (col, &k) in columns.into_iter().zip(&keep) {
+        // Names are distinct and lengths equal by construction.
+        trace.push(headers[k].clone(), col).map_err(|e| header_error(e.to_string()))?;
+    }
+    Ok(trace)
+}

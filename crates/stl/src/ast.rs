@@ -1,0 +1,279 @@
+//! The abstract syntax of STL formulas.
+//!
+//! The parser produces a *normalised* tree: conjunctions and disjunctions are n-ary and never
+//! directly nested in a node of the same kind, and arithmetic is kept as a linear combination
+//! `c0 + c1*a1 + c2*a2 + ...` whose atoms are signals or `abs(...)` of another linear
+//! combination. Printing a formula with `Display` gives text that parses back to an equal tree.
+//!
+//! Equality (`PartialEq`) compares structure only: source spans are ignored, so a formula
+//! printed and parsed again compares equal to the original.
+
+use crate::span::Span;
+
+/// A parsed STL formula: a node kind and the span of source text it came from.
+#[derive(Debug, Clone)]
+pub struct Formula {
+    /// What the node is.
+    pub kind: FormulaKind,
+    /// Where it came from in the source text.
+    pub span: Span,
+}
+
+/// The kinds of formula node.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FormulaKind {
+    /// `true`.
+    True,
+    /// `false`.
+    False,
+    /// A bare name used as a formula: the region predicate `name >= 0`, where the signal
+    /// `name` is the signed membership of that region (positive inside).
+    Region(String),
+    /// A comparison of two linear expressions.
+    Predicate(Predicate),
+    /// `!phi`.
+    Not(Box<Formula>),
+    /// `phi1 & phi2 & ...` (two or more operands, none of them a conjunction).
+    And(Vec<Formula>),
+    /// `phi1 | phi2 | ...` (two or more operands, none of them a disjunction).
+    Or(Vec<Formula>),
+    /// `phi1 -> phi2`.
+    Implies(Box<Formula>, Box<Formula>),
+    /// `G[a,b] phi`.
+    Always(Interval, Box<Formula>),
+    /// `F[a,b] phi`.
+    Eventually(Interval, Box<Formula>),
+    /// `phi1 U[a,b] phi2`, with the paper's semantics: `phi1` holds up to and including the
+    /// witness of `phi2`.
+    Until(Interval, Box<Formula>, Box<Formula>),
+}
+
+/// A closed interval `[lo, hi]` of whole time steps, `lo <= hi`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Interval {
+    /// Lower bound (steps).
+    pub lo: u32,
+    /// Upper bound (steps).
+    pub hi: u32,
+}
+
+/// A comparison operator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Cmp {
+    /// `<`
+    Lt,
+    /// `<=`
+    Le,
+    /// `>`
+    Gt,
+    /// `>=`
+    Ge,
+}
+
+impl Cmp {
+    /// The operator's text.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Cmp::Lt => "<",
+            Cmp::Le => "<=",
+            Cmp::Gt => ">",
+            Cmp::Ge => ">=",
+        }
+    }
+
+    /// Whether the comparison is strict (`<` or `>`).
+    pub fn is_strict(self) -> bool {
+        matches!(self, Cmp::Lt | Cmp::Gt)
+    }
+}
+
+/// `lhs cmp rhs`. Its robustness is `lhs - rhs` for `>=`/`>` and `rhs - lhs` for `<=`/`<`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Predicate {
+    /// Left-hand side.
+    pub lhs: Expr,
+    /// The comparison.
+    pub cmp: Cmp,
+    /// Right-hand side.
+    pub rhs: Expr,
+}
+
+/// A linear combination `constant + sum(coeff * atom)`.
+///
+/// Terms keep the order in which they appear in the source; like terms are not merged.
+/// Zero constants and coefficients are always `+0.0`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expr {
+    /// The terms, in source order.
+    pub terms: Vec<Term>,
+    /// The constant part (finite).
+    pub constant: f64,
+}
+
+/// `coeff * atom`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Term {
+    /// The coefficient (finite).
+    pub coeff: f64,
+    /// What it multiplies.
+    pub atom: Atom,
+}
+
+/// A non-constant factor of a term.
+#[derive(Debug, Clone)]
+pub enum Atom {
+    /// A signal by name.
+    Signal {
+        /// The signal's name.
+        name: String,
+        /// Where the name appears in the source.
+        span: Span,
+    },
+    /// `abs(expr)`.
+    Abs(Box<Expr>),
+}
+
+impl PartialEq for Formula {
+    fn eq(&self, other: &Self) -> bool {
+        self.kind == other.kind
+    }
+}
+
+impl PartialEq for Atom {
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (Atom::Signal { name: a, .. }, Atom::Signal { name: b, .. }) => a == b,
+            (Atom::Abs(a), Atom::Abs(b)) => a == b,
+            _ => false,
+        }
+    }
+}
+
+/// `+0.0` for any zero, the value otherwise: keeps `-0.0` out of the tree.
+pub(crate) fn unsigned_zero(x: f64) -> f64 {
+    if x == 0.0 { 0.0 } else { x }
+}
+
+impl Expr {
+    /// A constant expression.
+    pub fn constant(value: f64) -> Self {
+        Expr { terms: Vec::new(), constant: unsigned_zero(value) }
+    }
+
+    /// The expression `1 * name`.
+    pub fn signal(name: impl Into<String>, span: Span) -> Self {
+        Expr {
+            terms: vec![Term { coeff: 1.0, atom: Atom::Signal { name: name.into(), span } }],
+            constant: 0.0,
+        }
+    }
+
+    /// Whether the expression has no terms.
+    pub fn is_constant(&self) -> bool {
+        self.terms.is_empty()
+    }
+
+    /// If the expression is exactly one signal with coefficient 1 and no constant, its name.
+    pub fn as_bare_signal(&self) -> Option<(&str, Span)> {
+        match self.terms.as_slice() {
+            [Term { coeff, atom: Atom::Signal { name, span } }]
+                if *coeff == 1.0 && self.constant == 0.0 =>
+            {
+                Some((name, *span))
+            }
+            _ => None,
+        }
+    }
+
+    /// Every signal the expression reads, with its span, in source order (repeats included).
+    pub(crate) fn visit_signals<'a>(&'a self, f: &mut impl FnMut(&'a str, Span)) {
+        for term in &self.terms {
+            match &term.atom {
+                Atom::Signal { name, span } => f(name, *span),
+                Atom::Abs(inner) => inner.visit_signals(f),
+            }
+        }
+    }
+}
+
+impl Formula {
+    /// A node with the given kind and span.
+    pub fn new(kind: FormulaKind, span: Span) -> Self {
+        Formula { kind, span }
+    }
+
+    /// The formula's horizon `hrz`: how many samples after `t` evaluating it at `t` needs.
+    ///
+    /// `hrz(pred) = 0`, `hrz(G[a,b] phi) = hrz(F[a,b] phi) = b + hrz(phi)`,
+    /// `hrz(phi1 U[a,b] phi2) = b + max(hrz(phi1), hrz(phi2))`, Boolean operators take the
+    /// maximum of their operands. Computed in `u64`, so it cannot overflow for any formula the
+    /// parser accepts.
+    pub fn horizon(&self) -> u64 {
+        match &self.kind {
+            FormulaKind::True
+            | FormulaKind::False
+            | FormulaKind::Region(_)
+            | FormulaKind::Predicate(_) => 0,
+            FormulaKind::Not(f) => f.horizon(),
+            FormulaKind::And(fs) | FormulaKind::Or(fs) => {
+                fs.iter().map(Formula::horizon).max().unwrap_or(0)
+            }
+            FormulaKind::Implies(a, b) => a.horizon().max(b.horizon()),
+            FormulaKind::Always(i, f) | FormulaKind::Eventually(i, f) => {
+                u64::from(i.hi) + f.horizon()
+            }
+            FormulaKind::Until(i, a, b) => u64::from(i.hi) + a.horizon().max(b.horizon()),
+        }
+    }
+
+    /// The names of all signals the formula reads (region names included), each once, in order
+    /// of first appearance.
+    pub fn signals(&self) -> Vec<&str> {
+        let mut out: Vec<&str> = Vec::new();
+        self.visit_signals(&mut |name, _| {
+            if !out.contains(&name) {
+                out.push(name);
+            }
+        });
+        out
+    }
+
+    /// Calls `f` with every signal reference and its span, in source order.
+    pub(crate) fn visit_signals<'a>(&'a self, f: &mut impl FnMut(&'a str, Span)) {
+        match &self.kind {
+            FormulaKind::True | FormulaKind::False => {}
+            FormulaKind::Region(name) => f(name, self.span),
+            FormulaKind::Predicate(p) => {
+                p.lhs.visit_signals(f);
+                p.rhs.visit_signals(f);
+            }
+            FormulaKind::Not(a) | FormulaKind::Always(_, a) | FormulaKind::Eventually(_, a) => {
+                a.visit_signals(f)
+            }
+            FormulaKind::And(fs) | FormulaKind::Or(fs) => {
+                fs.iter().for_each(|c| c.visit_signals(f))
+            }
+            FormulaKind::Implies(a, b) | FormulaKind::Until(_, a, b) => {
+                a.visit_signals(f);
+                b.visit_signals(f);
+            }
+        }
+    }
+
+    /// Nesting depth of the tree (a leaf has depth 1).
+    pub fn depth(&self) -> usize {
+        1 + match &self.kind {
+            FormulaKind::True
+            | FormulaKind::False
+            | FormulaKind::Region(_)
+            | FormulaKind::Predicate(_) => 0,
+            FormulaKind::Not(a) | FormulaKind::Always(_, a) | FormulaKind::Eventually(_, a) => {
+                a.depth()
+            }
+            FormulaKind::And(fs) | FormulaKind::Or(fs) => {
+                fs.iter().map(Formula::depth).max().unwrap_or(0)
+            }
+            FormulaKind::Implies(a, b) | FormulaKind::Until(_, a, b) => a.depth().max(b.depth()),
+        }
+    }
+}

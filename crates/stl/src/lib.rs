@@ -1,0 +1,19 @@
+#![doc = include_str!("../README.md")]
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+pub mod ast;
+mod diagnostic;
+mod display;
+mod error;
+mod monitor;
+pub mod parser;
+mod span;
+mod trace;
+
+pub use ast::{Formula, FormulaKind};
+pub use diagnostic::render;
+pub use error::{Error, Result};
+pub use monitor::{Mode, Monitor, OnlineMonitor, Verdict};
+pub use parser::{MAX_DEPTH, ParseError, ParseErrorKind, parse, parse_bytes};
+pub use span::Span;
+pub use trace::Trace;

@@ -1,0 +1,204 @@
+//! Monitors: offline robustness and satisfaction over whole traces, and the online monitor.
+
+mod offline;
+mod online;
+mod plan;
+mod until;
+mod value;
+mod window;
+
+pub use online::{OnlineMonitor, Verdict};
+
+use crate::ast::Formula;
+use crate::error::{Error, Result};
+use crate::trace::Trace;
+use plan::{Binder, Node};
+use value::Value;
+
+/// What happens at the end of a trace, where a window of the formula reaches past the last
+/// sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Mode {
+    /// Values exist only for `t` with `t + horizon <= N - 1`; asking for more is an error.
+    /// The robustness signal has `N - horizon` values.
+    #[default]
+    Strict,
+    /// Windows are cut at the last sample, as RTAMT's discrete-time offline monitor does: an
+    /// `F` (or `U`) window with no sample left is `-inf`, a `G` window `+inf`. The robustness
+    /// signal has `N` values, equal to the strict ones where those exist.
+    Truncated,
+}
+
+/// A formula bound to the signal names of the traces it will read.
+///
+/// Binding resolves every name once (reporting unknown ones with a suggestion), so a monitor
+/// can evaluate many traces. Columns are passed as slices in the order of the names.
+///
+/// ```
+/// use stl::{Mode, Monitor};
+/// let f = stl::parse("G[0,2] (x >= 0)").unwrap();
+/// let m = Monitor::new(&f, &["x"]).unwrap();
+/// let x = [3.0, 1.0, 2.0, 5.0];
+/// assert_eq!(m.robustness(&[&x], Mode::Strict).unwrap(), vec![1.0, 1.0]);
+/// assert_eq!(m.robustness(&[&x], Mode::Truncated).unwrap(), vec![1.0, 1.0, 2.0, 5.0]);
+///
+/// let err = Monitor::new(&stl::parse("F[0,1] chargr1").unwrap(), &["charger1"]).unwrap_err();
+/// assert_eq!(err.to_string(), "unknown signal 'chargr1' (did you mean 'charger1'?)");
+/// ```
+#[derive(Debug, Clone)]
+pub struct Monitor {
+    root: Node,
+    horizon: u64,
+    names: Vec<String>,
+    used: Vec<usize>,
+}
+
+impl Monitor {
+    /// Binds `formula` to traces whose columns are named `names`, in that order.
+    pub fn new<S: AsRef<str>>(formula: &Formula, names: &[S]) -> Result<Self> {
+        let root = Binder { names }.bind(formula)?;
+        let mut used = Vec::new();
+        formula.visit_signals(&mut |name, _| {
+            if let Some(k) = names.iter().position(|n| n.as_ref() == name) {
+                if !used.contains(&k) {
+                    used.push(k);
+                }
+            }
+        });
+        Ok(Monitor {
+            root,
+            horizon: formula.horizon(),
+            names: names.iter().map(|n| n.as_ref().to_owned()).collect(),
+            used,
+        })
+    }
+
+    /// The formula's horizon.
+    pub fn horizon(&self) -> u64 {
+        self.horizon
+    }
+
+    /// The column names the monitor was bound to.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Checks the columns and returns the trace length.
+    fn check(&self, columns: &[&[f64]]) -> Result<usize> {
+        if columns.len() != self.names.len() {
+            return Err(Error::SampleWidth { got: columns.len(), expected: self.names.len() });
+        }
+        let n = columns.first().map_or(0, |c| c.len());
+        for (name, c) in self.names.iter().zip(columns) {
+            if c.len() != n {
+                return Err(Error::LengthMismatch {
+                    name: name.clone(),
+                    len: c.len(),
+                    expected: n,
+                });
+            }
+        }
+        for &k in &self.used {
+            if let Some(i) = columns[k].iter().position(|x| !x.is_finite()) {
+                return Err(Error::NonFiniteSample {
+                    signal: self.names[k].clone(),
+                    index: i as u64,
+                    value: columns[k][i],
+                });
+            }
+        }
+        Ok(n)
+    }
+
+    /// How many leading values `mode` defines on a trace of `n` samples.
+    fn defined(&self, n: usize, mode: Mode) -> Result<usize> {
+        match mode {
+            Mode::Truncated => Ok(n),
+            Mode::Strict => {
+                let count = (n as u64).checked_sub(self.horizon).filter(|&c| c > 0);
+                count.map(|c| c as usize).ok_or(Error::TraceTooShort {
+                    t: 0,
+                    horizon: self.horizon,
+                    needed_last: self.horizon,
+                    len: n,
+                })
+            }
+        }
+    }
+
+    fn signal<V: Value>(&self, columns: &[&[f64]], mode: Mode) -> Result<Vec<V>> {
+        let n = self.check(columns)?;
+        let keep = self.defined(n, mode)?;
+        let mut out = offline::eval::<V>(&self.root, columns, n)?;
+        out.truncate(keep);
+        Ok(out)
+    }
+
+    fn value_at<V: Value>(&self, columns: &[&[f64]], t: u64, mode: Mode) -> Result<V> {
+        let n = self.check(columns)?;
+        if t >= n as u64 {
+            return Err(Error::TimeOutOfRange { t, len: n });
+        }
+        let last = t.saturating_add(self.horizon);
+        if mode == Mode::Strict && last >= n as u64 {
+            return Err(Error::TraceTooShort {
+                t,
+                horizon: self.horizon,
+                needed_last: last,
+                len: n,
+            });
+        }
+        // Only samples t..=t+horizon can matter: evaluate on that slice alone.
+        let (from, to) = (t as usize, (last.min(n as u64 - 1) + 1) as usize);
+        let window: Vec<&[f64]> = columns.iter().map(|c| &c[from..to]).collect();
+        let out = offline::eval::<V>(&self.root, &window, to - from)?;
+        Ok(out[0])
+    }
+
+    /// Robustness at every time `mode` defines (`N - horizon` values in strict mode, `N` in
+    /// truncated mode), in one O(N) pass per operator.
+    pub fn robustness(&self, columns: &[&[f64]], mode: Mode) -> Result<Vec<f64>> {
+        self.signal(columns, mode)
+    }
+
+    /// Robustness at time `t`; reads only samples `t..=t + horizon`.
+    pub fn robustness_at(&self, columns: &[&[f64]], t: u64, mode: Mode) -> Result<f64> {
+        self.value_at(columns, t, mode)
+    }
+
+    /// Boolean satisfaction at every time `mode` defines.
+    ///
+    /// Computed with the Boolean semantics itself, so it agrees with the sign of the
+    /// robustness wherever that is not zero, and decides `rho == 0` exactly: `x >= 0` holds
+    /// at `x = 0`, `x > 0` does not.
+    pub fn satisfied(&self, columns: &[&[f64]], mode: Mode) -> Result<Vec<bool>> {
+        self.signal(columns, mode)
+    }
+
+    /// Boolean satisfaction at time `t`.
+    pub fn satisfied_at(&self, columns: &[&[f64]], t: u64, mode: Mode) -> Result<bool> {
+        self.value_at(columns, t, mode)
+    }
+}
+
+impl Formula {
+    /// Robustness of the formula over `trace` (see [`Monitor::robustness`]).
+    pub fn robustness(&self, trace: &Trace, mode: Mode) -> Result<Vec<f64>> {
+        Monitor::new(self, trace.names())?.robustness(&trace.columns(), mode)
+    }
+
+    /// Robustness at time `t` (see [`Monitor::robustness_at`]).
+    pub fn robustness_at(&self, trace: &Trace, t: u64, mode: Mode) -> Result<f64> {
+        Monitor::new(self, trace.names())?.robustness_at(&trace.columns(), t, mode)
+    }
+
+    /// Satisfaction at every time (see [`Monitor::satisfied`]).
+    pub fn satisfied(&self, trace: &Trace, mode: Mode) -> Result<Vec<bool>> {
+        Monitor::new(self, trace.names())?.satisfied(&trace.columns(), mode)
+    }
+
+    /// Satisfaction at time `t` (see [`Monitor::satisfied_at`]).
+    pub fn satisfied_at(&self, trace: &Trace, t: u64, mode: Mode) -> Result<bool> {
+        Monitor::new(self, trace.names())?.satisfied_at(&trace.columns(), t, mode)
+    }
+}

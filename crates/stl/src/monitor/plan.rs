@@ -1,0 +1,160 @@
+//! A formula bound to a signal schema: names resolved to column indices, `->` rewritten as
+//! `!a | b`, regions as `name >= 0`. Both monitors run this tree.
+
+use crate::ast::{Atom, Cmp, Expr, Formula, FormulaKind};
+use crate::error::{Error, Result};
+use crate::span::Span;
+
+/// A linear expression over column indices.
+#[derive(Debug, Clone)]
+pub(crate) struct Lin {
+    pub(crate) constant: f64,
+    pub(crate) terms: Vec<(f64, LinAtom)>,
+}
+
+#[derive(Debug, Clone)]
+pub(crate) enum LinAtom {
+    Column(usize),
+    Abs(Lin),
+}
+
+impl Lin {
+    /// The value on one sample (`sample[k]` is column `k`); the same operations, in the same
+    /// order, as [`Lin::fill`], so both monitors give the same bits.
+    #[inline]
+    pub(crate) fn at(&self, sample: &[f64]) -> f64 {
+        let mut v = self.constant;
+        for (c, atom) in &self.terms {
+            let x = match atom {
+                LinAtom::Column(k) => sample[*k],
+                LinAtom::Abs(inner) => inner.at(sample).abs(),
+            };
+            v += c * x;
+        }
+        v
+    }
+
+    /// Writes the value at every sample into `out` (`out.len()` samples).
+    pub(crate) fn fill(&self, columns: &[&[f64]], out: &mut [f64]) {
+        out.fill(self.constant);
+        let mut scratch = Vec::new();
+        for (c, atom) in &self.terms {
+            let xs: &[f64] = match atom {
+                LinAtom::Column(k) => &columns[*k][..out.len()],
+                LinAtom::Abs(inner) => {
+                    scratch.resize(out.len(), 0.0);
+                    inner.fill(columns, &mut scratch);
+                    scratch.iter_mut().for_each(|x| *x = x.abs());
+                    &scratch
+                }
+            };
+            let c = *c;
+            for (o, &x) in out.iter_mut().zip(xs) {
+                *o += c * x;
+            }
+        }
+    }
+
+    pub(crate) fn is_constant(&self) -> bool {
+        self.terms.is_empty()
+    }
+}
+
+/// A node of the bound formula.
+#[derive(Debug, Clone)]
+pub(crate) enum Node {
+    Const(bool),
+    Pred { lhs: Lin, cmp: Cmp, rhs: Lin, span: Span },
+    Not(Box<Node>),
+    And(Vec<Node>),
+    Or(Vec<Node>),
+    Always { lo: u64, hi: u64, child: Box<Node> },
+    Eventually { lo: u64, hi: u64, child: Box<Node> },
+    Until { lo: u64, hi: u64, lhs: Box<Node>, rhs: Box<Node> },
+}
+
+/// Resolves signal names against `names` (the columns of the traces to come).
+pub(crate) struct Binder<'n, S> {
+    pub(crate) names: &'n [S],
+}
+
+impl<S: AsRef<str>> Binder<'_, S> {
+    fn column(&self, name: &str, span: Span) -> Result<usize> {
+        self.names.iter().position(|n| n.as_ref() == name).ok_or_else(|| Error::UnknownSignal {
+            name: name.to_owned(),
+            span,
+            suggestion: suggest(name, self.names),
+            available: self.names.iter().map(|n| n.as_ref().to_owned()).collect(),
+        })
+    }
+
+    fn lin(&self, e: &Expr) -> Result<Lin> {
+        let mut terms = Vec::with_capacity(e.terms.len());
+        for t in &e.terms {
+            let atom = match &t.atom {
+                Atom::Signal { name, span } => LinAtom::Column(self.column(name, *span)?),
+                Atom::Abs(inner) => LinAtom::Abs(self.lin(inner)?),
+            };
+            terms.push((t.coeff, atom));
+        }
+        Ok(Lin { constant: e.constant, terms })
+    }
+
+    pub(crate) fn bind(&self, f: &Formula) -> Result<Node> {
+        Ok(match &f.kind {
+            FormulaKind::True => Node::Const(true),
+            FormulaKind::False => Node::Const(false),
+            FormulaKind::Region(name) => Node::Pred {
+                lhs: Lin {
+                    constant: 0.0,
+                    terms: vec![(1.0, LinAtom::Column(self.column(name, f.span)?))],
+                },
+                cmp: Cmp::Ge,
+                rhs: Lin { constant: 0.0, terms: Vec::new() },
+                span: f.span,
+            },
+            FormulaKind::Predicate(p) => Node::Pred {
+                lhs: self.lin(&p.lhs)?,
+                cmp: p.cmp,
+                rhs: self.lin(&p.rhs)?,
+                span: f.span,
+            },
+            FormulaKind::Not(a) => Node::Not(Box::new(self.bind(a)?)),
+            FormulaKind::And(fs) => {
+                Node::And(fs.iter().map(|c| self.bind(c)).collect::<Result<_>>()?)
+            }
+            FormulaKind::Or(fs) => {
+                Node::Or(fs.iter().map(|c| self.bind(c)).collect::<Result<_>>()?)
+            }
+            FormulaKind::Implies(a, b) => {
+                Node::Or(vec![Node::Not(Box::new(self.bind(a)?)), self.bind(b)?])
+            }
+            FormulaKind::Always(i, a) => {
+                Node::Always { lo: i.lo.into(), hi: i.hi.into(), child: Box::new(self.bind(a)?) }
+            }
+            FormulaKind::Eventually(i, a) => Node::Eventually {
+                lo: i.lo.into(),
+                hi: i.hi.into(),
+                child: Box::new(self.bind(a)?),
+            },
+            FormulaKind::Until(i, a, b) => Node::Until {
+                lo: i.lo.into(),
+                hi: i.hi.into(),
+                lhs: Box::new(self.bind(a)?),
+                rhs: Box::new(self.bind(b)?),
+            },
+        })
+    }
+}
+
+/// The closest name in `names` to `name`, if it is close enough to be a likely typo.
+pub(crate) fn suggest<S: AsRef<str>>(name: &str, names: &[S]) -> Option<String> {
+    // Short names are too easy to confuse: `z` is not a typo of `x`.
+    let limit = name.chars().count() / 3;
+    names
+        .iter()
+        .map(|n| (strsim::levenshtein(name, n.as_ref()), n.as_ref()))
+        .filter(|(d, _)| *d > 0 && *d <= limit)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, n)| n.to_owned())
+}

@@ -1,0 +1,157 @@
+//! Bounded until in O(1) amortised per sample.
+//!
+//! With the paper's semantics,
+//! `rho(p U[a,b] q, t) = max_{t' in [t+a, t+b]} min(q(t'), min_{t'' in [t, t']} p(t''))`.
+//! Splitting the inner minimum at `t + a` gives
+//! `rho(p U[a,b] q, t) = min(rho(G[0,a] p, t), V(t + a))` with the zero-based until
+//! `V(s) = max_{t' in [s, s+w]} min(q(t'), min p[s..=t'])`, `w = b - a`.
+//!
+//! `V` is computed forwards. For a start `s` whose window is still open at time `T`, let
+//! `P_s = min p[s..=T]` and `A_s` the partial maximum. Once `P_s <= A_s`, no later `t'` can
+//! raise `A_s` (every new term is at most `P_s`): `s` is *settled*. While `s` is unsettled
+//! every term so far was limited by `q`, so `A_s = Q_s = max q[s..=T]`. Since `P_s` grows and
+//! `Q_s` shrinks with `s`, the unsettled starts are a suffix of the open ones, so starts settle
+//! in order, each once, and two monotone deques (min of `p`, max of `q` from the oldest
+//! unsettled start to `T`) give `P` and `Q` in O(1).
+
+use std::collections::VecDeque;
+
+use super::value::{Max, Min, Value, vmax, vmin};
+use super::window::{MonoDeque, SlidingWindow, window};
+
+/// `V(s) = p U[0,w] q` as a stream transformer. Each output is emitted as soon as it is
+/// settled, at the latest when the input for `s + w` arrives.
+#[derive(Debug)]
+pub(crate) struct UntilWindow<V> {
+    w: u64,
+    next: u64,
+    front: u64,
+    min_p: MonoDeque<V, Min>,
+    max_q: MonoDeque<V, Max>,
+}
+
+impl<V: Value> UntilWindow<V> {
+    pub(crate) fn new(w: u64) -> Self {
+        UntilWindow { w, next: 0, front: 0, min_p: MonoDeque::new(), max_q: MonoDeque::new() }
+    }
+
+    /// Takes `p(T)` and `q(T)` for the next time `T`; appends the outputs they settle.
+    #[inline]
+    pub(crate) fn push(&mut self, p: V, q: V, out: &mut Vec<V>) {
+        let t = self.next;
+        self.next += 1;
+        self.min_p.push(t, p);
+        while self.front <= t {
+            self.min_p.evict_below(self.front);
+            self.max_q.evict_below(self.front);
+            let p_min = self.min_p.front().unwrap_or(V::TOP);
+            let q_before = self.max_q.front().unwrap_or(V::BOTTOM);
+            let best = vmax(q_before, vmin(q, p_min));
+            if p_min > best {
+                break;
+            }
+            out.push(best);
+            self.front += 1;
+        }
+        self.max_q.push(t, q);
+        // The oldest open start reaches the end of its window: its value is Q.
+        if self.front <= t && self.front + self.w == t {
+            self.max_q.evict_below(self.front);
+            out.push(self.max_q.front().unwrap_or(V::BOTTOM));
+            self.front += 1;
+        }
+    }
+
+    /// The input has ended: emits the open starts over their truncated windows.
+    pub(crate) fn finish(&mut self, out: &mut Vec<V>) {
+        while self.front < self.next {
+            self.max_q.evict_below(self.front);
+            out.push(self.max_q.front().unwrap_or(V::BOTTOM));
+            self.front += 1;
+        }
+    }
+}
+
+/// `p U[a,b] q` as a stream transformer over aligned `(p, q)` pairs.
+#[derive(Debug)]
+pub(crate) struct Until<V> {
+    a: u64,
+    hold: SlidingWindow<V, Min>,
+    reach: UntilWindow<V>,
+    /// Outputs of `G[0,a] p` waiting for their `V(t + a)`.
+    held: VecDeque<V>,
+    /// Outputs of `V` waiting for their `G[0,a] p`; the first `a` are never needed.
+    reached: VecDeque<V>,
+    skipped: u64,
+    scratch: Vec<V>,
+}
+
+impl<V: Value> Until<V> {
+    pub(crate) fn new(a: u64, b: u64) -> Self {
+        Until {
+            a,
+            hold: SlidingWindow::new(0, a),
+            reach: UntilWindow::new(b - a),
+            held: VecDeque::new(),
+            reached: VecDeque::new(),
+            skipped: 0,
+            scratch: Vec::new(),
+        }
+    }
+
+    #[inline]
+    pub(crate) fn push(&mut self, p: V, q: V, out: &mut Vec<V>) {
+        self.scratch.clear();
+        self.hold.push(p, &mut self.scratch);
+        self.held.extend(self.scratch.drain(..));
+        self.reach.push(p, q, &mut self.scratch);
+        self.take_reached();
+        self.pair(out);
+    }
+
+    fn take_reached(&mut self) {
+        for v in self.scratch.drain(..) {
+            if self.skipped < self.a {
+                self.skipped += 1;
+            } else {
+                self.reached.push_back(v);
+            }
+        }
+    }
+
+    #[inline]
+    fn pair(&mut self, out: &mut Vec<V>) {
+        while !self.held.is_empty() && !self.reached.is_empty() {
+            if let (Some(h), Some(r)) = (self.held.pop_front(), self.reached.pop_front()) {
+                out.push(vmin(h, r));
+            }
+        }
+    }
+
+    /// The input has ended: times whose window starts past the end get `BOTTOM`.
+    pub(crate) fn finish(&mut self, out: &mut Vec<V>) {
+        self.scratch.clear();
+        self.hold.finish(&mut self.scratch);
+        self.held.extend(self.scratch.drain(..));
+        self.reach.finish(&mut self.scratch);
+        self.take_reached();
+        self.pair(out);
+        out.extend(self.held.drain(..).map(|h| vmin(h, V::BOTTOM)));
+    }
+}
+
+/// `p U[a,b] q` over whole signals (truncated semantics), as whole-array passes.
+pub(crate) fn until<V: Value>(p: &[V], q: &[V], a: u64, b: u64) -> Vec<V> {
+    let hold = window::<V, Min>(p, 0, a);
+    let mut reach = Vec::with_capacity(p.len());
+    let mut w = UntilWindow::new(b - a);
+    for (&pv, &qv) in p.iter().zip(q) {
+        w.push(pv, qv, &mut reach);
+    }
+    w.finish(&mut reach);
+    let a = usize::try_from(a).unwrap_or(usize::MAX);
+    hold.iter()
+        .enumerate()
+        .map(|(t, &h)| vmin(h, reach.get(t.saturating_add(a)).copied().unwrap_or(V::BOTTOM)))
+        .collect()
+}

@@ -1,0 +1,159 @@
+//! The parser's error type.
+
+use std::fmt;
+
+use crate::span::Span;
+
+/// Why a formula text was rejected.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ParseErrorKind {
+    /// The text is empty or holds only white space.
+    Empty,
+    /// The bytes are not UTF-8 (only from [`parse_bytes`](crate::parse_bytes)).
+    InvalidUtf8,
+    /// A character that starts no token.
+    UnexpectedChar(char),
+    /// An operator STL does not have, with a hint (`'=='; STL compares with ...`).
+    Unsupported(&'static str),
+    /// A malformed number such as `1e` or `.`.
+    BadNumber,
+    /// A number written directly before a name, as in `2x`.
+    NumberFollowedByName,
+    /// A number that does not fit in an `f64` (`1e999`).
+    NumberOutOfRange,
+    /// Something other than what the grammar allows here; the set is in
+    /// [`ParseError::expected`].
+    Expected {
+        /// What was found instead.
+        found: String,
+        /// Where in the grammar we were, e.g. "after interval bound".
+        context: &'static str,
+    },
+    /// An interval bound with a fraction or an exponent.
+    BoundNotWhole(String),
+    /// An interval bound above `u32::MAX` steps.
+    BoundTooLarge(String),
+    /// `[lo,hi]` with `hi < lo`.
+    ReversedInterval {
+        /// Lower bound as written.
+        lo: u32,
+        /// Upper bound as written.
+        hi: u32,
+    },
+    /// More than [`MAX_DEPTH`](crate::parser::MAX_DEPTH) levels of nesting.
+    TooDeep {
+        /// The limit.
+        limit: usize,
+    },
+    /// An arithmetic expression where a formula is needed (`x + 1 & y`).
+    ExpectedFormula,
+    /// A formula where an arithmetic expression is needed (`(x >= 1) + 2`).
+    ExpectedExpression,
+    /// `a < b < c`.
+    ChainedComparison,
+    /// A product of two non-constant expressions.
+    Nonlinear,
+    /// Division by an expression that is not a constant.
+    DivisionByNonConstant,
+    /// Division by the constant zero.
+    DivisionByZero,
+    /// Arithmetic on constants that overflows `f64`.
+    Overflow,
+}
+
+/// A formula that could not be parsed: what was wrong, where, and what would have been accepted.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ParseError {
+    /// What was wrong.
+    pub kind: ParseErrorKind,
+    /// Where: a byte range on `char` boundaries (empty at the end of input).
+    pub span: Span,
+    /// What the parser would have accepted at `span`, as shown to users (`"']'"`, `"a number"`).
+    pub expected: Vec<&'static str>,
+}
+
+impl ParseError {
+    pub(crate) fn new(kind: ParseErrorKind, span: Span) -> Self {
+        ParseError { kind, span, expected: Vec::new() }
+    }
+
+    pub(crate) fn expected(
+        expected: Vec<&'static str>,
+        found: String,
+        context: &'static str,
+        span: Span,
+    ) -> Self {
+        ParseError { kind: ParseErrorKind::Expected { found, context }, span, expected }
+    }
+
+    /// The error with the source line and a caret under the span, ready to print.
+    pub fn render(&self, source: &str) -> String {
+        crate::diagnostic::render(source, self.span, &self.to_string())
+    }
+}
+
+fn list(items: &[&str]) -> String {
+    match items {
+        [] => "something else".to_owned(),
+        [one] => (*one).to_owned(),
+        [init @ .., last] => format!("{} or {}", init.join(", "), last),
+    }
+}
+
+impl fmt::Display for ParseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.kind {
+            ParseErrorKind::Empty => f.write_str("empty formula"),
+            ParseErrorKind::InvalidUtf8 => {
+                write!(f, "formula text is not valid UTF-8 (at byte {})", self.span.start)
+            }
+            ParseErrorKind::UnexpectedChar(c) => write!(f, "unexpected character {c:?}"),
+            ParseErrorKind::Unsupported(what) => write!(f, "unsupported operator {what}"),
+            ParseErrorKind::BadNumber => f.write_str("malformed number"),
+            ParseErrorKind::NumberFollowedByName => {
+                f.write_str("a number directly before a name: write a product as '2 * x'")
+            }
+            ParseErrorKind::NumberOutOfRange => f.write_str("number out of range for f64"),
+            ParseErrorKind::Expected { found, context } => {
+                write!(f, "expected {}", list(&self.expected))?;
+                if !context.is_empty() {
+                    write!(f, " {context}")?;
+                }
+                write!(f, ", found {found}")
+            }
+            ParseErrorKind::BoundNotWhole(text) => {
+                write!(f, "interval bound '{text}' must be a whole number of steps")
+            }
+            ParseErrorKind::BoundTooLarge(text) => {
+                write!(f, "interval bound {text} is too large (at most {} steps)", u32::MAX)
+            }
+            ParseErrorKind::ReversedInterval { lo, hi } => {
+                write!(f, "interval [{lo},{hi}]: upper bound below lower bound")
+            }
+            ParseErrorKind::TooDeep { limit } => {
+                write!(f, "formula nested too deeply (more than {limit} levels)")
+            }
+            ParseErrorKind::ExpectedFormula => f.write_str(
+                "expected a formula, found an arithmetic expression \
+                 (compare it with <=, >=, < or >)",
+            ),
+            ParseErrorKind::ExpectedExpression => {
+                f.write_str("expected an arithmetic expression, found a formula")
+            }
+            ParseErrorKind::ChainedComparison => {
+                f.write_str("comparisons cannot be chained: join them with '&'")
+            }
+            ParseErrorKind::Nonlinear => {
+                f.write_str("product of two non-constant expressions: predicates must be linear")
+            }
+            ParseErrorKind::DivisionByNonConstant => {
+                f.write_str("division by a non-constant expression: predicates must be linear")
+            }
+            ParseErrorKind::DivisionByZero => f.write_str("division by zero"),
+            ParseErrorKind::Overflow => f.write_str("constant arithmetic overflows f64"),
+        }
+    }
+}
+
+impl std::error::Error for ParseError {}

@@ -1,0 +1,422 @@
+//! Formula text to [`Formula`]: a Pratt parser over the grammar of the crate docs.
+//!
+//! Formulas and arithmetic share one precedence table, loosest first:
+//!
+//! | level | operators | associativity |
+//! |---|---|---|
+//! | 1 | `->` `implies` | right |
+//! | 2 | `\|` `or` | left (flattened) |
+//! | 3 | `&` `and` | left (flattened) |
+//! | 4 | `U[a,b]` `until[a,b]` | right |
+//! | - | prefix `!` `not` `G[a,b]` `F[a,b]`: their operand extends over one comparison | |
+//! | 5 | `<=` `>=` `<` `>` | none |
+//! | 6 | `+` `-` | left |
+//! | 7 | `*` `/` | left |
+//! | - | prefix `-` | |
+//!
+//! so `G[0,5] x >= 0 & y` is `(G[0,5] (x >= 0)) & y`. Nesting is limited to [`MAX_DEPTH`]
+//! levels, so no input can exhaust the stack.
+
+mod error;
+mod lexer;
+
+pub use error::{ParseError, ParseErrorKind};
+
+use crate::ast::{Atom, Cmp, Expr, Formula, FormulaKind, Interval, Predicate, Term, unsigned_zero};
+use crate::span::Span;
+use lexer::{Tok, Token};
+
+/// The deepest nesting the parser accepts (parentheses, prefix operators, chains of `->` or
+/// `U`); deeper input is a [`ParseErrorKind::TooDeep`] error, never a stack overflow.
+pub const MAX_DEPTH: usize = 128;
+
+/// Parses formula text.
+///
+/// ```
+/// let f = stl::parse("G[0,210] F[0,90] (charger1 | charger2)").unwrap();
+/// assert_eq!(f.horizon(), 300);
+/// assert_eq!(f.to_string(), "G[0,210] F[0,90] (charger1 | charger2)");
+///
+/// let err = stl::parse("G[9,3] x >= 0").unwrap_err();
+/// assert_eq!(err.to_string(), "interval [9,3]: upper bound below lower bound");
+/// ```
+pub fn parse(src: &str) -> Result<Formula, ParseError> {
+    let tokens = lexer::tokenize(src)?;
+    if tokens.len() == 1 {
+        return Err(ParseError::new(ParseErrorKind::Empty, Span::new(0, src.len())));
+    }
+    let mut parser = Parser { src, tokens, pos: 0, depth: 0 };
+    let item = parser.parse_bp(0)?;
+    let formula = parser.formula(item)?;
+    let next = parser.peek();
+    if next.kind != Tok::Eof {
+        return Err(parser.unexpected(
+            vec!["'&'", "'|'", "'->'", "'U'", "end of input"],
+            "after a complete formula",
+        ));
+    }
+    Ok(formula)
+}
+
+/// Parses formula text given as bytes, rejecting invalid UTF-8 with its byte offset.
+pub fn parse_bytes(bytes: &[u8]) -> Result<Formula, ParseError> {
+    match std::str::from_utf8(bytes) {
+        Ok(src) => parse(src),
+        Err(e) => {
+            let at = e.valid_up_to();
+            let len = e.error_len().unwrap_or(bytes.len() - at);
+            Err(ParseError::new(ParseErrorKind::InvalidUtf8, Span::new(at, at + len)))
+        }
+    }
+}
+
+/// Binding power of the operand of prefix `!`, `G`, `F`: one comparison.
+const CMP_BP: u8 = 5;
+/// Binding power of the operand of prefix `-`.
+const NEG_BP: u8 = 8;
+/// Contexts at or above this binding power want arithmetic, below it a formula.
+const ARITH_BP: u8 = 6;
+
+/// What a sub-parse produced: the grammar shares one table for formulas and arithmetic, and
+/// the operator that consumes an item decides which it must be.
+enum Item {
+    Formula(Formula),
+    Expr(Expr, Span),
+}
+
+impl Item {
+    fn span(&self) -> Span {
+        match self {
+            Item::Formula(f) => f.span,
+            Item::Expr(_, s) => *s,
+        }
+    }
+}
+
+struct Parser<'s> {
+    src: &'s str,
+    tokens: Vec<Token>,
+    pos: usize,
+    depth: usize,
+}
+
+impl Parser<'_> {
+    fn peek(&self) -> Token {
+        self.tokens[self.pos.min(self.tokens.len() - 1)]
+    }
+
+    fn bump(&mut self) -> Token {
+        let t = self.peek();
+        if t.kind != Tok::Eof {
+            self.pos += 1;
+        }
+        t
+    }
+
+    fn text(&self, span: Span) -> &str {
+        &self.src[span.range()]
+    }
+
+    /// An "expected ..., found <next token>" error at the next token.
+    fn unexpected(&self, expected: Vec<&'static str>, context: &'static str) -> ParseError {
+        let t = self.peek();
+        let found = if t.kind == Tok::Eof {
+            "end of input".to_owned()
+        } else {
+            format!("'{}'", self.text(t.span))
+        };
+        ParseError::expected(expected, found, context, t.span)
+    }
+
+    fn expect(&mut self, kind: Tok, context: &'static str) -> Result<Token, ParseError> {
+        if self.peek().kind == kind {
+            Ok(self.bump())
+        } else {
+            Err(self.unexpected(vec![kind.describe()], context))
+        }
+    }
+
+    fn formula(&self, item: Item) -> Result<Formula, ParseError> {
+        match item {
+            Item::Formula(f) => Ok(f),
+            Item::Expr(e, span) => match e.as_bare_signal() {
+                Some((name, _)) => Ok(Formula::new(FormulaKind::Region(name.to_owned()), span)),
+                None => Err(ParseError::new(ParseErrorKind::ExpectedFormula, span)),
+            },
+        }
+    }
+
+    fn expr(&self, item: Item) -> Result<(Expr, Span), ParseError> {
+        match item {
+            Item::Expr(e, span) => Ok((e, span)),
+            Item::Formula(f) => Err(ParseError::new(ParseErrorKind::ExpectedExpression, f.span)),
+        }
+    }
+
+    fn parse_bp(&mut self, min_bp: u8) -> Result<Item, ParseError> {
+        self.depth += 1;
+        if self.depth > MAX_DEPTH {
+            return Err(ParseError::new(
+                ParseErrorKind::TooDeep { limit: MAX_DEPTH },
+                self.peek().span,
+            ));
+        }
+        let mut lhs = self.parse_prefix(min_bp)?;
+        loop {
+            let op = self.peek();
+            let (lbp, rbp) = match op.kind {
+                Tok::Arrow => (1, 1),
+                Tok::Or => (2, 3),
+                Tok::And => (3, 4),
+                Tok::Until => (4, 4),
+                Tok::Lt | Tok::Le | Tok::Gt | Tok::Ge => (5, 6),
+                Tok::Plus | Tok::Minus => (6, 7),
+                Tok::Star | Tok::Slash => (7, 8),
+                _ => break,
+            };
+            if lbp < min_bp {
+                break;
+            }
+            self.bump();
+            let interval =
+                if op.kind == Tok::Until { Some(self.interval("after 'U'")?) } else { None };
+            let rhs = self.parse_bp(rbp)?;
+            lhs = self.infix(op, interval, lhs, rhs)?;
+        }
+        self.depth -= 1;
+        Ok(lhs)
+    }
+
+    fn parse_prefix(&mut self, min_bp: u8) -> Result<Item, ParseError> {
+        let t = self.peek();
+        match t.kind {
+            Tok::Not => {
+                self.bump();
+                let operand = self.parse_bp(CMP_BP)?;
+                let f = self.formula(operand)?;
+                let span = t.span.to(f.span);
+                Ok(Item::Formula(Formula::new(FormulaKind::Not(Box::new(f)), span)))
+            }
+            Tok::Always | Tok::Eventually => {
+                self.bump();
+                let context = if t.kind == Tok::Always { "after 'G'" } else { "after 'F'" };
+                let interval = self.interval(context)?;
+                let operand = self.parse_bp(CMP_BP)?;
+                let f = Box::new(self.formula(operand)?);
+                let span = t.span.to(f.span);
+                let kind = if t.kind == Tok::Always {
+                    FormulaKind::Always(interval, f)
+                } else {
+                    FormulaKind::Eventually(interval, f)
+                };
+                Ok(Item::Formula(Formula::new(kind, span)))
+            }
+            Tok::Minus => {
+                self.bump();
+                let operand = self.parse_bp(NEG_BP)?;
+                let (e, span) = self.expr(operand)?;
+                Ok(Item::Expr(negate(e), t.span.to(span)))
+            }
+            Tok::LParen => {
+                self.bump();
+                let inner = self.parse_bp(0)?;
+                let close = self.expect(Tok::RParen, "to close '('")?;
+                let span = t.span.to(close.span);
+                Ok(match inner {
+                    Item::Formula(f) => Item::Formula(Formula::new(f.kind, span)),
+                    Item::Expr(e, _) => Item::Expr(e, span),
+                })
+            }
+            Tok::Abs => {
+                self.bump();
+                self.expect(Tok::LParen, "after 'abs'")?;
+                let inner = self.parse_bp(0)?;
+                let (e, _) = self.expr(inner)?;
+                let close = self.expect(Tok::RParen, "to close 'abs('")?;
+                let span = t.span.to(close.span);
+                let e = if e.is_constant() {
+                    Expr::constant(e.constant.abs())
+                } else {
+                    Expr {
+                        terms: vec![Term { coeff: 1.0, atom: Atom::Abs(Box::new(e)) }],
+                        constant: 0.0,
+                    }
+                };
+                Ok(Item::Expr(e, span))
+            }
+            Tok::Number => {
+                self.bump();
+                let value: f64 = self
+                    .text(t.span)
+                    .parse()
+                    .map_err(|_| ParseError::new(ParseErrorKind::BadNumber, t.span))?;
+                if !value.is_finite() {
+                    return Err(ParseError::new(ParseErrorKind::NumberOutOfRange, t.span));
+                }
+                Ok(Item::Expr(Expr::constant(value), t.span))
+            }
+            Tok::Ident => {
+                self.bump();
+                Ok(Item::Expr(Expr::signal(self.text(t.span), t.span), t.span))
+            }
+            Tok::True | Tok::False => {
+                self.bump();
+                let kind = if t.kind == Tok::True { FormulaKind::True } else { FormulaKind::False };
+                Ok(Item::Formula(Formula::new(kind, t.span)))
+            }
+            _ => {
+                let want = if min_bp >= ARITH_BP { "an expression" } else { "a formula" };
+                Err(self.unexpected(vec![want], ""))
+            }
+        }
+    }
+
+    /// `[lo,hi]` in whole steps.
+    fn interval(&mut self, context: &'static str) -> Result<Interval, ParseError> {
+        let open = self.expect(Tok::LBracket, context)?;
+        let lo = self.bound("as interval lower bound")?;
+        self.expect(Tok::Comma, "after interval bound")?;
+        let hi = self.bound("as interval upper bound")?;
+        let close = self.expect(Tok::RBracket, "after interval bound")?;
+        if hi < lo {
+            return Err(ParseError::new(
+                ParseErrorKind::ReversedInterval { lo, hi },
+                open.span.to(close.span),
+            ));
+        }
+        Ok(Interval { lo, hi })
+    }
+
+    fn bound(&mut self, context: &'static str) -> Result<u32, ParseError> {
+        if self.peek().kind != Tok::Number {
+            return Err(self.unexpected(vec!["a whole number of steps"], context));
+        }
+        let t = self.bump();
+        let text = self.text(t.span);
+        if !text.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(ParseError::new(ParseErrorKind::BoundNotWhole(text.to_owned()), t.span));
+        }
+        text.parse::<u32>()
+            .map_err(|_| ParseError::new(ParseErrorKind::BoundTooLarge(text.to_owned()), t.span))
+    }
+
+    fn infix(
+        &self,
+        op: Token,
+        interval: Option<Interval>,
+        lhs: Item,
+        rhs: Item,
+    ) -> Result<Item, ParseError> {
+        let span = lhs.span().to(rhs.span());
+        let cmp = match op.kind {
+            Tok::Lt => Some(Cmp::Lt),
+            Tok::Le => Some(Cmp::Le),
+            Tok::Gt => Some(Cmp::Gt),
+            Tok::Ge => Some(Cmp::Ge),
+            _ => None,
+        };
+        if let Some(cmp) = cmp {
+            if let Item::Formula(f) = &lhs {
+                let kind = if matches!(f.kind, FormulaKind::Predicate(_)) {
+                    ParseErrorKind::ChainedComparison
+                } else {
+                    ParseErrorKind::ExpectedExpression
+                };
+                let at = if kind == ParseErrorKind::ChainedComparison { op.span } else { f.span };
+                return Err(ParseError::new(kind, at));
+            }
+            let (lhs, _) = self.expr(lhs)?;
+            let (rhs, _) = self.expr(rhs)?;
+            let p = Predicate { lhs, cmp, rhs };
+            return Ok(Item::Formula(Formula::new(FormulaKind::Predicate(p), span)));
+        }
+        match op.kind {
+            Tok::Plus | Tok::Minus | Tok::Star | Tok::Slash => {
+                let (a, a_span) = self.expr(lhs)?;
+                let (b, b_span) = self.expr(rhs)?;
+                let e = match op.kind {
+                    Tok::Plus => add(a, b),
+                    Tok::Minus => add(a, negate(b)),
+                    Tok::Star => multiply(a, b),
+                    _ => divide(a, b),
+                }
+                .map_err(|kind| ParseError::new(kind, a_span.to(b_span)))?;
+                Ok(Item::Expr(e, span))
+            }
+            _ => {
+                let a = self.formula(lhs)?;
+                let b = self.formula(rhs)?;
+                let kind = match (op.kind, interval) {
+                    (Tok::Arrow, _) => FormulaKind::Implies(Box::new(a), Box::new(b)),
+                    (Tok::Until, Some(i)) => FormulaKind::Until(i, Box::new(a), Box::new(b)),
+                    (Tok::And, _) => FormulaKind::And(flatten(a, b, true)),
+                    _ => FormulaKind::Or(flatten(a, b, false)),
+                };
+                Ok(Item::Formula(Formula::new(kind, span)))
+            }
+        }
+    }
+}
+
+/// Operands of `a & b` (or `a | b`), splicing in operands of the same connective.
+fn flatten(a: Formula, b: Formula, conjunction: bool) -> Vec<Formula> {
+    let mut out = Vec::new();
+    for f in [a, b] {
+        match f.kind {
+            FormulaKind::And(fs) if conjunction => out.extend(fs),
+            FormulaKind::Or(fs) if !conjunction => out.extend(fs),
+            kind => out.push(Formula::new(kind, f.span)),
+        }
+    }
+    out
+}
+
+fn finite(x: f64) -> Result<f64, ParseErrorKind> {
+    if x.is_finite() { Ok(unsigned_zero(x)) } else { Err(ParseErrorKind::Overflow) }
+}
+
+fn negate(mut e: Expr) -> Expr {
+    for t in &mut e.terms {
+        t.coeff = unsigned_zero(-t.coeff);
+    }
+    e.constant = unsigned_zero(-e.constant);
+    e
+}
+
+fn add(mut a: Expr, b: Expr) -> Result<Expr, ParseErrorKind> {
+    a.constant = finite(a.constant + b.constant)?;
+    a.terms.extend(b.terms);
+    Ok(a)
+}
+
+fn scale(mut e: Expr, k: f64) -> Result<Expr, ParseErrorKind> {
+    for t in &mut e.terms {
+        t.coeff = finite(t.coeff * k)?;
+    }
+    e.constant = finite(e.constant * k)?;
+    Ok(e)
+}
+
+fn multiply(a: Expr, b: Expr) -> Result<Expr, ParseErrorKind> {
+    if a.is_constant() {
+        scale(b, a.constant)
+    } else if b.is_constant() {
+        scale(a, b.constant)
+    } else {
+        Err(ParseErrorKind::Nonlinear)
+    }
+}
+
+fn divide(mut a: Expr, b: Expr) -> Result<Expr, ParseErrorKind> {
+    if !b.is_constant() {
+        return Err(ParseErrorKind::DivisionByNonConstant);
+    }
+    if b.constant == 0.0 {
+        return Err(ParseErrorKind::DivisionByZero);
+    }
+    for t in &mut a.terms {
+        t.coeff = finite(t.coeff / b.constant)?;
+    }
+    a.constant = finite(a.constant / b.constant)?;
+    Ok(a)
+}
