@@ -14,6 +14,6 @@ pub use ast::{Formula, FormulaKind};
 pub use diagnostic::render;
 pub use error::{Error, Result};
 pub use monitor::{Mode, Monitor, OnlineMonitor, Verdict};
-pub use parser::{MAX_DEPTH, ParseError, ParseErrorKind, parse, parse_bytes};
+pub use parser::{MAX_DEPTH, MAX_PARENS, ParseError, ParseErrorKind, parse, parse_bytes};
 pub use span::Span;
 pub use trace::Trace;

@@ -14,6 +14,8 @@ pub enum ParseErrorKind {
     InvalidUtf8,
     /// A character that starts no token.
     UnexpectedChar(char),
+    /// A `)` with no `(` to close.
+    UnmatchedParen,
     /// An operator STL does not have, with a hint (`'=='; STL compares with ...`).
     Unsupported(&'static str),
     /// A malformed number such as `1e` or `.`.
@@ -41,7 +43,8 @@ pub enum ParseErrorKind {
         /// Upper bound as written.
         hi: u32,
     },
-    /// More than [`MAX_DEPTH`](crate::parser::MAX_DEPTH) levels of nesting.
+    /// More than [`MAX_DEPTH`](crate::parser::MAX_DEPTH) levels of operators or
+    /// [`MAX_PARENS`](crate::parser::MAX_PARENS) levels of parentheses.
     TooDeep {
         /// The limit.
         limit: usize,
@@ -108,7 +111,22 @@ impl fmt::Display for ParseError {
             ParseErrorKind::InvalidUtf8 => {
                 write!(f, "formula text is not valid UTF-8 (at byte {})", self.span.start)
             }
-            ParseErrorKind::UnexpectedChar(c) => write!(f, "unexpected character {c:?}"),
+            ParseErrorKind::UnexpectedChar(c) => {
+                write!(f, "unexpected character {c:?}")?;
+                let ascii = match c {
+                    '≥' => ">=",
+                    '≤' => "<=",
+                    '∧' => "&",
+                    '∨' => "|",
+                    '¬' => "!",
+                    '→' | '⇒' => "->",
+                    '□' => "G",
+                    '◇' | '◊' => "F",
+                    _ => return Ok(()),
+                };
+                write!(f, "; write '{ascii}'")
+            }
+            ParseErrorKind::UnmatchedParen => f.write_str("unmatched ')'"),
             ParseErrorKind::Unsupported(what) => write!(f, "unsupported operator {what}"),
             ParseErrorKind::BadNumber => f.write_str("malformed number"),
             ParseErrorKind::NumberFollowedByName => {

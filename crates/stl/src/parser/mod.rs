@@ -15,7 +15,8 @@
 //! | - | prefix `-` | |
 //!
 //! so `G[0,5] x >= 0 & y` is `(G[0,5] (x >= 0)) & y`. Nesting is limited to [`MAX_DEPTH`]
-//! levels, so no input can exhaust the stack.
+//! levels of operators and [`MAX_PARENS`] levels of parentheses, and the parser grows its stack when it runs low (`stacker`), so no input can
+//! exhaust the stack of the calling thread.
 
 mod error;
 mod lexer;
@@ -26,9 +27,15 @@ use crate::ast::{Atom, Cmp, Expr, Formula, FormulaKind, Interval, Predicate, Ter
 use crate::span::Span;
 use lexer::{Tok, Token};
 
-/// The deepest nesting the parser accepts (parentheses, prefix operators, chains of `->` or
-/// `U`); deeper input is a [`ParseErrorKind::TooDeep`] error, never a stack overflow.
+/// The deepest nesting of operators the parser accepts (operands of `!`, `G`, `F`, `abs`, and
+/// chains of `->` or `U`); deeper input is a [`ParseErrorKind::TooDeep`] error, never a stack
+/// overflow.
 pub const MAX_DEPTH: usize = 128;
+
+/// The deepest nesting of parentheses the parser accepts. It is twice [`MAX_DEPTH`], so the
+/// printed form of any formula the parser accepts (which adds at most one level of
+/// parentheses per operator) parses again.
+pub const MAX_PARENS: usize = 2 * MAX_DEPTH;
 
 /// Parses formula text.
 ///
@@ -45,10 +52,13 @@ pub fn parse(src: &str) -> Result<Formula, ParseError> {
     if tokens.len() == 1 {
         return Err(ParseError::new(ParseErrorKind::Empty, Span::new(0, src.len())));
     }
-    let mut parser = Parser { src, tokens, pos: 0, depth: 0 };
+    let mut parser = Parser { src, tokens, pos: 0, depth: 0, parens: 0 };
     let item = parser.parse_bp(0)?;
     let formula = parser.formula(item)?;
     let next = parser.peek();
+    if next.kind == Tok::RParen {
+        return Err(ParseError::new(ParseErrorKind::UnmatchedParen, next.span));
+    }
     if next.kind != Tok::Eof {
         return Err(parser.unexpected(
             vec!["'&'", "'|'", "'->'", "'U'", "end of input"],
@@ -98,6 +108,7 @@ struct Parser<'s> {
     tokens: Vec<Token>,
     pos: usize,
     depth: usize,
+    parens: usize,
 }
 
 impl Parser<'_> {
@@ -154,13 +165,35 @@ impl Parser<'_> {
     }
 
     fn parse_bp(&mut self, min_bp: u8) -> Result<Item, ParseError> {
-        self.depth += 1;
-        if self.depth > MAX_DEPTH {
-            return Err(ParseError::new(
-                ParseErrorKind::TooDeep { limit: MAX_DEPTH },
-                self.peek().span,
-            ));
+        // Debug builds spend ~10 KiB of stack per level: grow the stack on demand so that the
+        // depth limits, not the caller's thread, decide how deep a formula may be.
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.parse_bp_inner(min_bp))
+    }
+
+    /// Parses a nested operand: one level deeper in the formula tree.
+    fn nested(&mut self, min_bp: u8) -> Result<Item, ParseError> {
+        self.enter(true)?;
+        let item = self.parse_bp(min_bp);
+        self.depth -= 1;
+        item
+    }
+
+    /// Counts one more level of nesting (`tree`) or of parentheses, within the limits.
+    fn enter(&mut self, tree: bool) -> Result<(), ParseError> {
+        let (level, limit) =
+            if tree { (self.depth + 1, MAX_DEPTH) } else { (self.parens + 1, MAX_PARENS) };
+        if level > limit {
+            return Err(ParseError::new(ParseErrorKind::TooDeep { limit }, self.peek().span));
         }
+        if tree {
+            self.depth = level;
+        } else {
+            self.parens = level;
+        }
+        Ok(())
+    }
+
+    fn parse_bp_inner(&mut self, min_bp: u8) -> Result<Item, ParseError> {
         let mut lhs = self.parse_prefix(min_bp)?;
         loop {
             let op = self.peek();
@@ -180,10 +213,11 @@ impl Parser<'_> {
             self.bump();
             let interval =
                 if op.kind == Tok::Until { Some(self.interval("after 'U'")?) } else { None };
-            let rhs = self.parse_bp(rbp)?;
+            // A right-associative chain nests in the tree; a left-associative operand cannot
+            // nest deeper than the few precedence levels above it without a counted operator.
+            let rhs = if lbp == rbp { self.nested(rbp)? } else { self.parse_bp(rbp)? };
             lhs = self.infix(op, interval, lhs, rhs)?;
         }
-        self.depth -= 1;
         Ok(lhs)
     }
 
@@ -192,7 +226,7 @@ impl Parser<'_> {
         match t.kind {
             Tok::Not => {
                 self.bump();
-                let operand = self.parse_bp(CMP_BP)?;
+                let operand = self.nested(CMP_BP)?;
                 let f = self.formula(operand)?;
                 let span = t.span.to(f.span);
                 Ok(Item::Formula(Formula::new(FormulaKind::Not(Box::new(f)), span)))
@@ -201,7 +235,7 @@ impl Parser<'_> {
                 self.bump();
                 let context = if t.kind == Tok::Always { "after 'G'" } else { "after 'F'" };
                 let interval = self.interval(context)?;
-                let operand = self.parse_bp(CMP_BP)?;
+                let operand = self.nested(CMP_BP)?;
                 let f = Box::new(self.formula(operand)?);
                 let span = t.span.to(f.span);
                 let kind = if t.kind == Tok::Always {
@@ -212,14 +246,23 @@ impl Parser<'_> {
                 Ok(Item::Formula(Formula::new(kind, span)))
             }
             Tok::Minus => {
-                self.bump();
+                // A run of minus signs is read in a loop: it folds into one sign.
+                let mut negative = false;
+                while self.peek().kind == Tok::Minus {
+                    self.bump();
+                    negative = !negative;
+                }
                 let operand = self.parse_bp(NEG_BP)?;
                 let (e, span) = self.expr(operand)?;
-                Ok(Item::Expr(negate(e), t.span.to(span)))
+                let e = if negative { negate(e) } else { e };
+                Ok(Item::Expr(e, t.span.to(span)))
             }
             Tok::LParen => {
                 self.bump();
-                let inner = self.parse_bp(0)?;
+                self.enter(false)?;
+                let inner = self.parse_bp(0);
+                self.parens -= 1;
+                let inner = inner?;
                 let close = self.expect(Tok::RParen, "to close '('")?;
                 let span = t.span.to(close.span);
                 Ok(match inner {
@@ -230,7 +273,7 @@ impl Parser<'_> {
             Tok::Abs => {
                 self.bump();
                 self.expect(Tok::LParen, "after 'abs'")?;
-                let inner = self.parse_bp(0)?;
+                let inner = self.nested(0)?;
                 let (e, _) = self.expr(inner)?;
                 let close = self.expect(Tok::RParen, "to close 'abs('")?;
                 let span = t.span.to(close.span);
@@ -358,16 +401,16 @@ impl Parser<'_> {
     }
 }
 
-/// Operands of `a & b` (or `a | b`), splicing in operands of the same connective.
+/// Operands of `a & b` (or `a | b`), splicing in operands of the same connective. The left
+/// operand's list is reused, so a long chain costs O(1) per operand.
 fn flatten(a: Formula, b: Formula, conjunction: bool) -> Vec<Formula> {
-    let mut out = Vec::new();
-    for f in [a, b] {
-        match f.kind {
-            FormulaKind::And(fs) if conjunction => out.extend(fs),
-            FormulaKind::Or(fs) if !conjunction => out.extend(fs),
-            kind => out.push(Formula::new(kind, f.span)),
-        }
-    }
+    let spliced = |f: Formula| match f.kind {
+        FormulaKind::And(fs) if conjunction => fs,
+        FormulaKind::Or(fs) if !conjunction => fs,
+        kind => vec![Formula::new(kind, f.span)],
+    };
+    let mut out = spliced(a);
+    out.extend(spliced(b));
     out
 }
 

@@ -1,0 +1,216 @@
+//! The monitors against the reference semantics, and against each other.
+
+mod common;
+
+use common::{SIGNALS, columns, formula, rho, sat, trace};
+use proptest::prelude::*;
+use stl::{Error, Mode, Monitor, OnlineMonitor, Trace, parse};
+
+/// Equal values, with equal infinities equal.
+fn same(a: f64, b: f64) -> bool {
+    a == b || (a.is_nan() && b.is_nan())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    #[test]
+    fn offline_truncated_matches_the_definition(phi in formula(4, 8), tr in trace(40)) {
+        let m = Monitor::new(&phi, &SIGNALS).unwrap();
+        let got = m.robustness(&columns(&tr), Mode::Truncated).unwrap();
+        prop_assert_eq!(got.len(), tr[0].len());
+        for (t, &v) in got.iter().enumerate() {
+            let want = rho(&phi, &tr, t);
+            prop_assert!(same(v, want), "t={} got {} want {} for {}", t, v, want, phi);
+        }
+    }
+
+    #[test]
+    fn satisfaction_matches_the_boolean_definition(phi in formula(4, 8), tr in trace(40)) {
+        let m = Monitor::new(&phi, &SIGNALS).unwrap();
+        let got = m.satisfied(&columns(&tr), Mode::Truncated).unwrap();
+        let rob = m.robustness(&columns(&tr), Mode::Truncated).unwrap();
+        for (t, &s) in got.iter().enumerate() {
+            prop_assert_eq!(s, sat(&phi, &tr, t), "t={} for {}", t, phi);
+            // The sign of the robustness decides wherever it is not zero.
+            if rob[t] > 0.0 { prop_assert!(s) }
+            if rob[t] < 0.0 { prop_assert!(!s) }
+        }
+    }
+
+    #[test]
+    fn strict_is_the_defined_prefix_of_truncated(phi in formula(3, 6), tr in trace(40)) {
+        let m = Monitor::new(&phi, &SIGNALS).unwrap();
+        let cols = columns(&tr);
+        let full = m.robustness(&cols, Mode::Truncated).unwrap();
+        let n = tr[0].len() as u64;
+        match m.robustness(&cols, Mode::Strict) {
+            Ok(strict) => {
+                prop_assert_eq!(strict.len() as u64, n - m.horizon());
+                prop_assert_eq!(&strict[..], &full[..strict.len()]);
+            }
+            Err(Error::TraceTooShort { .. }) => prop_assert!(n <= m.horizon()),
+            Err(e) => prop_assert!(false, "unexpected error {e}"),
+        }
+    }
+
+    #[test]
+    fn value_at_t_equals_the_signal_at_t(phi in formula(3, 6), tr in trace(30)) {
+        let m = Monitor::new(&phi, &SIGNALS).unwrap();
+        let cols = columns(&tr);
+        let full = m.robustness(&cols, Mode::Truncated).unwrap();
+        let sats = m.satisfied(&cols, Mode::Truncated).unwrap();
+        for t in 0..tr[0].len() {
+            prop_assert_eq!(m.robustness_at(&cols, t as u64, Mode::Truncated).unwrap().to_bits(), full[t].to_bits());
+            prop_assert_eq!(m.satisfied_at(&cols, t as u64, Mode::Truncated).unwrap(), sats[t]);
+            let strict = m.robustness_at(&cols, t as u64, Mode::Strict);
+            prop_assert_eq!(strict.is_ok(), t as u64 + m.horizon() < tr[0].len() as u64);
+        }
+    }
+
+    #[test]
+    fn online_gives_the_offline_bits_on_time(phi in formula(4, 8), tr in trace(40)) {
+        let m = Monitor::new(&phi, &SIGNALS).unwrap();
+        let cols = columns(&tr);
+        let rob = m.robustness(&cols, Mode::Truncated).unwrap();
+        let sats = m.satisfied(&cols, Mode::Truncated).unwrap();
+        let mut online = OnlineMonitor::new(&phi, &SIGNALS).unwrap();
+        let mut verdicts = Vec::new();
+        for j in 0..tr[0].len() {
+            let sample: Vec<f64> = tr.iter().map(|c| c[j]).collect();
+            verdicts.extend_from_slice(online.push(&sample).unwrap());
+            // Every verdict whose window is complete has been given.
+            let due = (j as u64 + 1).saturating_sub(m.horizon());
+            prop_assert!(verdicts.len() as u64 >= due, "after sample {} only {} verdicts", j, verdicts.len());
+        }
+        verdicts.extend_from_slice(online.finish());
+        prop_assert_eq!(verdicts.len(), rob.len());
+        for (k, v) in verdicts.iter().enumerate() {
+            prop_assert_eq!(v.t, k as u64);
+            prop_assert_eq!(v.robustness.to_bits(), rob[k].to_bits(), "t={} for {}", k, phi);
+            prop_assert_eq!(v.satisfied, sats[k]);
+        }
+    }
+}
+
+#[test]
+fn zero_robustness_is_decided_by_the_comparison() {
+    let tr = Trace::new().with("x", vec![0.0, 1.0]).unwrap();
+    let at0 = |text: &str| {
+        let f = parse(text).unwrap();
+        (
+            f.robustness_at(&tr, 0, Mode::Truncated).unwrap(),
+            f.satisfied_at(&tr, 0, Mode::Truncated).unwrap(),
+        )
+    };
+    assert_eq!(at0("x >= 0"), (0.0, true));
+    assert_eq!(at0("x > 0"), (0.0, false));
+    assert_eq!(at0("x <= 0"), (0.0, true));
+    assert_eq!(at0("x < 0"), (0.0, false));
+    assert!(at0("!(x > 0)").1);
+    assert!(!at0("!(x >= 0)").1);
+    assert_eq!(at0("G[0,1] (x >= 0)"), (0.0, true));
+    assert_eq!(at0("F[0,1] (x > 1)"), (0.0, false));
+    assert_eq!(at0("x"), (0.0, true)); // a region holds on its boundary
+}
+
+#[test]
+fn empty_windows_follow_rtamt() {
+    let tr = Trace::new().with("x", vec![1.0, 2.0, 3.0]).unwrap();
+    let sig = |text: &str| parse(text).unwrap().robustness(&tr, Mode::Truncated).unwrap();
+    assert_eq!(sig("F[1,2] (x >= 0)"), vec![3.0, 3.0, f64::NEG_INFINITY]);
+    assert_eq!(sig("G[2,5] (x >= 0)"), vec![3.0, f64::INFINITY, f64::INFINITY]);
+    assert_eq!(sig("(x >= 0) U[2,3] (x >= 2)"), vec![1.0, f64::NEG_INFINITY, f64::NEG_INFINITY]);
+}
+
+#[test]
+fn until_requires_the_left_side_at_the_witness() {
+    // q holds at t = 1 where p fails: the paper's until is false, RTAMT's would be true.
+    let tr = Trace::new().with("p", vec![1.0, -1.0]).unwrap().with("q", vec![-1.0, 1.0]).unwrap();
+    let f = parse("(p >= 0) U[1,1] (q >= 0)").unwrap();
+    assert_eq!(f.robustness_at(&tr, 0, Mode::Strict).unwrap(), -1.0);
+    // ... and the identity with RTAMT's reading holds.
+    let rtamt_style = parse("(p >= 0) U[1,1] ((p >= 0) & (q >= 0))").unwrap();
+    assert_eq!(rtamt_style.robustness_at(&tr, 0, Mode::Strict).unwrap(), -1.0);
+}
+
+#[test]
+fn strict_mode_reports_a_short_trace() {
+    let tr = Trace::new().with("x", vec![1.0; 10]).unwrap();
+    let f = parse("G[0,10] (x >= 0)").unwrap();
+    let err = f.robustness(&tr, Mode::Strict).unwrap_err();
+    assert!(matches!(err, Error::TraceTooShort { horizon: 10, len: 10, .. }), "{err}");
+    assert!(err.to_string().contains("truncated mode"), "{err}");
+    let err = f.robustness_at(&tr, 0, Mode::Strict).unwrap_err();
+    assert!(matches!(err, Error::TraceTooShort { t: 0, needed_last: 10, .. }));
+    assert_eq!(f.robustness(&tr, Mode::Truncated).unwrap().len(), 10);
+    assert!(matches!(
+        f.robustness_at(&tr, 10, Mode::Truncated),
+        Err(Error::TimeOutOfRange { t: 10, len: 10 })
+    ));
+}
+
+#[test]
+fn unknown_signals_get_a_suggestion_and_a_caret() {
+    let src = "G[0,5] F[0,3] (chargr1 | charger2)";
+    let f = parse(src).unwrap();
+    let err = Monitor::new(&f, &["charger1", "charger2"]).unwrap_err();
+    assert_eq!(err.to_string(), "unknown signal 'chargr1' (did you mean 'charger1'?)");
+    assert_eq!(err.span().map(|s| &src[s.range()]), Some("chargr1"));
+    assert!(err.render(src).ends_with("|                ^^^^^^^"), "{}", err.render(src));
+    let err = Monitor::new(&parse("q >= 1").unwrap(), &["x", "y"]).unwrap_err();
+    assert_eq!(err.to_string(), "unknown signal 'q' (the trace has: x, y)");
+}
+
+#[test]
+fn bad_samples_are_errors_not_panics() {
+    let f = parse("x >= 0").unwrap();
+    let m = Monitor::new(&f, &["x", "y"]).unwrap();
+    let nan = [0.0, f64::NAN];
+    let err = m.robustness(&[&nan, &[0.0, 0.0]], Mode::Truncated).unwrap_err();
+    assert_eq!(err.to_string(), "signal 'x' has the non-finite value NaN at sample 1");
+    // An unread column may hold anything.
+    assert!(m.robustness(&[&[0.0, 0.0], &nan], Mode::Truncated).is_ok());
+    let err = m.robustness(&[&[0.0, 0.0], &[0.0]], Mode::Truncated).unwrap_err();
+    assert!(matches!(err, Error::LengthMismatch { len: 1, expected: 2, .. }));
+    let err = m.robustness(&[&[0.0]], Mode::Truncated).unwrap_err();
+    assert!(matches!(err, Error::SampleWidth { got: 1, expected: 2 }));
+    // Arithmetic that overflows to inf - inf is reported, not turned into NaN.
+    let f = parse("1e300 * x >= 1e300 * y").unwrap();
+    let m = Monitor::new(&f, &["x", "y"]).unwrap();
+    let err = m.robustness(&[&[1e10], &[1e10]], Mode::Truncated).unwrap_err();
+    assert!(matches!(err, Error::Overflow { t: 0, .. }), "{err}");
+}
+
+#[test]
+fn online_monitor_refuses_bad_samples_and_late_pushes() {
+    let f = parse("F[0,2] (x >= 1)").unwrap();
+    let mut m = OnlineMonitor::new(&f, &["x"]).unwrap();
+    assert!(matches!(m.push(&[1.0, 2.0]), Err(Error::SampleWidth { got: 2, expected: 1 })));
+    assert!(matches!(m.push(&[f64::INFINITY]), Err(Error::NonFiniteSample { index: 0, .. })));
+    assert_eq!(m.samples(), 0);
+    assert!(m.push(&[0.0]).unwrap().is_empty());
+    let rest = m.finish().to_vec();
+    assert_eq!(rest.len(), 1);
+    assert_eq!(rest[0].robustness, -1.0);
+    assert!(m.finish().is_empty());
+    assert!(matches!(m.push(&[0.0]), Err(Error::Finished)));
+}
+
+#[test]
+fn online_memory_stays_bounded_on_a_long_trace() {
+    // A long trace through a formula with every operator: the monitor keeps up (one verdict
+    // per sample once the horizon is reached) and its queues do not grow with the trace.
+    let f = parse("G[0,20] F[0,10] ((x >= 0) U[2,7] (y >= 0)) & !(x > 3) -> (x <= y)").unwrap();
+    let mut m = OnlineMonitor::new(&f, &["x", "y"]).unwrap();
+    let mut count = 0u64;
+    for j in 0..200_000u64 {
+        let x = ((j * 7919) % 13) as f64 - 6.0;
+        let y = ((j * 104_729) % 11) as f64 - 5.0;
+        count += m.push(&[x, y]).unwrap().len() as u64;
+        assert!(count + f.horizon() > j);
+    }
+    let debug = format!("{m:?}");
+    // Debug output lists every buffered value; bounded state keeps it small.
+    assert!(debug.len() < 20_000, "state grew to {} bytes of debug output", debug.len());
+}
