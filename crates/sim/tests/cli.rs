@@ -1,0 +1,156 @@
+//! The `shieldsim` binary run as a process: outputs, exit codes and messages.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn shieldsim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shieldsim")).args(args).output().expect("runs shieldsim")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn fixture() -> String {
+    repo().join("tests/fixtures/rng20240601.csv").display().to_string()
+}
+
+fn temp_csv(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("shieldsim-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+const A: &str = "G[0,210] F[0,90] (x <= 1 | y >= 2)";
+const B: &str =
+    "F[0,60] G[0,10] (x >= 0) & F[150,180] G[0,10] (y >= 0) & G[0,190] F[0,110] (x - y <= 0.5)";
+const C: &str = "(x >= 0) U[0,50] (y >= 0)";
+
+#[test]
+fn robustness_at_zero_matches_the_reference_values() {
+    for (formula, want) in
+        [(A, 2.9109162750011652), (B, -0.7744169085039386), (C, 0.4693207943802901)]
+    {
+        let o = shieldsim(&["robustness", formula, "--trace", &fixture(), "--at", "0"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let got: f64 = stdout(&o).trim().parse().unwrap();
+        assert!((got - want).abs() <= 1e-12, "{formula}: {got} vs {want}");
+    }
+}
+
+#[test]
+fn one_value_per_defined_time() {
+    let strict = shieldsim(&["robustness", A, "--trace", &fixture()]);
+    assert!(strict.status.success());
+    assert_eq!(stdout(&strict).lines().count(), 1000 - 300);
+    let truncated = shieldsim(&["robustness", A, "--trace", &fixture(), "--truncate"]);
+    let lines: Vec<String> = stdout(&truncated).lines().map(str::to_owned).collect();
+    assert_eq!(lines.len(), 1000);
+    assert_eq!(lines[..700], stdout(&strict).lines().map(str::to_owned).collect::<Vec<_>>()[..]);
+    // Near the end the G window is cut: values stay finite here, and print round-trip.
+    for l in &lines {
+        let v: f64 = l.parse().unwrap();
+        assert_eq!(&v.to_string(), l);
+    }
+    let f = shieldsim(&["robustness", "F[5,9] (x >= 0)", "--trace", &fixture(), "--truncate"]);
+    assert_eq!(stdout(&f).lines().last(), Some("-inf"));
+}
+
+#[test]
+fn check_prints_the_normalised_formula_and_horizon() {
+    let o = shieldsim(&["check", "always[0,210] eventually[0,90] (charger1 or charger2)"]);
+    assert!(o.status.success());
+    assert_eq!(
+        stdout(&o),
+        "formula: G[0,210] F[0,90] (charger1 | charger2)\nhorizon: 300\nsignals: charger1, charger2\n"
+    );
+}
+
+/// Exit code 2, a message containing every `needle`, and no panic.
+fn fails_with(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "missing {n:?} in:\n{err}");
+    }
+}
+
+#[test]
+fn bad_formulas_exit_2_with_a_caret() {
+    fails_with(
+        &shieldsim(&["check", "G[0,10 x >= 0"]),
+        &["expected ']' after interval bound", "1 | G[0,10 x >= 0", "^"],
+    );
+    fails_with(
+        &shieldsim(&["check", "G[9,3] x"]),
+        &["interval [9,3]: upper bound below lower bound"],
+    );
+    fails_with(&shieldsim(&["check", "G[0,99999999999] x"]), &["too large"]);
+    fails_with(&shieldsim(&["check", ""]), &["empty formula"]);
+    // (A single argument is limited to 128 KiB on Linux.)
+    let deep = format!("{}x >= 0{}", "(".repeat(50_000), ")".repeat(50_000));
+    fails_with(&shieldsim(&["check", &deep]), &["nested too deeply"]);
+    fails_with(
+        &shieldsim(&[
+            "robustness",
+            "F[0,5] (chargr1 >= 0)",
+            "--trace",
+            temp_csv("c.csv", "charger1\n1\n").to_str().unwrap(),
+        ]),
+        &["unknown signal 'chargr1' (did you mean 'charger1'?)", "^^^^^^^"],
+    );
+}
+
+#[test]
+fn bad_traces_exit_2_naming_file_line_and_column() {
+    let bad = temp_csv("bad.csv", "t,x,y\n0,1,2\n1,3,abc\n");
+    fails_with(
+        &shieldsim(&["robustness", C, "--trace", bad.to_str().unwrap()]),
+        &["bad.csv:3:3", "'abc' is not a number", "column 'y'"],
+    );
+    let nan = temp_csv("nan.csv", "x,y\n1,2\nNaN,3\n");
+    fails_with(
+        &shieldsim(&["robustness", C, "--trace", nan.to_str().unwrap()]),
+        &["nan.csv:3:1", "not a finite number"],
+    );
+    let ragged = temp_csv("ragged.csv", "x,y\n1,2\n3\n");
+    fails_with(
+        &shieldsim(&["robustness", C, "--trace", ragged.to_str().unwrap()]),
+        &["ragged.csv:3", "1 fields, but the header has 2"],
+    );
+    let empty = temp_csv("empty.csv", "");
+    fails_with(
+        &shieldsim(&["robustness", C, "--trace", empty.to_str().unwrap()]),
+        &["empty.csv:1", "no header"],
+    );
+    let dup = temp_csv("dup.csv", "x,x\n1,2\n");
+    fails_with(
+        &shieldsim(&["robustness", C, "--trace", dup.to_str().unwrap()]),
+        &["dup.csv:1", "'x' appears twice"],
+    );
+    fails_with(
+        &shieldsim(&["robustness", C, "--trace", "/nonexistent/trace.csv"]),
+        &["/nonexistent/trace.csv"],
+    );
+    let short = temp_csv("short.csv", "x,y\n1,2\n");
+    fails_with(
+        &shieldsim(&["robustness", C, "--trace", short.to_str().unwrap()]),
+        &["trace too short", "truncated"],
+    );
+    fails_with(
+        &shieldsim(&["robustness", C, "--trace", &fixture(), "--at", "5000", "--truncate"]),
+        &["outside the trace"],
+    );
+    fails_with(&shieldsim(&["robustness", C, "--trace", &fixture(), "--at", "-1"]), &["'-1'"]);
+}

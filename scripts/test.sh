@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Sets up and runs every test of the project on a fresh machine (Rust toolchain and Python 3
+# are the only prerequisites):
+#   1. formatting, clippy (warnings are errors) and rustdoc (warnings are errors);
+#   2. the Rust test suites of every crate (unit, integration, CLI and doc tests);
+#   3. the Python tests, in a virtual environment of their own (.venv), against the built
+#      `shieldsim` binary and the reference tools they compare with (RTAMT).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "cargo fmt --check"
+cargo fmt --all -- --check
+
+step "cargo clippy (all targets, warnings are errors)"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
+step "cargo doc (warnings are errors)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+
+step "cargo test"
+cargo test --locked
+
+step "Python environment (.venv)"
+python3 -m venv .venv
+.venv/bin/python -m pip install --quiet --upgrade pip
+.venv/bin/python -m pip install --quiet -r tests/python/requirements.txt
+
+step "pytest"
+cargo build --locked -p sim --bin shieldsim
+SHIELDSIM="$PWD/target/debug/shieldsim" .venv/bin/python -m pytest tests/python -q
