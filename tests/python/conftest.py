@@ -1,0 +1,41 @@
+"""Shared fixtures for the Python-side tests: where the `shieldsim` CLI is."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def find_shieldsim() -> Path | None:
+    """`$SHIELDSIM`, else `<repo>/target/debug/shieldsim`, else `<repo>/target/release/shieldsim`."""
+    env = os.environ.get("SHIELDSIM")
+    if env:
+        p = Path(env)
+        return p if p.is_file() and os.access(p, os.X_OK) else None
+    for profile in ("debug", "release"):
+        p = REPO / "target" / profile / "shieldsim"
+        if p.is_file() and os.access(p, os.X_OK):
+            return p
+    return None
+
+
+@pytest.fixture(scope="session")
+def shieldsim() -> Path:
+    p = find_shieldsim()
+    if p is None:
+        env = os.environ.get("SHIELDSIM")
+        where = (
+            f"SHIELDSIM={env!r} is not an executable file"
+            if env
+            else f"neither {REPO}/target/debug/shieldsim nor {REPO}/target/release/shieldsim exists"
+        )
+        pytest.fail(
+            f"shieldsim binary not found: {where}. Build it with `cargo build -p sim` "
+            "or point SHIELDSIM at it.",
+            pytrace=False,
+        )
+    return p
