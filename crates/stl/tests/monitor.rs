@@ -61,7 +61,8 @@ proptest! {
         let full = m.robustness(&cols, Mode::Truncated).unwrap();
         let sats = m.satisfied(&cols, Mode::Truncated).unwrap();
         for t in 0..tr[0].len() {
-            prop_assert_eq!(m.robustness_at(&cols, t as u64, Mode::Truncated).unwrap().to_bits(), full[t].to_bits());
+            // Values, not bits: the two evaluations may break ties between 0 and -0 differently.
+            prop_assert_eq!(m.robustness_at(&cols, t as u64, Mode::Truncated).unwrap(), full[t]);
             prop_assert_eq!(m.satisfied_at(&cols, t as u64, Mode::Truncated).unwrap(), sats[t]);
             let strict = m.robustness_at(&cols, t as u64, Mode::Strict);
             prop_assert_eq!(strict.is_ok(), t as u64 + m.horizon() < tr[0].len() as u64);
@@ -69,7 +70,7 @@ proptest! {
     }
 
     #[test]
-    fn online_gives_the_offline_bits_on_time(phi in formula(4, 8), tr in trace(40)) {
+    fn online_gives_the_offline_values_on_time(phi in formula(4, 8), tr in trace(40)) {
         let m = Monitor::new(&phi, &SIGNALS).unwrap();
         let cols = columns(&tr);
         let rob = m.robustness(&cols, Mode::Truncated).unwrap();
@@ -87,7 +88,8 @@ proptest! {
         prop_assert_eq!(verdicts.len(), rob.len());
         for (k, v) in verdicts.iter().enumerate() {
             prop_assert_eq!(v.t, k as u64);
-            prop_assert_eq!(v.robustness.to_bits(), rob[k].to_bits(), "t={} for {}", k, phi);
+            // Values, not bits: the deque and block algorithms may pick 0 or -0 on ties.
+            prop_assert!(same(v.robustness, rob[k]), "t={} online {} offline {} for {}", k, v.robustness, rob[k], phi);
             prop_assert_eq!(v.satisfied, sats[k]);
         }
     }
@@ -213,4 +215,45 @@ fn online_memory_stays_bounded_on_a_long_trace() {
     let debug = format!("{m:?}");
     // Debug output lists every buffered value; bounded state keeps it small.
     assert!(debug.len() < 20_000, "state grew to {} bytes of debug output", debug.len());
+}
+
+#[test]
+fn online_window_that_starts_past_the_end_is_empty() {
+    // Regression: a window whose start lies past the last sample evicted only one stale
+    // sample and reported it instead of the empty window's -inf.
+    let f = parse("F[5,5] (x > 0)").unwrap();
+    let mut m = OnlineMonitor::new(&f, &["x"]).unwrap();
+    assert!(m.push(&[-1.0]).unwrap().is_empty());
+    assert!(m.push(&[-2.0]).unwrap().is_empty());
+    let v: Vec<f64> = m.finish().iter().map(|v| v.robustness).collect();
+    assert_eq!(v, vec![f64::NEG_INFINITY, f64::NEG_INFINITY]);
+    let mut m = OnlineMonitor::new(&parse("G[3,6] (x > 0)").unwrap(), &["x"]).unwrap();
+    for x in [1.0, 2.0, 3.0, 4.0, 5.0] {
+        m.push(&[x]).unwrap();
+    }
+    let v: Vec<f64> = m.finish().iter().map(|v| v.robustness).collect();
+    assert_eq!(v, vec![4.0, 5.0, f64::INFINITY, f64::INFINITY, f64::INFINITY]);
+}
+
+#[test]
+fn a_monitor_reused_on_traces_of_other_lengths_gives_fresh_results() {
+    // The offline monitor keeps work buffers between calls; they must never leak values.
+    let f = parse("G[0,3] F[1,4] (x >= 0) U[0,2] (y <= x)").unwrap();
+    let m = Monitor::new(&f, &["x", "y"]).unwrap();
+    let trace = |n: usize, k: u64| -> Vec<Vec<f64>> {
+        (0..2)
+            .map(|c| (0..n).map(|i| (((i as u64 * 31 + c * 7 + k) % 9) as f64) - 4.0).collect())
+            .collect()
+    };
+    for (n, k) in [(50, 1), (7, 2), (300, 3), (1, 4), (50, 1)] {
+        let tr = trace(n, k);
+        let reused = m.robustness(&columns(&tr), Mode::Truncated).unwrap();
+        let fresh = Monitor::new(&f, &["x", "y"])
+            .unwrap()
+            .robustness(&columns(&tr), Mode::Truncated)
+            .unwrap();
+        assert_eq!(reused, fresh, "n = {n}");
+        let clone = m.clone().satisfied(&columns(&tr), Mode::Truncated).unwrap();
+        assert_eq!(clone, m.satisfied(&columns(&tr), Mode::Truncated).unwrap());
+    }
 }

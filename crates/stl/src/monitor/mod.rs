@@ -1,5 +1,6 @@
 //! Monitors: offline robustness and satisfaction over whole traces, and the online monitor.
 
+mod blocks;
 mod offline;
 mod online;
 mod plan;
@@ -12,7 +13,9 @@ pub use online::{OnlineMonitor, Verdict};
 use crate::ast::Formula;
 use crate::error::{Error, Result};
 use crate::trace::Trace;
+use offline::Pools;
 use plan::{Binder, Node};
+use std::sync::Mutex;
 use value::Value;
 
 /// What happens at the end of a trace, where a window of the formula reaches past the last
@@ -45,12 +48,26 @@ pub enum Mode {
 /// let err = Monitor::new(&stl::parse("F[0,1] chargr1").unwrap(), &["charger1"]).unwrap_err();
 /// assert_eq!(err.to_string(), "unknown signal 'chargr1' (did you mean 'charger1'?)");
 /// ```
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Monitor {
     root: Node,
     horizon: u64,
     names: Vec<String>,
     used: Vec<usize>,
+    /// Work buffers reused across evaluations (a few trace-length buffers at most).
+    pools: Mutex<Pools>,
+}
+
+impl Clone for Monitor {
+    fn clone(&self) -> Self {
+        Monitor {
+            root: self.root.clone(),
+            horizon: self.horizon,
+            names: self.names.clone(),
+            used: self.used.clone(),
+            pools: Mutex::default(),
+        }
+    }
 }
 
 impl Monitor {
@@ -70,6 +87,7 @@ impl Monitor {
             horizon: formula.horizon(),
             names: names.iter().map(|n| n.as_ref().to_owned()).collect(),
             used,
+            pools: Mutex::default(),
         })
     }
 
@@ -129,7 +147,11 @@ impl Monitor {
     fn signal<V: Value>(&self, columns: &[&[f64]], mode: Mode) -> Result<Vec<V>> {
         let n = self.check(columns)?;
         let keep = self.defined(n, mode)?;
-        let mut out = offline::eval::<V>(&self.root, columns, n)?;
+        // Take the buffers out of the lock for the evaluation, so concurrent calls never wait.
+        let mut pools = std::mem::take(&mut *self.pools.lock().unwrap_or_else(|e| e.into_inner()));
+        let out = offline::eval::<V>(&self.root, columns, n, &mut pools);
+        self.pools.lock().unwrap_or_else(|e| e.into_inner()).merge(pools);
+        let mut out = out?;
         out.truncate(keep);
         Ok(out)
     }
@@ -151,7 +173,7 @@ impl Monitor {
         // Only samples t..=t+horizon can matter: evaluate on that slice alone.
         let (from, to) = (t as usize, (last.min(n as u64 - 1) + 1) as usize);
         let window: Vec<&[f64]> = columns.iter().map(|c| &c[from..to]).collect();
-        let out = offline::eval::<V>(&self.root, &window, to - from)?;
+        let out = offline::eval::<V>(&self.root, &window, to - from, &mut Pools::default())?;
         Ok(out[0])
     }
 

@@ -1,61 +1,189 @@
-//! Offline evaluation: one whole-array pass per node, truncated semantics.
+//! Offline evaluation: one whole-array pass per node, in place, truncated semantics.
+//!
+//! Every node writes its result over the buffer of its first operand; work buffers come from
+//! a pool that the buffers freed by `&`, `|` and `U` return to. Windows and until use the
+//! block decompositions of `blocks.rs`.
 
-use super::plan::Node;
-use super::until::until;
+use super::blocks;
+use super::plan::{Lin, LinAtom, Node};
+
+/// An empty column, for constant sides of a predicate.
+const ZEROS: [f64; 0] = [];
 use super::value::{Max, Min, Value, vmax, vmin};
-use super::window::window;
 use crate::error::{Error, Result};
 
-/// The value of `node` at every sample `0..n` of `columns` (windows cut at `n - 1`).
-pub(crate) fn eval<V: Value>(node: &Node, columns: &[&[f64]], n: usize) -> Result<Vec<V>> {
-    Ok(match node {
-        Node::Const(b) => vec![V::constant(*b); n],
-        Node::Pred { lhs, cmp, rhs, span } => {
-            let mut l = vec![0.0; n];
-            lhs.fill(columns, &mut l);
-            let out: Vec<V> = if rhs.is_constant() {
-                let r = rhs.constant;
-                l.iter().map(|&a| V::compare(a, *cmp, r)).collect()
-            } else {
-                let mut r = vec![0.0; n];
-                rhs.fill(columns, &mut r);
-                l.iter().zip(&r).map(|(&a, &b)| V::compare(a, *cmp, b)).collect()
-            };
-            if let Some(t) = out.iter().position(|v| v.is_invalid()) {
-                return Err(Error::Overflow { span: *span, t: t as u64 });
-            }
-            out
-        }
-        Node::Not(a) => {
-            let mut v = eval::<V>(a, columns, n)?;
-            v.iter_mut().for_each(|x| *x = x.negate());
-            v
-        }
-        Node::And(cs) => fold(cs, columns, n, vmin, true)?,
-        Node::Or(cs) => fold(cs, columns, n, vmax, false)?,
-        Node::Always { lo, hi, child } => window::<V, Min>(&eval(child, columns, n)?, *lo, *hi),
-        Node::Eventually { lo, hi, child } => window::<V, Max>(&eval(child, columns, n)?, *lo, *hi),
-        Node::Until { lo, hi, lhs, rhs } => {
-            until(&eval(lhs, columns, n)?, &eval(rhs, columns, n)?, *lo, *hi)
-        }
-    })
+/// Work buffers kept between evaluations: a first touch of fresh memory costs more than the
+/// passes that use it (page faults), so a [`Monitor`](super::Monitor) keeps its buffers.
+#[derive(Debug, Default)]
+pub(crate) struct Pools {
+    pub(crate) f64s: Vec<Vec<f64>>,
+    pub(crate) bools: Vec<Vec<bool>>,
 }
 
-fn fold<V: Value>(
-    children: &[Node],
+impl Pools {
+    /// Adds the buffers of `other`, keeping at most a few of each kind.
+    pub(crate) fn merge(&mut self, other: Pools) {
+        const KEEP: usize = 8;
+        self.f64s.extend(other.f64s);
+        self.f64s.truncate(KEEP);
+        self.bools.extend(other.bools);
+        self.bools.truncate(KEEP);
+    }
+}
+
+/// The value of `root` at every sample `0..n` of `columns` (windows cut at `n - 1`).
+pub(crate) fn eval<V: Value>(
+    root: &Node,
     columns: &[&[f64]],
     n: usize,
-    op: fn(V, V) -> V,
-    identity: bool,
+    pools: &mut Pools,
 ) -> Result<Vec<V>> {
-    let mut iter = children.iter();
-    let Some(first) = iter.next() else { return Ok(vec![V::constant(identity); n]) };
-    let mut acc = eval::<V>(first, columns, n)?;
-    for c in iter {
-        let v = eval::<V>(c, columns, n)?;
-        for (a, b) in acc.iter_mut().zip(v) {
-            *a = op(*a, b);
-        }
+    let mut ev = Evaluator { columns, n, pools };
+    ev.eval(root)
+}
+
+struct Evaluator<'c, 'p> {
+    columns: &'c [&'c [f64]],
+    n: usize,
+    pools: &'p mut Pools,
+}
+
+impl Evaluator<'_, '_> {
+    fn take<V: Value>(&mut self) -> Vec<V> {
+        V::pool(self.pools).pop().unwrap_or_default()
     }
-    Ok(acc)
+
+    fn give<V: Value>(&mut self, buffer: Vec<V>) {
+        V::pool(self.pools).push(buffer);
+    }
+
+    /// A buffer of `n` values (contents unspecified).
+    fn buffer<V: Value>(&mut self) -> Vec<V> {
+        let mut b = self.take::<V>();
+        b.resize(self.n, V::BOTTOM);
+        b
+    }
+
+    /// `constant + sum(c * column)` at every sample, in vector passes (the order of `Lin::at`).
+    fn linear(&mut self, e: &Lin) -> Vec<f64> {
+        let mut out = self.take::<f64>();
+        out.clear();
+        out.resize(self.n, e.constant);
+        for (c, atom) in &e.terms {
+            let c = *c;
+            match atom {
+                LinAtom::Column(k) => {
+                    let xs = &self.columns[*k][..self.n];
+                    out.iter_mut().zip(xs).for_each(|(o, &x)| *o += c * x);
+                }
+                LinAtom::Abs(inner) => {
+                    let xs = self.linear(inner);
+                    out.iter_mut().zip(&xs).for_each(|(o, &x)| *o += c * x.abs());
+                    self.give(xs);
+                }
+            }
+        }
+        out
+    }
+
+    fn eval<V: Value>(&mut self, node: &Node) -> Result<Vec<V>> {
+        Ok(match node {
+            Node::Const(b) => {
+                let mut out = self.buffer::<V>();
+                out.fill(V::constant(*b));
+                out
+            }
+            Node::Pred { lhs, cmp, rhs, span } => {
+                // Fused passes, with the per-sample arithmetic of the online monitor.
+                let mut out = self.take::<V>();
+                out.clear();
+                let (columns, n, cmp) = (self.columns, self.n, *cmp);
+                let affine = |e: &Lin| {
+                    e.affine().map(|(c0, term)| match term {
+                        Some((c1, k)) => (c0, c1, &columns[k][..n]),
+                        None => (c0, 0.0, &ZEROS[..0]),
+                    })
+                };
+                // Each branch computes `c0 + c1 * x` per side, as `Lin::at` does.
+                match (affine(lhs), affine(rhs)) {
+                    (Some((a0, a1, xs)), Some((b0, _, []))) if !xs.is_empty() => {
+                        out.extend(xs.iter().map(|&x| V::compare(a0 + a1 * x, cmp, b0)))
+                    }
+                    (Some((a0, a1, xs)), Some((b0, b1, ys)))
+                        if !xs.is_empty() && !ys.is_empty() =>
+                    {
+                        out.extend(
+                            xs.iter()
+                                .zip(ys)
+                                .map(|(&x, &y)| V::compare(a0 + a1 * x, cmp, b0 + b1 * y)),
+                        )
+                    }
+                    _ => {
+                        let (l, r) = (self.linear(lhs), self.linear(rhs));
+                        out.extend(l.iter().zip(&r).map(|(&a, &b)| V::compare(a, cmp, b)));
+                        self.give(l);
+                        self.give(r);
+                    }
+                }
+                let invalid = out.iter().any(|v| v.is_invalid());
+                if invalid {
+                    let t = out.iter().position(|v| v.is_invalid()).unwrap_or(0);
+                    return Err(Error::Overflow { span: *span, t: t as u64 });
+                }
+                out
+            }
+            Node::Not(a) => {
+                let mut v = self.eval::<V>(a)?;
+                v.iter_mut().for_each(|x| *x = x.negate());
+                v
+            }
+            Node::And(cs) => self.fold(cs, vmin, true)?,
+            Node::Or(cs) => self.fold(cs, vmax, false)?,
+            Node::Always { lo, hi, child } => {
+                let mut v = self.eval::<V>(child)?;
+                let mut scratch = self.take::<V>();
+                blocks::window::<V, Min>(&mut v, *lo, *hi, &mut scratch);
+                self.give(scratch);
+                v
+            }
+            Node::Eventually { lo, hi, child } => {
+                let mut v = self.eval::<V>(child)?;
+                let mut scratch = self.take::<V>();
+                blocks::window::<V, Max>(&mut v, *lo, *hi, &mut scratch);
+                self.give(scratch);
+                v
+            }
+            Node::Until { lo, hi, lhs, rhs } => {
+                let mut p = self.eval::<V>(lhs)?;
+                let mut q = self.eval::<V>(rhs)?;
+                let mut s: [Vec<V>; 3] = std::array::from_fn(|_| self.take::<V>());
+                let [s0, s1, s2] = &mut s;
+                blocks::until(&mut p, &mut q, *lo, *hi, [s0, s1, s2]);
+                s.into_iter().for_each(|b| self.give(b));
+                self.give(q);
+                p
+            }
+        })
+    }
+
+    fn fold<V: Value>(
+        &mut self,
+        children: &[Node],
+        op: fn(V, V) -> V,
+        identity: bool,
+    ) -> Result<Vec<V>> {
+        let mut iter = children.iter();
+        let Some(first) = iter.next() else {
+            let mut out = self.buffer::<V>();
+            out.fill(V::constant(identity));
+            return Ok(out);
+        };
+        let mut acc = self.eval::<V>(first)?;
+        for c in iter {
+            let v = self.eval::<V>(c)?;
+            acc.iter_mut().zip(&v).for_each(|(a, &b)| *a = op(*a, b));
+            self.give(v);
+        }
+        Ok(acc)
+    }
 }

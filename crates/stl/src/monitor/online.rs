@@ -10,7 +10,7 @@ use std::collections::VecDeque;
 
 use super::plan::{Binder, Node};
 use super::until::Until;
-use super::value::{Max, Min, Value, vmax, vmin};
+use super::value::{Direction, Max, Min, Value, vmax, vmin};
 use super::window::SlidingWindow;
 use crate::ast::Formula;
 use crate::error::{Error, Result};
@@ -121,20 +121,10 @@ impl<V: Value> Stream<V> {
                 }
             }
             Stream::Always { window, child, scratch } => {
-                scratch.clear();
-                child.step(sample, t, scratch)?;
-                scratch.iter().for_each(|&v| window.push(v, out));
-                if sample.is_none() {
-                    window.finish(out);
-                }
+                slide(window, child, scratch, sample, t, out)?;
             }
             Stream::Eventually { window, child, scratch } => {
-                scratch.clear();
-                child.step(sample, t, scratch)?;
-                scratch.iter().for_each(|&v| window.push(v, out));
-                if sample.is_none() {
-                    window.finish(out);
-                }
+                slide(window, child, scratch, sample, t, out)?;
             }
             Stream::Until { until, lhs, rhs, queues } => {
                 let Pair { p, q, scratch } = &mut **queues;
@@ -155,6 +145,24 @@ impl<V: Value> Stream<V> {
         }
         Ok(())
     }
+}
+
+/// Feeds a window node: the child's new outputs go through the window.
+fn slide<V: Value, D: Direction>(
+    window: &mut SlidingWindow<V, D>,
+    child: &mut Stream<V>,
+    scratch: &mut Vec<V>,
+    sample: Option<&[f64]>,
+    t: u64,
+    out: &mut Vec<V>,
+) -> Result<()> {
+    scratch.clear();
+    child.step(sample, t, scratch)?;
+    out.extend(scratch.iter().filter_map(|&v| window.push(v)));
+    if sample.is_none() {
+        out.extend(std::iter::from_fn(|| window.finish()));
+    }
+    Ok(())
 }
 
 /// Monitors a formula one sample at a time.

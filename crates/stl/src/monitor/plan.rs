@@ -34,29 +34,14 @@ impl Lin {
         v
     }
 
-    /// Writes the value at every sample into `out` (`out.len()` samples).
-    pub(crate) fn fill(&self, columns: &[&[f64]], out: &mut [f64]) {
-        out.fill(self.constant);
-        let mut scratch = Vec::new();
-        for (c, atom) in &self.terms {
-            let xs: &[f64] = match atom {
-                LinAtom::Column(k) => &columns[*k][..out.len()],
-                LinAtom::Abs(inner) => {
-                    scratch.resize(out.len(), 0.0);
-                    inner.fill(columns, &mut scratch);
-                    scratch.iter_mut().for_each(|x| *x = x.abs());
-                    &scratch
-                }
-            };
-            let c = *c;
-            for (o, &x) in out.iter_mut().zip(xs) {
-                *o += c * x;
-            }
+    /// `(c0, Some((c1, k)))` for `c0 + c1 * column k`, `(c0, None)` for a constant, `None`
+    /// for anything else.
+    pub(crate) fn affine(&self) -> Option<(f64, Option<(f64, usize)>)> {
+        match self.terms.as_slice() {
+            [] => Some((self.constant, None)),
+            [(c, LinAtom::Column(k))] => Some((self.constant, Some((*c, *k)))),
+            _ => None,
         }
-    }
-
-    pub(crate) fn is_constant(&self) -> bool {
-        self.terms.is_empty()
     }
 }
 

@@ -17,7 +17,7 @@
 use std::collections::VecDeque;
 
 use super::value::{Max, Min, Value, vmax, vmin};
-use super::window::{MonoDeque, SlidingWindow, window};
+use super::window::{MonoDeque, SlidingWindow};
 
 /// `V(s) = p U[0,w] q` as a stream transformer. Each output is emitted as soon as it is
 /// settled, at the latest when the input for `s + w` arrives.
@@ -35,9 +35,9 @@ impl<V: Value> UntilWindow<V> {
         UntilWindow { w, next: 0, front: 0, min_p: MonoDeque::new(), max_q: MonoDeque::new() }
     }
 
-    /// Takes `p(T)` and `q(T)` for the next time `T`; appends the outputs they settle.
+    /// Takes `p(T)` and `q(T)` for the next time `T`; emits the outputs they settle, in order.
     #[inline]
-    pub(crate) fn push(&mut self, p: V, q: V, out: &mut Vec<V>) {
+    pub(crate) fn push(&mut self, p: V, q: V, emit: &mut impl FnMut(V)) {
         let t = self.next;
         self.next += 1;
         self.min_p.push(t, p);
@@ -50,23 +50,23 @@ impl<V: Value> UntilWindow<V> {
             if p_min > best {
                 break;
             }
-            out.push(best);
+            emit(best);
             self.front += 1;
         }
         self.max_q.push(t, q);
         // The oldest open start reaches the end of its window: its value is Q.
         if self.front <= t && self.front + self.w == t {
             self.max_q.evict_below(self.front);
-            out.push(self.max_q.front().unwrap_or(V::BOTTOM));
+            emit(self.max_q.front().unwrap_or(V::BOTTOM));
             self.front += 1;
         }
     }
 
     /// The input has ended: emits the open starts over their truncated windows.
-    pub(crate) fn finish(&mut self, out: &mut Vec<V>) {
+    pub(crate) fn finish(&mut self, emit: &mut impl FnMut(V)) {
         while self.front < self.next {
             self.max_q.evict_below(self.front);
-            out.push(self.max_q.front().unwrap_or(V::BOTTOM));
+            emit(self.max_q.front().unwrap_or(V::BOTTOM));
             self.front += 1;
         }
     }
@@ -83,7 +83,6 @@ pub(crate) struct Until<V> {
     /// Outputs of `V` waiting for their `G[0,a] p`; the first `a` are never needed.
     reached: VecDeque<V>,
     skipped: u64,
-    scratch: Vec<V>,
 }
 
 impl<V: Value> Until<V> {
@@ -95,63 +94,42 @@ impl<V: Value> Until<V> {
             held: VecDeque::new(),
             reached: VecDeque::new(),
             skipped: 0,
-            scratch: Vec::new(),
+        }
+    }
+
+    fn take(reached: &mut VecDeque<V>, skipped: &mut u64, a: u64, v: V) {
+        if *skipped < a {
+            *skipped += 1;
+        } else {
+            reached.push_back(v);
         }
     }
 
     #[inline]
     pub(crate) fn push(&mut self, p: V, q: V, out: &mut Vec<V>) {
-        self.scratch.clear();
-        self.hold.push(p, &mut self.scratch);
-        self.held.extend(self.scratch.drain(..));
-        self.reach.push(p, q, &mut self.scratch);
-        self.take_reached();
+        self.held.extend(self.hold.push(p));
+        let (reached, skipped, a) = (&mut self.reached, &mut self.skipped, self.a);
+        self.reach.push(p, q, &mut |v| Self::take(reached, skipped, a, v));
         self.pair(out);
-    }
-
-    fn take_reached(&mut self) {
-        for v in self.scratch.drain(..) {
-            if self.skipped < self.a {
-                self.skipped += 1;
-            } else {
-                self.reached.push_back(v);
-            }
-        }
     }
 
     #[inline]
     fn pair(&mut self, out: &mut Vec<V>) {
-        while !self.held.is_empty() && !self.reached.is_empty() {
-            if let (Some(h), Some(r)) = (self.held.pop_front(), self.reached.pop_front()) {
-                out.push(vmin(h, r));
-            }
+        while let (Some(&h), Some(&r)) = (self.held.front(), self.reached.front()) {
+            self.held.pop_front();
+            self.reached.pop_front();
+            out.push(vmin(h, r));
         }
     }
 
     /// The input has ended: times whose window starts past the end get `BOTTOM`.
     pub(crate) fn finish(&mut self, out: &mut Vec<V>) {
-        self.scratch.clear();
-        self.hold.finish(&mut self.scratch);
-        self.held.extend(self.scratch.drain(..));
-        self.reach.finish(&mut self.scratch);
-        self.take_reached();
+        while let Some(h) = self.hold.finish() {
+            self.held.push_back(h);
+        }
+        let (reached, skipped, a) = (&mut self.reached, &mut self.skipped, self.a);
+        self.reach.finish(&mut |v| Self::take(reached, skipped, a, v));
         self.pair(out);
         out.extend(self.held.drain(..).map(|h| vmin(h, V::BOTTOM)));
     }
-}
-
-/// `p U[a,b] q` over whole signals (truncated semantics), as whole-array passes.
-pub(crate) fn until<V: Value>(p: &[V], q: &[V], a: u64, b: u64) -> Vec<V> {
-    let hold = window::<V, Min>(p, 0, a);
-    let mut reach = Vec::with_capacity(p.len());
-    let mut w = UntilWindow::new(b - a);
-    for (&pv, &qv) in p.iter().zip(q) {
-        w.push(pv, qv, &mut reach);
-    }
-    w.finish(&mut reach);
-    let a = usize::try_from(a).unwrap_or(usize::MAX);
-    hold.iter()
-        .enumerate()
-        .map(|(t, &h)| vmin(h, reach.get(t.saturating_add(a)).copied().unwrap_or(V::BOTTOM)))
-        .collect()
 }

@@ -1,6 +1,7 @@
 //! The two semantics share every algorithm: robustness over `f64` and Boolean satisfaction
 //! over `bool`, both totally ordered lattices (`false < true`).
 
+use super::offline::Pools;
 use crate::ast::Cmp;
 
 /// A value domain of the monitors.
@@ -19,6 +20,9 @@ pub(crate) trait Value: Copy + PartialOrd + std::fmt::Debug + 'static {
     }
     /// Whether the value is unusable (a NaN robustness).
     fn is_invalid(self) -> bool;
+
+    /// The offline work buffers of this type.
+    fn pool(pools: &mut Pools) -> &mut Vec<Vec<Self>>;
 }
 
 impl Value for f64 {
@@ -41,6 +45,10 @@ impl Value for f64 {
     #[inline]
     fn is_invalid(self) -> bool {
         self.is_nan()
+    }
+
+    fn pool(pools: &mut Pools) -> &mut Vec<Vec<f64>> {
+        &mut pools.f64s
     }
 }
 
@@ -67,6 +75,10 @@ impl Value for bool {
     fn is_invalid(self) -> bool {
         false
     }
+
+    fn pool(pools: &mut Pools) -> &mut Vec<Vec<bool>> {
+        &mut pools.bools
+    }
 }
 
 /// The smaller of two values (the first on ties).
@@ -87,6 +99,8 @@ pub(crate) trait Direction: 'static {
     fn dominated<V: Value>(old: V, new: V) -> bool;
     /// The extremum of an empty window.
     fn empty<V: Value>() -> V;
+    /// The better of two values.
+    fn pick<V: Value>(a: V, b: V) -> V;
 }
 
 /// Keeps the maximum (`F`, `|`).
@@ -105,6 +119,10 @@ impl Direction for Max {
     fn empty<V: Value>() -> V {
         V::BOTTOM
     }
+    #[inline]
+    fn pick<V: Value>(a: V, b: V) -> V {
+        vmax(a, b)
+    }
 }
 
 impl Direction for Min {
@@ -115,5 +133,9 @@ impl Direction for Min {
     #[inline]
     fn empty<V: Value>() -> V {
         V::TOP
+    }
+    #[inline]
+    fn pick<V: Value>(a: V, b: V) -> V {
+        vmin(a, b)
     }
 }

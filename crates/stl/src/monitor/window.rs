@@ -1,6 +1,5 @@
 //! Sliding-window extrema with a monotone deque: O(1) amortised per sample, any window.
 
-use std::collections::VecDeque;
 use std::marker::PhantomData;
 
 use super::value::{Direction, Value};
@@ -8,46 +7,81 @@ use super::value::{Direction, Value};
 /// The extremum of a sliding range of a stream, as a deque of (index, value) whose values are
 /// strictly monotone from front to back: a sample that a later, at least as good sample
 /// dominates can never be the answer again and is dropped when the later one arrives.
+///
+/// The deque lives in a power-of-two ring indexed by wrapping counters: this is the innermost
+/// loop of every monitor, and the ring keeps it to a mask and a compare per operation.
 #[derive(Debug)]
 pub(crate) struct MonoDeque<V, D> {
-    items: VecDeque<(u64, V)>,
+    indices: Vec<u64>,
+    values: Vec<V>,
+    /// Position of the front (wrapping counter; slot is `head & mask`).
+    head: usize,
+    /// One past the back.
+    tail: usize,
     _dir: PhantomData<D>,
 }
 
 impl<V: Value, D: Direction> MonoDeque<V, D> {
     pub(crate) fn new() -> Self {
-        MonoDeque { items: VecDeque::new(), _dir: PhantomData }
+        MonoDeque {
+            indices: vec![0; 16],
+            values: vec![V::BOTTOM; 16],
+            head: 0,
+            tail: 0,
+            _dir: PhantomData,
+        }
+    }
+
+    #[inline]
+    fn mask(&self) -> usize {
+        self.values.len() - 1
+    }
+
+    /// Doubles the ring, keeping the items in order.
+    #[cold]
+    fn grow(&mut self) {
+        let (cap, mask) = (self.values.len(), self.mask());
+        let mut indices = vec![0; 2 * cap];
+        let mut values = vec![V::BOTTOM; 2 * cap];
+        for (k, pos) in (self.head..self.tail).enumerate() {
+            indices[k] = self.indices[pos & mask];
+            values[k] = self.values[pos & mask];
+        }
+        self.tail -= self.head;
+        self.head = 0;
+        self.indices = indices;
+        self.values = values;
     }
 
     /// Adds sample `index` (indices must increase).
     #[inline]
     pub(crate) fn push(&mut self, index: u64, value: V) {
-        while let Some(&(_, back)) = self.items.back() {
-            if D::dominated(back, value) {
-                self.items.pop_back();
-            } else {
-                break;
-            }
+        let mask = self.mask();
+        while self.tail != self.head && D::dominated(self.values[(self.tail - 1) & mask], value) {
+            self.tail -= 1;
         }
-        self.items.push_back((index, value));
+        if self.tail - self.head == self.values.len() {
+            self.grow();
+        }
+        let slot = self.tail & self.mask();
+        self.indices[slot] = index;
+        self.values[slot] = value;
+        self.tail += 1;
     }
 
     /// Forgets every sample with an index below `index`.
     #[inline]
     pub(crate) fn evict_below(&mut self, index: u64) {
-        while let Some(&(i, _)) = self.items.front() {
-            if i < index {
-                self.items.pop_front();
-            } else {
-                break;
-            }
+        let mask = self.mask();
+        while self.tail != self.head && self.indices[self.head & mask] < index {
+            self.head += 1;
         }
     }
 
     /// The extremum of the samples still held, if any.
     #[inline]
     pub(crate) fn front(&self) -> Option<V> {
-        self.items.front().map(|&(_, v)| v)
+        (self.tail != self.head).then(|| self.values[self.head & self.mask()])
     }
 }
 
@@ -68,39 +102,24 @@ impl<V: Value, D: Direction> SlidingWindow<V, D> {
         SlidingWindow { lo, hi, deque: MonoDeque::new(), received: 0, emitted: 0 }
     }
 
-    /// Takes the next input sample; appends the output it completes, if any, to `out`.
+    /// Takes the next input sample; returns the output it completes, if any.
     #[inline]
-    pub(crate) fn push(&mut self, value: V, out: &mut Vec<V>) {
+    pub(crate) fn push(&mut self, value: V) -> Option<V> {
         let j = self.received;
         self.received += 1;
         self.deque.push(j, value);
-        if j >= self.hi {
-            self.emit(out);
-        }
+        (j >= self.hi).then(|| self.emit())
     }
 
     #[inline]
-    fn emit(&mut self, out: &mut Vec<V>) {
+    fn emit(&mut self) -> V {
         self.deque.evict_below(self.emitted + self.lo);
-        out.push(self.deque.front().unwrap_or_else(D::empty));
         self.emitted += 1;
+        self.deque.front().unwrap_or_else(D::empty)
     }
 
-    /// The input has ended: emits every remaining output over its truncated window.
-    pub(crate) fn finish(&mut self, out: &mut Vec<V>) {
-        while self.emitted < self.received {
-            self.emit(out);
-        }
+    /// The input has ended: the next remaining output over its truncated window, if any.
+    pub(crate) fn finish(&mut self) -> Option<V> {
+        (self.emitted < self.received).then(|| self.emit())
     }
-}
-
-/// The window transform over a whole signal (truncated semantics).
-pub(crate) fn window<V: Value, D: Direction>(input: &[V], lo: u64, hi: u64) -> Vec<V> {
-    let mut out = Vec::with_capacity(input.len());
-    let mut w = SlidingWindow::<V, D>::new(lo, hi);
-    for &v in input {
-        w.push(v, &mut out);
-    }
-    w.finish(&mut out);
-    out
 }
