@@ -81,7 +81,7 @@ impl ParseError {
         ParseError { kind, span, expected: Vec::new() }
     }
 
-    pub(crate) fn expected(
+    pub(crate) fn expecting(
         expected: Vec<&'static str>,
         found: String,
         context: &'static str,

@@ -136,7 +136,7 @@ impl Parser<'_> {
         } else {
             format!("'{}'", self.text(t.span))
         };
-        ParseError::expected(expected, found, context, t.span)
+        ParseError::expecting(expected, found, context, t.span)
     }
 
     fn expect(&mut self, kind: Tok, context: &'static str) -> Result<Token, ParseError> {
