@@ -20,7 +20,7 @@ struct Cli {
 enum Command {
     /// Parse a formula; print it normalised, with its horizon and signals.
     Check {
-        /// The STL formula, e.g. 'G[0,210] F[0,90] (charger1 | charger2)'.
+        /// The STL formula, e.g. `G[0,210] F[0,90] (charger1 | charger2)`.
         formula: String,
     },
     /// Robustness of a formula over a CSV trace (header: signal names; a `t` column is ignored).
