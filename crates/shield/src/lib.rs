@@ -1,4 +1,20 @@
-//! The STL shield (DESIGN §4). Built out in the shield issue; this crate only wires the
-//! dependency on [`stl`] for now.
+#![doc = include_str!("../README.md")]
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+mod error;
+pub mod exact;
+mod feasible;
+pub mod geometry;
+pub mod plan;
+pub mod qp;
+pub mod search;
+mod shield;
+mod task;
+
+pub use error::{Error, Result};
+pub use feasible::{Start, StartRegion, sample_start};
+pub use geometry::{Shape, Vec2};
+pub use plan::{Engagement, Event};
+pub use shield::{Config, EventInfo, Hit, Mode, QpSolver, Report, Shield, TargetState};
 pub use stl;
+pub use task::{Region, Task, TaskKind, compile};

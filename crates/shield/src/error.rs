@@ -1,0 +1,88 @@
+//! The crate's error type.
+
+use stl::Span;
+
+/// Everything that can go wrong when building or running a shield.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A conjunct of the specification is outside the enforceable fragment.
+    #[error("cannot enforce '{formula}': {reason}")]
+    Unsupported {
+        /// The sub-formula, printed.
+        formula: String,
+        /// Where it is in the specification text.
+        span: Span,
+        /// Why, and what would be accepted.
+        reason: String,
+    },
+    /// The specification names a region the table does not have.
+    #[error("unknown region '{name}'{}", match suggestion { Some(s) => format!(" (did you mean '{s}'?)"), None => String::new() })]
+    UnknownRegion {
+        /// The name.
+        name: String,
+        /// Where the specification names it.
+        span: Span,
+        /// The closest known name, if it looks like a typo.
+        suggestion: Option<String>,
+    },
+    /// A configuration or region parameter is out of range.
+    #[error("invalid {what}: {reason}")]
+    InvalidParameter {
+        /// Which parameter.
+        what: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// An input (state, action, target position) is NaN or infinite.
+    #[error("non-finite {what}: {value}")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// Wrong number of target states.
+    #[error("expected {expected} target states (one per region), got {got}")]
+    TargetCount {
+        /// Regions in the shield.
+        expected: usize,
+        /// Targets given.
+        got: usize,
+    },
+    /// No feasible initial state was found.
+    #[error("no feasible start found in {draws} draws: {hint}")]
+    InfeasibleStart {
+        /// Draws made.
+        draws: usize,
+        /// What to change.
+        hint: String,
+    },
+    /// The QP solver did not report a solution.
+    #[error("QP solver failed: {status}")]
+    Solver {
+        /// Clarabel's status.
+        status: String,
+    },
+    /// A method that needs a reset was called before one.
+    #[error("the shield has not been reset")]
+    NotReset,
+}
+
+impl Error {
+    /// Where in the specification text the error is, when it is about a part of it.
+    pub fn span(&self) -> Option<Span> {
+        match self {
+            Error::Unsupported { span, .. } | Error::UnknownRegion { span, .. } => Some(*span),
+            _ => None,
+        }
+    }
+}
+
+/// `Result` with this crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Checks that `value` is finite.
+pub(crate) fn finite(what: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() { Ok(value) } else { Err(Error::NonFinite { what, value }) }
+}

@@ -1,0 +1,177 @@
+//! Region shapes, signed distances and the worst-case distances of the paper (eqs. 6-7).
+
+use nalgebra::Vector2;
+
+/// A point or vector in the plane (metres).
+pub type Vec2 = Vector2<f64>;
+
+/// The shape of a region, centred on the region's (moving) centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// A disc of the given radius.
+    Disc {
+        /// Radius (m), positive.
+        radius: f64,
+    },
+    /// An axis-aligned box with the given half extents.
+    Box {
+        /// Half width and half height (m), positive.
+        half: Vec2,
+    },
+}
+
+impl Shape {
+    /// Signed distance from `x` to the region centred at `centre`: negative inside.
+    #[inline]
+    pub fn signed_distance(&self, centre: Vec2, x: Vec2) -> f64 {
+        match *self {
+            Shape::Disc { radius } => (x - centre).norm() - radius,
+            Shape::Box { half } => {
+                let q = (x - centre).abs() - half;
+                let outside = Vec2::new(q.x.max(0.0), q.y.max(0.0)).norm();
+                outside + q.x.max(q.y).min(0.0)
+            }
+        }
+    }
+
+    /// Gradient of [`signed_distance`](Self::signed_distance) with respect to `x` (a unit
+    /// vector almost everywhere; zero at a disc's centre). The gradient with respect to the
+    /// centre is its negative.
+    #[inline]
+    pub fn signed_distance_gradient(&self, centre: Vec2, x: Vec2) -> Vec2 {
+        let r = x - centre;
+        match *self {
+            Shape::Disc { .. } => {
+                let n = r.norm();
+                if n > 0.0 { r / n } else { Vec2::zeros() }
+            }
+            Shape::Box { half } => {
+                let q = r.abs() - half;
+                let sign = Vec2::new(r.x.signum(), r.y.signum());
+                if q.x > 0.0 || q.y > 0.0 {
+                    let o = Vec2::new(q.x.max(0.0), q.y.max(0.0));
+                    o.component_mul(&sign) / o.norm()
+                } else if q.x > q.y {
+                    Vec2::new(sign.x, 0.0)
+                } else {
+                    Vec2::new(0.0, sign.y)
+                }
+            }
+        }
+    }
+
+    /// Whether `x` is in the region (boundary included).
+    #[inline]
+    pub fn contains(&self, centre: Vec2, x: Vec2) -> bool {
+        self.signed_distance(centre, x) <= 0.0
+    }
+
+    /// The region's signal for the STL monitor: positive inside, `radius - |x - c|` for a disc.
+    #[inline]
+    pub fn membership(&self, centre: Vec2, x: Vec2) -> f64 {
+        -self.signed_distance(centre, x)
+    }
+
+    /// Radius of the largest disc around the centre inside the region.
+    pub fn inner_radius(&self) -> f64 {
+        match *self {
+            Shape::Disc { radius } => radius,
+            Shape::Box { half } => half.x.min(half.y),
+        }
+    }
+
+    /// Checks the shape's numbers: positive and finite.
+    pub fn is_valid(&self) -> bool {
+        match *self {
+            Shape::Disc { radius } => radius.is_finite() && radius > 0.0,
+            Shape::Box { half } => half.iter().all(|h| h.is_finite() && *h > 0.0),
+        }
+    }
+}
+
+/// `Dist_wc(x, P, tau) = Dist(x, P) + v_P * tau` (paper eq. 6).
+#[inline]
+pub fn worst_case_distance(shape: &Shape, centre: Vec2, v_max: f64, x: Vec2, tau: f64) -> f64 {
+    shape.signed_distance(centre, x) + v_max * tau
+}
+
+/// `sup_{x in A} inf_{y in B} |x - y|`: how far the agent may have to travel from anywhere in
+/// `A` to reach `B` (the static part of paper eq. 7), with its gradients with respect to the
+/// centre of `A` and the centre of `B`.
+///
+/// The distance to a convex set is convex, so over a box its maximum is at a corner; over a
+/// disc of radius `r` around `c` it is `max(0, sd(c, B) + r)`, which for two discs is the
+/// paper's `max(0, |c_a - c_b| + r_a - r_b)`.
+pub fn sup_inf(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> (f64, Vec2, Vec2) {
+    let at = |p: Vec2| {
+        let d = b.signed_distance(cb, p);
+        (d, p)
+    };
+    let (value, point) = match *a {
+        Shape::Disc { radius } => {
+            let (d, p) = at(ca);
+            (d + radius, p)
+        }
+        Shape::Box { half } => {
+            let corners = [
+                Vec2::new(half.x, half.y),
+                Vec2::new(-half.x, half.y),
+                Vec2::new(half.x, -half.y),
+                Vec2::new(-half.x, -half.y),
+            ];
+            corners
+                .iter()
+                .map(|o| at(ca + o))
+                .fold((f64::NEG_INFINITY, ca), |best, c| if c.0 > best.0 { c } else { best })
+        }
+    };
+    if value <= 0.0 {
+        return (0.0, Vec2::zeros(), Vec2::zeros());
+    }
+    let g = b.signed_distance_gradient(cb, point);
+    (value, g, -g)
+}
+
+/// `Dist_wc(P_i, P_j, tau_i, tau_j) = sup inf + v_i tau_i + v_j tau_j` (paper eq. 7).
+pub fn worst_case_pair_distance(a: (&Shape, Vec2, f64, f64), b: (&Shape, Vec2, f64, f64)) -> f64 {
+    let (sa, ca, va, ta) = a;
+    let (sb, cb, vb, tb) = b;
+    sup_inf(sa, ca, sb, cb).0 + va * ta + vb * tb
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64) -> Vec2 {
+        Vec2::new(x, y)
+    }
+
+    #[test]
+    fn disc_distances_follow_the_paper() {
+        let a = Shape::Disc { radius: 0.5 };
+        let b = Shape::Disc { radius: 0.2 };
+        assert_eq!(a.signed_distance(v(0.0, 0.0), v(3.0, 4.0)), 4.5);
+        assert!((sup_inf(&a, v(0.0, 0.0), &b, v(3.0, 4.0)).0 - (5.0 + 0.5 - 0.2)).abs() < 1e-15);
+        // A inside B with room to spare: every point of A is in B.
+        let big = Shape::Disc { radius: 2.0 };
+        assert_eq!(sup_inf(&a, v(0.0, 0.0), &big, v(0.5, 0.0)).0, 0.0);
+        assert_eq!(worst_case_distance(&a, v(0.0, 0.0), 0.1, v(3.0, 4.0), 10.0), 5.5);
+    }
+
+    #[test]
+    fn box_distances() {
+        let b = Shape::Box { half: v(1.0, 0.5) };
+        let c = v(0.0, 0.0);
+        assert_eq!(b.signed_distance(c, v(3.0, 0.0)), 2.0);
+        assert_eq!(b.signed_distance(c, v(0.0, 0.0)), -0.5);
+        assert!((b.signed_distance(c, v(4.0, 4.5)) - 5.0).abs() < 1e-15);
+        assert_eq!(b.signed_distance_gradient(c, v(4.0, 4.5)), v(0.6, 0.8));
+        assert_eq!(b.signed_distance_gradient(c, v(0.9, 0.1)), v(1.0, 0.0));
+        // Box to disc: the far corner of the box decides.
+        let d = Shape::Disc { radius: 1.0 };
+        let (s, ga, gb) = sup_inf(&b, c, &d, v(5.0, 0.0));
+        assert!((s - ((6.0f64).hypot(0.5) - 1.0)).abs() < 1e-12);
+        assert!((ga + gb).norm() < 1e-15);
+    }
+}

@@ -1,0 +1,329 @@
+//! Pending events and the sequential barrier over them (paper eqs. 8-9, DESIGN §4.3).
+//!
+//! A sequence orders the pending visit events. Simulating it forward from the agent's state at
+//! time `t` with the worst-case closing speed `u_max - d_max` gives each event a worst-case
+//! entry time `E_j`: the first event is reached after `Dist_wc(x, P_1, tau_bar_1) /
+//! (u_max - d_max)`, each later one after the pairwise worst-case travel from the previous one;
+//! an event whose release has not come waits for it, a held event adds its hold, and a periodic
+//! visit that a later visit of the same task follows is left at its deadline (the plan counts
+//! each visit as late as possible, so later deadlines stay where the plan put them). Visits
+//! register at samples, so an entry at `E_j` happens by step `E_j + 1`: the next leg starts one
+//! step later (exact for an agent already inside). The slack of an event is its deadline minus
+//! `E_j`, and the barrier is the least slack.
+//!
+//! Every `E_j` has the form `max(alpha_j, Dist(x, P_1) / (u_max - d_max) + beta_j)`: the
+//! recursion `max(release, previous + travel)` preserves that form. So the whole chain reduces
+//! to two numbers, and
+//!
+//! ```text
+//! b(x, t) = min(floor, reach - Dist(x, P_1) / (u_max - d_max))
+//! floor   = min_j (D_j - t - alpha_j)        (what no motion of the agent can change)
+//! reach   = min_j (D_j - t - beta_j)         (the paper's eq. 8 chain, holds included)
+//! ```
+//!
+//! `b` depends on `x` only through `Dist(x, P_1)`, and every term falls at most as fast as the
+//! agent closes in at `u_max - d_max`: moving straight at the first target never lowers `b`.
+
+use crate::geometry::{Vec2, sup_inf};
+use crate::task::Region;
+
+/// A pending visit of a plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// The task it serves (index into the shield's tasks).
+    pub task: usize,
+    /// Region alternatives (indices into the region table).
+    pub regions: Vec<usize>,
+    /// Which alternative the plan uses (index into `regions`).
+    pub choice: usize,
+    /// Earliest time a visit counts.
+    pub release: i64,
+    /// Latest entry time.
+    pub deadline: i64,
+    /// Steps to stay after entry.
+    pub hold: i64,
+    /// A periodic visit followed by a later visit of the same task: the plan leaves it at its
+    /// deadline.
+    pub depart_at_deadline: bool,
+    /// Whether it is a visit of a periodic task.
+    pub periodic: bool,
+}
+
+impl Event {
+    /// The region the plan uses.
+    #[inline]
+    pub fn region(&self) -> usize {
+        self.regions[self.choice]
+    }
+}
+
+/// What the agent is doing about the first event of the plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Engagement {
+    /// Travelling towards it.
+    #[default]
+    Approach,
+    /// Inside it before its release, keeping inside until then.
+    Waiting,
+    /// Inside it after a hit, holding until the given time.
+    Holding {
+        /// The last time of the hold.
+        until: i64,
+    },
+}
+
+/// The geometry and speeds the chain reads.
+#[derive(Debug, Clone, Copy)]
+pub struct World<'a> {
+    /// The region table.
+    pub regions: &'a [Region],
+    /// Current centre of each region.
+    pub centres: &'a [Vec2],
+    /// Worst-case closing speed `u_max - d_max` (m per step), positive.
+    pub closing: f64,
+}
+
+/// The sequence reduced to the two numbers of the barrier, with what it needs for gradients.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Chain {
+    /// `min_j (D_j - t - alpha_j)`: the part of the barrier no agent motion changes.
+    pub floor: f64,
+    /// `min_j (D_j - t - beta_j)`; `+inf` when the first event is engaged.
+    pub reach: f64,
+    /// The event whose slack gives `floor`.
+    pub floor_event: usize,
+    /// The event whose slack gives `reach`.
+    pub reach_event: usize,
+    /// `d floor / dt` and `d reach / dt` with the state held fixed.
+    pub dt: (f64, f64),
+    /// Events whose pairwise travel terms enter `floor` (`floor_from..=floor_event`) and
+    /// `reach` (`1..=reach_event`): travel `j` is from event `j - 1` to event `j`.
+    pub floor_from: usize,
+}
+
+/// Options of a chain evaluation.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Lookahead {
+    /// Inflate every pairwise distance by the two targets' speeds: the worst case one step on.
+    pub inflate: bool,
+    /// The earliest deadline of events that will follow the given ones (for a prefix of a
+    /// sequence under construction): `tau_bar` is then exact for the prefix.
+    pub later_deadline: Option<i64>,
+}
+
+impl Chain {
+    /// `b(x)` given `Dist(x, P_1)` (ignored when engaged).
+    #[inline]
+    pub fn barrier(&self, distance: f64, closing: f64) -> f64 {
+        self.floor.min(self.reach - distance / closing)
+    }
+}
+
+/// Evaluates the chain of `events` at time `t`.
+///
+/// `tau_bar_j = min_{l >= j} (D_l - t)` bounds the drift of each target until its entry, as in
+/// the paper; the drift of the target being left is bounded over its departure time. With
+/// `look.inflate`, every pairwise distance grows by the speeds of its two targets (the worst case
+/// of one step of target motion).
+pub fn chain(
+    events: &[Event],
+    world: &World<'_>,
+    t: i64,
+    engagement: Engagement,
+    look: Lookahead,
+) -> Chain {
+    let s = 1.0 / world.closing;
+    let n = events.len();
+    let mut out = Chain {
+        floor: f64::INFINITY,
+        reach: f64::INFINITY,
+        floor_event: 0,
+        reach_event: 0,
+        dt: (0.0, 0.0),
+        floor_from: 0,
+    };
+    if n == 0 {
+        return out;
+    }
+    let tf = t as f64;
+    // tau_bar_j, backwards.
+    let mut tau_bar = [0.0f64; 64];
+    let mut tau_vec;
+    let tau: &mut [f64] = if n <= 64 {
+        &mut tau_bar[..n]
+    } else {
+        tau_vec = vec![0.0; n];
+        &mut tau_vec
+    };
+    let mut m = look.later_deadline.map_or(f64::INFINITY, |d| d as f64 - tf);
+    for j in (0..n).rev() {
+        m = m.min(events[j].deadline as f64 - tf);
+        tau[j] = m;
+    }
+    let speed = |e: &Event| world.regions[e.region()].v_max;
+
+    // Event 1. alpha: value, its t-derivative, and where it comes from.
+    let e1 = &events[0];
+    let r1 = e1.release as f64 - tf;
+    let d1 = e1.deadline as f64 - tf;
+    let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
+    let v1 = speed(e1);
+    let (mut alpha, mut alpha_dt, mut alpha_from, mut beta, mut beta_dt): (
+        f64,
+        f64,
+        usize,
+        f64,
+        f64,
+    );
+    let (mut dep_alpha, mut dep_alpha_dt, mut dep_beta, mut t_dep);
+    // The event the departure time's alpha part originates at (a release or a deadline wait).
+    let mut dep_from = 0;
+    match engagement {
+        Engagement::Holding { until } => {
+            // Entry is done; the event has no slack of its own, only its remaining hold.
+            let rest = (until - t) as f64;
+            alpha_from = 0;
+            (beta_dt, dep_alpha, dep_alpha_dt, dep_beta, t_dep) =
+                (0.0, rest, -1.0, f64::NEG_INFINITY, rest);
+        }
+        Engagement::Waiting | Engagement::Approach => {
+            // Entry cannot lie in the past: an agent deep inside the first region is not
+            // credited with time it never spent there (that would shorten a hold to come).
+            (alpha, alpha_dt) = if r1 > 0.0 { (r1, -1.0) } else { (0.0, 0.0) };
+            (beta, beta_dt) = if engagement == Engagement::Waiting {
+                (f64::NEG_INFINITY, 0.0)
+            } else {
+                (s * v1 * tau[0], -s * v1)
+            };
+            alpha_from = 0;
+            out.floor = d1 - alpha;
+            out.reach = d1 - beta;
+            out.dt = (-1.0 - alpha_dt, -1.0 - beta_dt);
+            let h = e1.hold as f64;
+            // Visits register at samples: an entry at E happens by step E + 1 at the latest
+            // (an agent already waiting inside enters exactly at the release).
+            let late = if engagement == Engagement::Waiting { 0.0 } else { 1.0 };
+            (dep_alpha, dep_alpha_dt) =
+                if wait1 > alpha + late { (wait1 + h, -1.0) } else { (alpha + late + h, alpha_dt) };
+            dep_beta = beta + late + h;
+            t_dep =
+                if engagement == Engagement::Waiting { dep_alpha } else { tau[0].max(wait1) + h };
+        }
+    }
+
+    let mut prev = e1;
+    let _ = alpha_from;
+    for j in 1..n {
+        let e = &events[j];
+        let (rp, rj) = (prev.region(), e.region());
+        let (vp, vj) = (world.regions[rp].v_max, world.regions[rj].v_max);
+        let (gap, _, _) = sup_inf(
+            &world.regions[rp].shape,
+            world.centres[rp],
+            &world.regions[rj].shape,
+            world.centres[rj],
+        );
+        let gap = if look.inflate { gap + vp + vj } else { gap };
+        let travel = s * (gap + vp * t_dep + vj * tau[j]);
+        let travel_dt = -s * (vp + vj);
+        let release = e.release as f64 - tf;
+        let arrive = dep_alpha + travel;
+        if release > arrive {
+            (alpha, alpha_dt, alpha_from) = (release, -1.0, j);
+        } else {
+            (alpha, alpha_dt, alpha_from) = (arrive, dep_alpha_dt + travel_dt, dep_from);
+        }
+        beta = dep_beta + travel;
+        beta_dt += travel_dt;
+        let dj = e.deadline as f64 - tf;
+        if dj - alpha < out.floor {
+            out.floor = dj - alpha;
+            out.floor_event = j;
+            out.floor_from = alpha_from;
+            out.dt.0 = -1.0 - alpha_dt;
+        }
+        if dj - beta < out.reach {
+            out.reach = dj - beta;
+            out.reach_event = j;
+            out.dt.1 = -1.0 - beta_dt;
+        }
+        let wait = if e.depart_at_deadline { dj } else { f64::NEG_INFINITY };
+        let h = e.hold as f64;
+        (dep_alpha, dep_alpha_dt, dep_from) = if wait > alpha + 1.0 {
+            (wait + h, -1.0, j)
+        } else {
+            (alpha + 1.0 + h, alpha_dt, alpha_from)
+        };
+        dep_beta = beta + 1.0 + h;
+        t_dep = tau[j].max(wait) + h;
+        prev = e;
+    }
+    if engagement != Engagement::Approach {
+        out.reach = f64::INFINITY;
+    }
+    out
+}
+
+/// The barrier value and its gradients, for the CBF-QP.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BarrierGradient {
+    /// `b(x, t)`.
+    pub value: f64,
+    /// `db/dx`.
+    pub dx: Vec2,
+    /// `db/dc_i` for every region centre.
+    pub dc: Vec<Vec2>,
+    /// `db/dt`.
+    pub dt: f64,
+}
+
+/// `b(x, t)` with its gradients with respect to the agent position, every target centre and
+/// time (one-sided at the kinks of the `min`/`max` it is built from).
+pub fn barrier_gradient(
+    events: &[Event],
+    world: &World<'_>,
+    x: Vec2,
+    t: i64,
+    engagement: Engagement,
+) -> BarrierGradient {
+    let c = chain(events, world, t, engagement, Lookahead::default());
+    let mut g = BarrierGradient {
+        value: c.floor,
+        dx: Vec2::zeros(),
+        dc: vec![Vec2::zeros(); world.regions.len()],
+        dt: c.dt.0,
+    };
+    if events.is_empty() {
+        return g;
+    }
+    let s = 1.0 / world.closing;
+    // Pairwise terms `from..=to` (travel j from event j-1 to j) enter with coefficient -s.
+    let add_travel = |g: &mut BarrierGradient, from: usize, to: usize| {
+        for j in from.max(1)..=to {
+            let (rp, rj) = (events[j - 1].region(), events[j].region());
+            let (_, ga, gb) = sup_inf(
+                &world.regions[rp].shape,
+                world.centres[rp],
+                &world.regions[rj].shape,
+                world.centres[rj],
+            );
+            g.dc[rp] -= s * ga;
+            g.dc[rj] -= s * gb;
+        }
+    };
+    let r1 = events[0].region();
+    let shape = &world.regions[r1].shape;
+    let distance = shape.signed_distance(world.centres[r1], x);
+    let via_reach = engagement == Engagement::Approach && c.reach - s * distance < c.floor;
+    if via_reach {
+        g.value = c.reach - s * distance;
+        g.dt = c.dt.1;
+        let n = shape.signed_distance_gradient(world.centres[r1], x);
+        g.dx = -s * n;
+        g.dc[r1] += s * n;
+        add_travel(&mut g, 1, c.reach_event);
+    } else {
+        add_travel(&mut g, c.floor_from + 1, c.floor_event);
+    }
+    g
+}

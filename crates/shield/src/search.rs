@@ -1,0 +1,198 @@
+//! Plans: the pending events of each task, and the search for the best sequence.
+
+use crate::geometry::Vec2;
+use crate::plan::{Engagement, Event, Lookahead, World, chain};
+use crate::task::{Task, TaskKind};
+
+/// How far a task has come in the current episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    /// A reach or until task: whether its visit happened.
+    Visit {
+        /// Done.
+        done: bool,
+    },
+    /// A periodic task: the last counted visit, if any.
+    Periodic {
+        /// Time of the last counted visit.
+        last: Option<i64>,
+    },
+    /// An invariant (never has events).
+    Invariant,
+}
+
+impl Progress {
+    /// The state of `task` at the start of an episode.
+    pub fn start(task: &Task) -> Progress {
+        match task.kind {
+            TaskKind::Reach { .. } | TaskKind::Until { .. } => Progress::Visit { done: false },
+            TaskKind::Periodic { .. } => Progress::Periodic { last: None },
+            TaskKind::Invariant { .. } => Progress::Invariant,
+        }
+    }
+}
+
+/// The pending events of `task` (index `index`) given its progress, in the order they must
+/// happen.
+///
+/// A periodic task `G[a,b] F[0,d] R` with `f = max(a, last counted visit)` plans its visits as
+/// late as possible: visit `k` due by `f + k d`, until a visit at or after `b` ends the task.
+/// (The next visit is due `d` steps after the last one, one step earlier than the semantics
+/// require, which keeps the arithmetic of the design.) A visit counts only from `a` on, and
+/// after the previous one.
+pub fn task_events(task: &Task, index: usize, progress: Progress) -> Vec<Event> {
+    let event = |regions: &Vec<usize>, release, deadline, hold, depart, periodic| Event {
+        task: index,
+        regions: regions.clone(),
+        choice: 0,
+        release,
+        deadline,
+        hold,
+        depart_at_deadline: depart,
+        periodic,
+    };
+    match (&task.kind, progress) {
+        (_, Progress::Visit { done: true }) | (TaskKind::Invariant { .. }, _) => Vec::new(),
+        (TaskKind::Reach { regions, release, deadline, hold }, _) => {
+            vec![event(regions, *release, *deadline, *hold, false, false)]
+        }
+        (TaskKind::Until { regions, release, deadline, .. }, _) => {
+            vec![event(regions, *release, *deadline, 0, false, false)]
+        }
+        (TaskKind::Periodic { regions, from, to, period }, Progress::Periodic { last }) => {
+            let counted = last.filter(|&v| v >= *from);
+            let f = counted.unwrap_or(*from);
+            if counted.is_some_and(|v| v >= *to) {
+                return Vec::new();
+            }
+            let n = ((to - f) + period - 1).div_euclid(*period).max(1);
+            let mut release = if counted.is_some() { f + 1 } else { f };
+            (1..=n)
+                .map(|k| {
+                    let deadline = f + k * period;
+                    let r = if k == n { release.max(*to) } else { release };
+                    release = deadline + 1;
+                    event(regions, r, deadline, 0, k < n, true)
+                })
+                .collect()
+        }
+        (TaskKind::Periodic { .. }, _) => Vec::new(),
+    }
+}
+
+/// A plan found by [`search`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// The sequence.
+    pub events: Vec<Event>,
+    /// Its barrier at the state searched from.
+    pub barrier: f64,
+    /// How many periodic visits it plans.
+    pub visits: usize,
+}
+
+impl Candidate {
+    /// The ranking of plans: feasible ones first, then fewest periodic visits, then the largest
+    /// barrier. `true` if `self` is better than `other`.
+    pub fn better_than(&self, other: &Candidate) -> bool {
+        let key = |c: &Candidate| (c.barrier >= 0.0, std::cmp::Reverse(c.visits));
+        match key(self).cmp(&key(other)) {
+            std::cmp::Ordering::Equal => self.barrier > other.barrier,
+            o => o == std::cmp::Ordering::Greater,
+        }
+    }
+}
+
+/// How many prefixes the search may evaluate before it settles for the best found.
+pub const MAX_NODES: usize = 200_000;
+
+struct Dfs<'a> {
+    groups: &'a [Vec<Event>],
+    world: &'a World<'a>,
+    x: Vec2,
+    t: i64,
+    heads: Vec<usize>,
+    current: Vec<Event>,
+    best: Option<(f64, Vec<Event>)>,
+    nodes: usize,
+}
+
+impl Dfs<'_> {
+    /// The earliest deadline among events not yet placed.
+    fn later_deadline(&self) -> Option<i64> {
+        self.groups
+            .iter()
+            .zip(&self.heads)
+            .flat_map(|(g, &h)| g[h..].iter().map(|e| e.deadline))
+            .min()
+    }
+
+    fn run(&mut self) {
+        let total: usize = self.groups.iter().map(Vec::len).sum();
+        if self.current.len() == total {
+            let b = self.value(None);
+            if self.best.as_ref().is_none_or(|(best, _)| b > *best) {
+                self.best = Some((b, self.current.clone()));
+            }
+            return;
+        }
+        for g in 0..self.groups.len() {
+            let h = self.heads[g];
+            if h == self.groups[g].len() {
+                continue;
+            }
+            let event = &self.groups[g][h];
+            for choice in 0..event.regions.len() {
+                if self.nodes >= MAX_NODES {
+                    return;
+                }
+                self.nodes += 1;
+                let mut e = event.clone();
+                e.choice = choice;
+                self.current.push(e);
+                self.heads[g] += 1;
+                let later = self.later_deadline();
+                let bound = self.value(later);
+                // Adding events only lowers the barrier: prune what cannot beat the best.
+                if self.best.as_ref().is_none_or(|(best, _)| bound > *best) {
+                    self.run();
+                }
+                self.heads[g] -= 1;
+                self.current.pop();
+            }
+        }
+    }
+
+    fn value(&self, later: Option<i64>) -> f64 {
+        let look = Lookahead { inflate: false, later_deadline: later };
+        let c = chain(&self.current, self.world, self.t, Engagement::Approach, look);
+        let first = self.current[0].region();
+        let r = &self.world.regions[first];
+        c.barrier(r.shape.signed_distance(self.world.centres[first], self.x), self.world.closing)
+    }
+}
+
+/// The best sequence of the events in `groups` (each group in its own order), by the largest
+/// barrier at `(x, t)`: orders consistent with every group's order, one alternative per
+/// event, branch and bound on the barrier of the prefix. `None` when there is nothing to plan.
+pub fn search(groups: &[Vec<Event>], world: &World<'_>, x: Vec2, t: i64) -> Option<Candidate> {
+    let groups: Vec<Vec<Event>> = groups.iter().filter(|g| !g.is_empty()).cloned().collect();
+    if groups.is_empty() {
+        return None;
+    }
+    let mut dfs = Dfs {
+        groups: &groups,
+        world,
+        x,
+        t,
+        heads: vec![0; groups.len()],
+        current: Vec::new(),
+        best: None,
+        nodes: 0,
+    };
+    dfs.run();
+    dfs.best.map(|(barrier, events)| {
+        let visits = events.iter().filter(|e| e.periodic).count();
+        Candidate { events, barrier, visits }
+    })
+}

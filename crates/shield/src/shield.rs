@@ -1,0 +1,656 @@
+//! The online shield (paper Alg. 1, lines 8-21): hits, holds, re-planning, alternatives, and
+//! the corrected action in each mode.
+
+use crate::error::{Error, Result, finite};
+use crate::exact::{Disc, project_two};
+use crate::geometry::{Shape, Vec2};
+use crate::plan::{Engagement, Event, Lookahead, World, barrier_gradient, chain};
+use crate::qp::{self, Constraint, HalfPlane};
+use crate::search::{Candidate, Progress, search, task_events};
+use crate::task::{Region, Task, TaskKind, compile};
+
+/// How the shield enforces the task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mode {
+    /// The discrete-time robust shield: `b(x_{t+1}, t+1) >= 0` for every allowed disturbance
+    /// and target move (beyond the paper).
+    #[default]
+    Exact,
+    /// The paper's CBF-QP (eq. 10), with the disturbance bound in the constraint.
+    CbfQp,
+    /// No shield: the learner's action passes through.
+    None,
+}
+
+/// How the CBF-QP is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum QpSolver {
+    /// The closed form when there is one constraint, Clarabel otherwise.
+    #[default]
+    ClosedForm,
+    /// Clarabel always.
+    Clarabel,
+}
+
+/// Shield parameters. `Config::new(u_max, d_max)` gives the defaults below.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Config {
+    /// Input bound `|u| <= u_max` (m per step).
+    pub u_max: f64,
+    /// Disturbance bound `|d| <= d_max` (m per step), below `u_max`.
+    pub d_max: f64,
+    /// Enforcement mode (default [`Mode::Exact`]).
+    pub mode: Mode,
+    /// Class-K gain of the CBF condition, `alpha(b) = gamma b` (default 0.5 per step).
+    pub gamma: f64,
+    /// Slack weight `K` of the CBF-QP (default 1e4).
+    pub k_slack: f64,
+    /// QP solver (default [`QpSolver::ClosedForm`]).
+    pub solver: QpSolver,
+    /// Safety margin (m) taken off every disc of the exact shield, against rounding
+    /// (default 1e-9).
+    pub margin: f64,
+}
+
+impl Config {
+    /// Defaults for the given bounds.
+    pub fn new(u_max: f64, d_max: f64) -> Config {
+        Config {
+            u_max,
+            d_max,
+            mode: Mode::Exact,
+            gamma: 0.5,
+            k_slack: 1e4,
+            solver: QpSolver::ClosedForm,
+            margin: 1e-9,
+        }
+    }
+
+    /// The same configuration in another mode.
+    pub fn with_mode(mut self, mode: Mode) -> Config {
+        self.mode = mode;
+        self
+    }
+
+    /// Checks every parameter.
+    pub fn validate(&self) -> Result<()> {
+        let bad =
+            |what: &str, reason: String| Err(Error::InvalidParameter { what: what.into(), reason });
+        if !(self.u_max.is_finite() && self.u_max > 0.0) {
+            return bad("u_max", format!("{} must be a positive number", self.u_max));
+        }
+        if !(self.d_max.is_finite() && self.d_max >= 0.0 && self.d_max < self.u_max) {
+            return bad("d_max", format!("{} must be in [0, u_max = {})", self.d_max, self.u_max));
+        }
+        if !(self.gamma.is_finite() && self.gamma > 0.0) {
+            return bad("gamma", format!("{} must be positive", self.gamma));
+        }
+        if !(self.k_slack.is_finite() && self.k_slack > 0.0) {
+            return bad("k_slack", format!("{} must be positive", self.k_slack));
+        }
+        if !(self.margin.is_finite() && self.margin >= 0.0) {
+            return bad("margin", format!("{} must be non-negative", self.margin));
+        }
+        Ok(())
+    }
+}
+
+/// A measured target: centre and velocity (m per step).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TargetState {
+    /// Centre.
+    pub position: Vec2,
+    /// Velocity.
+    pub velocity: Vec2,
+}
+
+/// A visit the shield registered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    /// The task.
+    pub task: usize,
+    /// The region entered.
+    pub region: usize,
+    /// When.
+    pub t: i64,
+    /// Steps past the event's deadline (0 when on time).
+    pub lateness: i64,
+    /// Whether the visit completed the event (a held event completes at the end of its hold,
+    /// a periodic visit only when the plan counts it).
+    pub completed: bool,
+}
+
+/// The first event of the plan, as reported.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventInfo {
+    /// Its task.
+    pub task: usize,
+    /// The region the plan uses.
+    pub region: usize,
+    /// Earliest time a visit counts.
+    pub release: i64,
+    /// Latest entry time.
+    pub deadline: i64,
+    /// What the agent is doing about it.
+    pub engagement: Engagement,
+}
+
+/// What one call to [`Shield::filter`] did (DESIGN §4.5).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    /// The action to execute.
+    pub action: Vec2,
+    /// `action - u_rl`.
+    pub u_cbf: Vec2,
+    /// `b(x_t, t)` of the current plan (`+inf` with nothing left to plan).
+    pub barrier: f64,
+    /// The CBF-QP slack `eps` (0 in the other modes).
+    pub slack: f64,
+    /// Whether the action differs from the learner's.
+    pub intervened: bool,
+    /// Whether the constraints could all be met.
+    pub feasible: bool,
+    /// The first event of the plan, if any.
+    pub event: Option<EventInfo>,
+    /// Visits registered at this step.
+    pub hits: Vec<Hit>,
+}
+
+/// The shield: tasks compiled from a specification, the current plan, and the filter.
+///
+/// Call [`reset`](Self::reset) at the start of an episode, then [`filter`](Self::filter) once
+/// per step with the state at that step. `filter` first registers visits at the current state
+/// (hits, holds, re-planning), then corrects the learner's action.
+#[derive(Debug, Clone)]
+pub struct Shield {
+    tasks: Vec<Task>,
+    regions: Vec<Region>,
+    config: Config,
+    progress: Vec<Progress>,
+    plan: Vec<Event>,
+    engagement: Engagement,
+    centres: Vec<Vec2>,
+    t: i64,
+    ready: bool,
+}
+
+fn check_vec(what: &'static str, v: Vec2) -> Result<Vec2> {
+    finite(what, v.x)?;
+    finite(what, v.y)?;
+    Ok(v)
+}
+
+impl Shield {
+    /// Compiles `spec` against `regions` and checks `config`.
+    pub fn new(spec: &stl::Formula, regions: Vec<Region>, config: Config) -> Result<Shield> {
+        config.validate()?;
+        let closing = config.u_max - config.d_max;
+        for r in &regions {
+            if !r.shape.is_valid() {
+                return Err(Error::InvalidParameter {
+                    what: format!("region '{}'", r.name),
+                    reason: "shape sizes must be positive and finite".into(),
+                });
+            }
+            if !(r.v_max.is_finite() && r.v_max >= 0.0 && r.v_max < closing) {
+                return Err(Error::InvalidParameter {
+                    what: format!("region '{}'", r.name),
+                    reason: format!(
+                        "it moves at up to {} m/step, but the agent closes in at only \
+                         u_max - d_max = {closing} m/step, so it could never be caught or held",
+                        r.v_max
+                    ),
+                });
+            }
+        }
+        let tasks = compile(spec, &regions)?;
+        let progress = tasks.iter().map(Progress::start).collect();
+        let centres = vec![Vec2::zeros(); regions.len()];
+        Ok(Shield {
+            tasks,
+            regions,
+            config,
+            progress,
+            plan: Vec::new(),
+            engagement: Engagement::Approach,
+            centres,
+            t: 0,
+            ready: false,
+        })
+    }
+
+    /// The compiled tasks.
+    pub fn tasks(&self) -> &[Task] {
+        &self.tasks
+    }
+
+    /// The region table.
+    pub fn regions(&self) -> &[Region] {
+        &self.regions
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The current plan.
+    pub fn plan(&self) -> &[Event] {
+        &self.plan
+    }
+
+    /// What the agent is doing about the first event.
+    pub fn engagement(&self) -> Engagement {
+        self.engagement
+    }
+
+    /// Each task's progress.
+    pub fn progress(&self) -> &[Progress] {
+        &self.progress
+    }
+
+    fn world(&self) -> World<'_> {
+        World {
+            regions: &self.regions,
+            centres: &self.centres,
+            closing: self.config.u_max - self.config.d_max,
+        }
+    }
+
+    fn set_centres(&mut self, targets: impl ExactSizeIterator<Item = Vec2>) -> Result<()> {
+        if targets.len() != self.regions.len() {
+            return Err(Error::TargetCount { expected: self.regions.len(), got: targets.len() });
+        }
+        for (c, p) in self.centres.iter_mut().zip(targets) {
+            *c = check_vec("target position", p)?;
+        }
+        Ok(())
+    }
+
+    /// Starts an episode at time `t` with the agent at `agent` and the region centres at
+    /// `targets` (one per region, in table order). Plans, registers visits at the start, and
+    /// returns the barrier: non-negative when the start is feasible (paper Def. 2).
+    pub fn reset(&mut self, agent: Vec2, targets: &[Vec2], t: i64) -> Result<f64> {
+        check_vec("agent position", agent)?;
+        self.set_centres(targets.iter().copied())?;
+        self.progress = self.tasks.iter().map(Progress::start).collect();
+        self.t = t;
+        self.engagement = Engagement::Approach;
+        self.plan = self.best_plan(&self.progress, agent, t).map(|c| c.events).unwrap_or_default();
+        self.ready = true;
+        self.register(agent, t, &mut Vec::new());
+        Ok(self.barrier(agent))
+    }
+
+    fn best_plan(&self, progress: &[Progress], x: Vec2, t: i64) -> Option<Candidate> {
+        let groups: Vec<Vec<Event>> = self
+            .tasks
+            .iter()
+            .zip(progress)
+            .enumerate()
+            .map(|(i, (task, p))| task_events(task, i, *p))
+            .collect();
+        search(&groups, &self.world(), x, t)
+    }
+
+    /// `b(x, t)` of the current plan at the last time the shield saw; `+inf` when nothing is
+    /// left to plan.
+    pub fn barrier(&self, x: Vec2) -> f64 {
+        let Some(first) = self.plan.first() else { return f64::INFINITY };
+        let world = self.world();
+        let c = chain(&self.plan, &world, self.t, self.engagement, Lookahead::default());
+        let r = first.region();
+        c.barrier(self.regions[r].shape.signed_distance(self.centres[r], x), world.closing)
+    }
+
+    /// `b(x, t)` of the current plan and engagement with the region centres at `centres`,
+    /// without registering anything: what the barrier would be if the world were so.
+    pub fn barrier_at(&self, x: Vec2, t: i64, centres: &[Vec2]) -> Result<f64> {
+        if centres.len() != self.regions.len() {
+            return Err(Error::TargetCount { expected: self.regions.len(), got: centres.len() });
+        }
+        let Some(first) = self.plan.first() else { return Ok(f64::INFINITY) };
+        let world = World { centres, ..self.world() };
+        let c = chain(&self.plan, &world, t, self.engagement, Lookahead::default());
+        let r = first.region();
+        Ok(c.barrier(self.regions[r].shape.signed_distance(centres[r], x), world.closing))
+    }
+
+    fn inside(&self, region: usize, x: Vec2) -> bool {
+        self.regions[region].shape.contains(self.centres[region], x)
+    }
+
+    /// Registers visits at `(x, t)`: hits, holds, counting periodic visits, re-planning.
+    fn register(&mut self, x: Vec2, t: i64, hits: &mut Vec<Hit>) {
+        // Each pass completes an event or stops; the bound only guards against a logic error.
+        for _ in 0..=self.plan.len() + self.tasks.len() {
+            let Some(first) = self.plan.first() else { break };
+            let inside = first.regions.iter().position(|&r| self.inside(r, x));
+            if let Engagement::Holding { until } = self.engagement {
+                if inside == Some(first.choice) {
+                    if t >= until {
+                        let e = &self.plan[0];
+                        hits.push(Hit {
+                            task: e.task,
+                            region: e.region(),
+                            t,
+                            lateness: 0,
+                            completed: true,
+                        });
+                        self.complete(x, t);
+                        continue;
+                    }
+                    break;
+                }
+                // The hold broke: start over (a later entry may still be in time).
+                self.engagement = Engagement::Approach;
+            }
+            match inside {
+                Some(k) if t >= first.release => {
+                    self.plan[0].choice = k;
+                    let e = &self.plan[0];
+                    let (hold, periodic) = (e.hold, e.periodic);
+                    let hit = Hit {
+                        task: e.task,
+                        region: e.regions[k],
+                        t,
+                        lateness: (t - e.deadline).max(0),
+                        completed: false,
+                    };
+                    if hold > 0 {
+                        self.engagement = Engagement::Holding { until: t + hold };
+                        hits.push(hit);
+                        break;
+                    }
+                    if periodic && !self.count_visit(x, t) {
+                        self.engagement = Engagement::Waiting;
+                        hits.push(hit);
+                        break;
+                    }
+                    hits.push(Hit { completed: true, ..hit });
+                    if !periodic {
+                        self.complete(x, t);
+                    }
+                }
+                Some(k) => {
+                    self.plan[0].choice = k;
+                    self.engagement = Engagement::Waiting;
+                    break;
+                }
+                None => {
+                    self.engagement = Engagement::Approach;
+                    break;
+                }
+            }
+        }
+    }
+
+    /// A periodic visit at `(x, t)`: counts it (re-planning from it) if the plan that counts it
+    /// ranks above the current one, which stays valid whatever is decided.
+    fn count_visit(&mut self, x: Vec2, t: i64) -> bool {
+        let task = self.plan[0].task;
+        let mut progress = self.progress.clone();
+        progress[task] = Progress::Periodic { last: Some(t) };
+        let world = self.world();
+        let keep = Candidate {
+            events: Vec::new(),
+            barrier: chain(&self.plan, &world, t, Engagement::Waiting, Lookahead::default()).floor,
+            visits: self.plan.iter().filter(|e| e.periodic).count(),
+        };
+        let counted = self.best_plan(&progress, x, t);
+        let take = match &counted {
+            Some(c) => c.better_than(&keep),
+            None => true,
+        };
+        if take {
+            self.progress = progress;
+            self.plan = counted.map(|c| c.events).unwrap_or_default();
+            self.engagement = Engagement::Approach;
+        }
+        take
+    }
+
+    /// The first event is done: update its task and re-plan.
+    fn complete(&mut self, x: Vec2, t: i64) {
+        let task = self.plan[0].task;
+        self.progress[task] = match self.progress[task] {
+            Progress::Periodic { .. } => Progress::Periodic { last: Some(t) },
+            _ => Progress::Visit { done: true },
+        };
+        self.engagement = Engagement::Approach;
+        self.plan = self.best_plan(&self.progress, x, t).map(|c| c.events).unwrap_or_default();
+    }
+
+    /// Switches the first event to the alternative with the highest barrier (paper Alg. 1,
+    /// lines 19-21).
+    fn choose_alternative(&mut self, x: Vec2) {
+        if self.engagement != Engagement::Approach || self.plan.is_empty() {
+            return;
+        }
+        let mut best = (self.barrier(x), self.plan[0].choice);
+        for k in 0..self.plan[0].regions.len() {
+            self.plan[0].choice = k;
+            let b = self.barrier(x);
+            if b > best.0 {
+                best = (b, k);
+            }
+        }
+        self.plan[0].choice = best.1;
+    }
+
+    /// One step: registers visits at `(agent, t)`, then corrects `u_rl`.
+    ///
+    /// `targets` holds one measured state per region, in table order. NaN or infinite inputs
+    /// are errors, never propagated.
+    pub fn filter(
+        &mut self,
+        agent: Vec2,
+        u_rl: Vec2,
+        targets: &[TargetState],
+        t: i64,
+    ) -> Result<Report> {
+        if !self.ready {
+            return Err(Error::NotReset);
+        }
+        check_vec("agent position", agent)?;
+        check_vec("action", u_rl)?;
+        for s in targets {
+            check_vec("target velocity", s.velocity)?;
+        }
+        self.set_centres(targets.iter().map(|s| s.position))?;
+        self.t = t;
+        let mut hits = Vec::new();
+        self.register(agent, t, &mut hits);
+        self.choose_alternative(agent);
+        let barrier = self.barrier(agent);
+        let (action, slack, feasible) = match self.config.mode {
+            Mode::None => (u_rl, 0.0, true),
+            Mode::Exact => self.exact(agent, u_rl),
+            Mode::CbfQp => self.cbf_qp(agent, u_rl, targets, barrier)?,
+        };
+        let u_cbf = action - u_rl;
+        let event = self.plan.first().map(|e| EventInfo {
+            task: e.task,
+            region: e.region(),
+            release: e.release,
+            deadline: e.deadline,
+            engagement: self.engagement,
+        });
+        Ok(Report {
+            action,
+            u_cbf,
+            barrier,
+            slack,
+            intervened: u_cbf.norm() > 1e-12 * self.config.u_max,
+            feasible,
+            event,
+            hits,
+        })
+    }
+
+    /// Regions the agent must be in (`true`) or out of (`false`) at time `t`.
+    fn keep_constraints(&self, t: i64) -> impl Iterator<Item = (usize, bool)> + '_ {
+        self.tasks.iter().zip(&self.progress).filter_map(move |(task, p)| match task.kind {
+            TaskKind::Invariant { region, inside, from, to } if (from..=to).contains(&t) => {
+                Some((region, inside))
+            }
+            TaskKind::Until { keep, .. } if *p == (Progress::Visit { done: false }) => {
+                Some((keep, true))
+            }
+            _ => None,
+        })
+    }
+
+    /// The exact shield: the closest action to `u_rl` such that `b(x_{t+1}, t+1) >= 0` for
+    /// every disturbance and target move, with the holds and invariants.
+    fn exact(&self, x: Vec2, u_rl: Vec2) -> (Vec2, f64, bool) {
+        let cfg = &self.config;
+        let world = self.world();
+        let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
+        let mut discs = vec![input];
+        let mut planes = Vec::new();
+        let mut feasible = true;
+        let next = self.t + 1;
+        let look = Lookahead { inflate: true, later_deadline: None };
+        if let Some(first) = self.plan.first() {
+            let r = first.region();
+            let region = &self.regions[r];
+            let c = self.centres[r];
+            let radius = match region.shape {
+                Shape::Disc { radius } => radius,
+                // A box is approximated from inside by its inscribed disc: sound, more cautious.
+                Shape::Box { .. } => region.shape.inner_radius(),
+            };
+            // Inside the region at t+1 whatever the disturbance and the target's move.
+            let stay = radius - cfg.d_max - region.v_max - cfg.margin;
+            let released = next >= first.release;
+            // Approaching: the barrier's reach branch at t+1 bounds Dist(x_{t+1}, P_1); or,
+            // once released, a sure entry at t+1 registers the visit, after which the barrier
+            // is at least the current floor.
+            let approach = || {
+                let ch = chain(&self.plan, &world, next, Engagement::Approach, look);
+                let reach = (ch.floor >= 0.0).then_some(
+                    radius + ch.reach * world.closing - region.v_max - cfg.d_max - cfg.margin,
+                );
+                let enter = released.then_some(stay);
+                match (reach, enter) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    (a, b) => a.or(b),
+                }
+            };
+            let rho = match self.engagement {
+                Engagement::Holding { until } => Some(stay).filter(|_| {
+                    chain(&self.plan, &world, next, Engagement::Holding { until }, look).floor
+                        >= 0.0
+                }),
+                Engagement::Waiting => {
+                    let wait = Some(stay).filter(|_| {
+                        chain(&self.plan, &world, next, Engagement::Waiting, look).floor >= 0.0
+                    });
+                    match (wait, approach()) {
+                        (Some(a), Some(b)) => Some(a.max(b)),
+                        (a, b) => a.or(b),
+                    }
+                }
+                Engagement::Approach => approach(),
+            };
+            feasible = rho.is_some();
+            let rho = match (rho, self.engagement) {
+                (Some(r), _) => r,
+                // Infeasible whatever the agent does: keep closing in (or holding) as best it can.
+                (None, Engagement::Approach) => radius,
+                (None, _) => stay,
+            };
+            discs.push(Disc { centre: c - x, radius: rho });
+        }
+        for (region, inside) in self.keep_constraints(next) {
+            let reg = &self.regions[region];
+            let c = self.centres[region];
+            let grow = cfg.d_max + reg.v_max + cfg.margin;
+            match (reg.shape, inside) {
+                (Shape::Disc { radius }, true) => {
+                    discs.push(Disc { centre: c - x, radius: radius - grow })
+                }
+                (shape, true) => {
+                    discs.push(Disc { centre: c - x, radius: shape.inner_radius() - grow })
+                }
+                (shape, false) => {
+                    // Outside a disc (or box) around c: keep out of a half-plane tangent to its
+                    // bounding disc, facing the agent (sound, linearised).
+                    let outer = match shape {
+                        Shape::Disc { radius } => radius,
+                        Shape::Box { half } => half.norm(),
+                    };
+                    let d = x - c;
+                    let n = if d.norm() > 0.0 { d / d.norm() } else { Vec2::new(1.0, 0.0) };
+                    planes.push(HalfPlane { n, beta: outer + grow - n.dot(&d) });
+                }
+            }
+        }
+        let solved = if planes.is_empty() && discs.len() <= 2 {
+            let second = discs.get(1).copied().unwrap_or(input);
+            project_two(u_rl, &discs[0], &second)
+        } else {
+            qp::project(u_rl, &discs, &planes).ok().flatten()
+        };
+        match solved {
+            Some(u) => (u, 0.0, feasible),
+            None => {
+                // No action meets every constraint: close in on the first target at full speed.
+                let u = discs.get(1).map_or(Vec2::zeros(), |d| {
+                    let n = d.centre.norm();
+                    if n > 0.0 { d.centre * (cfg.u_max.min(n) / n) } else { Vec2::zeros() }
+                });
+                (u, 0.0, false)
+            }
+        }
+    }
+
+    /// The paper's CBF-QP, with the worst-case disturbance in each constraint.
+    fn cbf_qp(
+        &self,
+        x: Vec2,
+        u_rl: Vec2,
+        targets: &[TargetState],
+        barrier: f64,
+    ) -> Result<(Vec2, f64, bool)> {
+        let cfg = &self.config;
+        let world = self.world();
+        let mut constraints = Vec::new();
+        // A CBF h with gradient a (in x), dh/dc for one region and dh/dt: a.(u + u_rl) +
+        // dc.v + dt - |a| d_max + gamma h >= -eps.
+        let mut add = |a: Vec2, drift: f64, h: f64| {
+            let beta = -(a.dot(&u_rl) + drift - a.norm() * cfg.d_max + cfg.gamma * h);
+            constraints.push(Constraint { a, beta });
+        };
+        if let Some(first) = self.plan.first() {
+            let g = barrier_gradient(&self.plan, &world, x, self.t, self.engagement);
+            let drift: f64 =
+                g.dc.iter().zip(targets).map(|(d, s)| d.dot(&s.velocity)).sum::<f64>() + g.dt;
+            add(g.dx, drift, barrier);
+            if self.engagement != Engagement::Approach {
+                let r = first.region();
+                let shape = &self.regions[r].shape;
+                let n = shape.signed_distance_gradient(self.centres[r], x);
+                let h = shape.membership(self.centres[r], x);
+                add(-n, n.dot(&targets[r].velocity), h);
+            }
+        }
+        for (region, inside) in self.keep_constraints(self.t + 1) {
+            let shape = &self.regions[region].shape;
+            let n = shape.signed_distance_gradient(self.centres[region], x);
+            let sd = shape.signed_distance(self.centres[region], x);
+            let sign = if inside { -1.0 } else { 1.0 };
+            add(sign * n, -sign * n.dot(&targets[region].velocity), sign * sd);
+        }
+        let sol = match (constraints.as_slice(), cfg.solver) {
+            ([], _) => {
+                let u = Disc { centre: -u_rl, radius: cfg.u_max }.project(Vec2::zeros());
+                return Ok((u_rl + u, 0.0, true));
+            }
+            ([c], QpSolver::ClosedForm) => qp::closed_form(u_rl, cfg.u_max, cfg.k_slack, c),
+            (cs, _) => qp::clarabel(u_rl, cfg.u_max, cfg.k_slack, cs)?,
+        };
+        Ok((u_rl + sol.u, sol.eps, true))
+    }
+}
