@@ -132,6 +132,17 @@ pub fn chain(
     engagement: Engagement,
     look: Lookahead,
 ) -> Chain {
+    chain_at(events, world, t as f64, engagement, look)
+}
+
+/// [`chain`] at a real time `t` (between samples), for gradients and continuous-time analysis.
+pub fn chain_at(
+    events: &[Event],
+    world: &World<'_>,
+    t: f64,
+    engagement: Engagement,
+    look: Lookahead,
+) -> Chain {
     let s = 1.0 / world.closing;
     let n = events.len();
     let mut out = Chain {
@@ -145,7 +156,7 @@ pub fn chain(
     if n == 0 {
         return out;
     }
-    let tf = t as f64;
+    let tf = t;
     // tau_bar_j, backwards.
     let mut tau_bar = [0.0f64; 64];
     let mut tau_vec;
@@ -176,12 +187,14 @@ pub fn chain(
         f64,
     );
     let (mut dep_alpha, mut dep_alpha_dt, mut dep_beta, mut t_dep);
+    // d t_dep / dt: -1 but for an agent waiting inside past the release (departure fixed).
+    let mut t_dep_dt = -1.0;
     // The event the departure time's alpha part originates at (a release or a deadline wait).
     let mut dep_from = 0;
     match engagement {
         Engagement::Holding { until } => {
             // Entry is done; the event has no slack of its own, only its remaining hold.
-            let rest = (until - t) as f64;
+            let rest = until as f64 - tf;
             alpha_from = 0;
             (beta_dt, dep_alpha, dep_alpha_dt, dep_beta, t_dep) =
                 (0.0, rest, -1.0, f64::NEG_INFINITY, rest);
@@ -206,8 +219,11 @@ pub fn chain(
             (dep_alpha, dep_alpha_dt) =
                 if wait1 > alpha + late { (wait1 + h, -1.0) } else { (alpha + late + h, alpha_dt) };
             dep_beta = beta + late + h;
-            t_dep =
-                if engagement == Engagement::Waiting { dep_alpha } else { tau[0].max(wait1) + h };
+            (t_dep, t_dep_dt) = if engagement == Engagement::Waiting {
+                (dep_alpha, dep_alpha_dt)
+            } else {
+                (tau[0].max(wait1) + h, -1.0)
+            };
         }
     }
 
@@ -225,7 +241,7 @@ pub fn chain(
         );
         let gap = if look.inflate { gap + vp + vj } else { gap };
         let travel = s * (gap + vp * t_dep + vj * tau[j]);
-        let travel_dt = -s * (vp + vj);
+        let travel_dt = s * (vp * t_dep_dt - vj);
         let release = e.release as f64 - tf;
         let arrive = dep_alpha + travel;
         if release > arrive {
@@ -255,7 +271,7 @@ pub fn chain(
             (alpha + 1.0 + h, alpha_dt, alpha_from)
         };
         dep_beta = beta + 1.0 + h;
-        t_dep = tau[j].max(wait) + h;
+        (t_dep, t_dep_dt) = (tau[j].max(wait) + h, -1.0);
         prev = e;
     }
     if engagement != Engagement::Approach {
@@ -283,10 +299,10 @@ pub fn barrier_gradient(
     events: &[Event],
     world: &World<'_>,
     x: Vec2,
-    t: i64,
+    t: f64,
     engagement: Engagement,
 ) -> BarrierGradient {
-    let c = chain(events, world, t, engagement, Lookahead::default());
+    let c = chain_at(events, world, t, engagement, Lookahead::default());
     let mut g = BarrierGradient {
         value: c.floor,
         dx: Vec2::zeros(),

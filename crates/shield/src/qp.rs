@@ -76,23 +76,40 @@ pub fn closed_form(u_rl: Vec2, u_max: f64, k: f64, c: &Constraint) -> Solution {
     best.unwrap_or_else(|| solution(disc.project(Vec2::zeros()), c, k))
 }
 
-/// Clarabel settings: quiet, with tight tolerances (the QP is tiny).
-fn settings() -> clarabel::solver::DefaultSettings<f64> {
+/// Clarabel settings: quiet, with tight tolerances (the QP is tiny) or Clarabel's defaults.
+fn settings(tight: bool) -> clarabel::solver::DefaultSettings<f64> {
+    let tol = if tight { 1e-10 } else { 1e-8 };
     DefaultSettingsBuilder::default()
         .verbose(false)
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
-        .tol_feas(1e-10)
-        .max_iter(100)
+        .tol_gap_abs(tol)
+        .tol_gap_rel(tol)
+        .tol_feas(tol)
+        .max_iter(200)
         .build()
         .unwrap_or_default()
 }
 
-fn status_ok(solver: &DefaultSolver<f64>) -> Result<()> {
-    match solver.solution.status {
-        SolverStatus::Solved => Ok(()),
-        status => Err(Error::Solver { status: format!("{status:?}") }),
+/// Solves with tight tolerances, and again with the defaults when Clarabel does not report
+/// `Solved` (it can stall short of very tight gaps, or stop at its iteration limit): every
+/// solve's status is checked.
+fn solve(
+    p: &CscMatrix<f64>,
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    cones: &[SupportedConeT<f64>],
+) -> Result<DefaultSolver<f64>> {
+    let mut last = SolverStatus::Unsolved;
+    for tight in [true, false] {
+        let mut solver = DefaultSolver::new(p, q, a, b, cones, settings(tight))
+            .map_err(|e| Error::Solver { status: format!("setup: {e:?}") })?;
+        solver.solve();
+        last = solver.solution.status;
+        if matches!(last, SolverStatus::Solved | SolverStatus::PrimalInfeasible) {
+            return Ok(solver);
+        }
     }
+    Err(Error::Solver { status: format!("{last:?}") })
 }
 
 /// The CBF-QP with any number of constraints (sharing one slack), by Clarabel.
@@ -118,10 +135,10 @@ pub fn clarabel(u_rl: Vec2, u_max: f64, k: f64, constraints: &[Constraint]) -> R
     b.push(u_rl.y);
     let a = dense_to_csc(&rows, 3);
     let cones = [SupportedConeT::NonnegativeConeT(m + 1), SupportedConeT::SecondOrderConeT(3)];
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings())
-        .map_err(|e| Error::Solver { status: format!("setup: {e:?}") })?;
-    solver.solve();
-    status_ok(&solver)?;
+    let solver = solve(&p, &q, &a, &b, &cones)?;
+    if solver.solution.status != SolverStatus::Solved {
+        return Err(Error::Solver { status: format!("{:?}", solver.solution.status) });
+    }
     let x = &solver.solution.x;
     let u = Vec2::new(x[0], x[1]);
     let eps = x[2].max(0.0);
@@ -163,13 +180,10 @@ pub fn project(p: Vec2, discs: &[Disc], planes: &[HalfPlane]) -> Result<Option<V
         cones.push(SupportedConeT::SecondOrderConeT(3));
     }
     let a = dense_to_csc(&rows, 2);
-    let mut solver = DefaultSolver::new(&pm, &q, &a, &b, &cones, settings())
-        .map_err(|e| Error::Solver { status: format!("setup: {e:?}") })?;
-    solver.solve();
+    let solver = solve(&pm, &q, &a, &b, &cones)?;
     match solver.solution.status {
         SolverStatus::Solved => Ok(Some(Vec2::new(solver.solution.x[0], solver.solution.x[1]))),
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Ok(None),
-        status => Err(Error::Solver { status: format!("{status:?}") }),
+        _ => Ok(None),
     }
 }
 

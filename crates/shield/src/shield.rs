@@ -624,7 +624,7 @@ impl Shield {
             constraints.push(Constraint { a, beta });
         };
         if let Some(first) = self.plan.first() {
-            let g = barrier_gradient(&self.plan, &world, x, self.t, self.engagement);
+            let g = barrier_gradient(&self.plan, &world, x, self.t as f64, self.engagement);
             let drift: f64 =
                 g.dc.iter().zip(targets).map(|(d, s)| d.dot(&s.velocity)).sum::<f64>() + g.dt;
             add(g.dx, drift, barrier);

@@ -1,0 +1,119 @@
+//! Sequence search on the two case studies, feasible starts, and input errors.
+
+mod common;
+
+use common::{Lcg, case1, case2, shield};
+use rand::SeedableRng;
+use shield::{
+    Config, Error, Mode, Region, Shape, Shield, StartRegion, TargetState, Vec2, sample_start,
+};
+
+/// DESIGN §5 / issue: a feasible sequence exists from at least 95 % of the starts drawn
+/// uniformly within 3 m of the first target.
+#[test]
+fn search_finds_a_feasible_plan_from_most_starts_near_the_first_target() {
+    for (name, case) in [("case1", case1()), ("case2", case2())] {
+        let mut sh = shield(&case, Mode::Exact);
+        let mut rng = Lcg(99);
+        let draws = 2000;
+        let mut feasible = 0;
+        for _ in 0..draws {
+            let x = case.starts[0] + rng.disc(3.0);
+            if sh.reset(x, &case.starts, 0).unwrap() >= 0.0 {
+                feasible += 1;
+            }
+        }
+        let rate = feasible as f64 / draws as f64;
+        println!("{name}: feasible from {feasible} of {draws} starts ({:.1} %)", 100.0 * rate);
+        assert!(rate >= 0.95, "{name}: feasible from only {:.1} % of starts", 100.0 * rate);
+    }
+}
+
+#[test]
+fn plans_follow_each_task_order_and_plan_periodic_visits_late() {
+    let case = case2();
+    let mut sh = shield(&case, Mode::Exact);
+    sh.reset(Vec2::new(3.5, 6.0), &case.starts, 0).unwrap();
+    let plan: Vec<(usize, i64, i64)> =
+        sh.plan().iter().map(|e| (e.task, e.release, e.deadline)).collect();
+    // target1 by 60, the charger by 110 (left at its deadline), target2 in [150,180], the charger
+    // again between 190 and 220: the visit at or after b = 190 ends the periodic task.
+    assert_eq!(plan, vec![(0, 0, 60), (2, 0, 110), (1, 150, 180), (2, 190, 220)]);
+    assert!(sh.plan()[1].depart_at_deadline && !sh.plan()[3].depart_at_deadline);
+    let case = case1();
+    let mut sh = shield(&case, Mode::Exact);
+    sh.reset(Vec2::new(2.0, 2.0), &case.starts, 0).unwrap();
+    let deadlines: Vec<i64> = sh.plan().iter().map(|e| e.deadline).collect();
+    assert_eq!(deadlines, vec![90, 180, 270]);
+    // Alternatives: near charger1, the first visit uses it.
+    assert_eq!(sh.plan()[0].region(), 0);
+}
+
+#[test]
+fn sampling_feasible_starts() {
+    let case = case2();
+    let mut sh = shield(&case, Mode::Exact);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let near = StartRegion::Disc { centre: case.starts[0], radius: 3.0 };
+    let start = sample_start(&mut sh, &case.starts, 0, near, 100, &mut rng).unwrap();
+    assert!(start.barrier >= 0.0 && start.draws >= 1);
+    assert!((start.position - case.starts[0]).norm() <= 3.0);
+    // Far outside the world nothing is feasible: a clear error, after the bounded draws.
+    let far = StartRegion::Rect { min: Vec2::new(500.0, 500.0), max: Vec2::new(600.0, 600.0) };
+    let err = sample_start(&mut sh, &case.starts, 0, far, 50, &mut rng).unwrap_err();
+    assert!(matches!(err, Error::InfeasibleStart { draws: 50, .. }), "{err}");
+    assert!(err.to_string().starts_with("no feasible start found in 50 draws"));
+}
+
+#[test]
+fn bad_inputs_are_errors_not_panics() {
+    let case = case1();
+    let mut sh = shield(&case, Mode::CbfQp);
+    let targets: Vec<TargetState> = case
+        .starts
+        .iter()
+        .map(|&position| TargetState { position, velocity: Vec2::zeros() })
+        .collect();
+    assert!(matches!(sh.filter(Vec2::zeros(), Vec2::zeros(), &targets, 0), Err(Error::NotReset)));
+    sh.reset(Vec2::new(2.0, 2.0), &case.starts, 0).unwrap();
+    let nan = Vec2::new(f64::NAN, 0.0);
+    let err = sh.filter(Vec2::new(2.0, 2.0), nan, &targets, 0).unwrap_err();
+    assert_eq!(err.to_string(), "non-finite action: NaN");
+    assert!(matches!(
+        sh.filter(nan, Vec2::zeros(), &targets, 0),
+        Err(Error::NonFinite { what: "agent position", .. })
+    ));
+    let mut bad = targets.clone();
+    bad[1].velocity = Vec2::new(0.0, f64::INFINITY);
+    assert!(matches!(
+        sh.filter(Vec2::new(2.0, 2.0), Vec2::zeros(), &bad, 0),
+        Err(Error::NonFinite { .. })
+    ));
+    assert!(matches!(
+        sh.filter(Vec2::new(2.0, 2.0), Vec2::zeros(), &targets[..1], 0),
+        Err(Error::TargetCount { expected: 2, got: 1 })
+    ));
+    assert!(matches!(
+        sh.reset(Vec2::new(2.0, 2.0), &case.starts[..1], 0),
+        Err(Error::TargetCount { .. })
+    ));
+    // The shield still works after refusing bad input.
+    assert!(sh.filter(Vec2::new(2.0, 2.0), Vec2::new(0.1, 0.0), &targets, 0).is_ok());
+
+    let spec = stl::parse(case.spec).unwrap();
+    let fast = vec![
+        Region { name: "charger1".into(), shape: Shape::Disc { radius: 0.5 }, v_max: 0.5 },
+        case.regions[1].clone(),
+    ];
+    let err = Shield::new(&spec, fast, Config::new(0.2, 0.04)).unwrap_err();
+    assert!(err.to_string().contains("could never be caught"), "{err}");
+    let err = Shield::new(&spec, case.regions.clone(), Config::new(0.2, 0.3)).unwrap_err();
+    assert!(err.to_string().starts_with("invalid d_max"), "{err}");
+    let err = Shield::new(
+        &stl::parse("F[0,9] chargr1").unwrap(),
+        case.regions.clone(),
+        Config::new(0.2, 0.04),
+    )
+    .unwrap_err();
+    assert_eq!(err.to_string(), "unknown region 'chargr1' (did you mean 'charger1'?)");
+}
