@@ -158,9 +158,9 @@ pub fn chain_at(
     }
     let tf = t;
     // tau_bar_j, backwards.
-    let mut tau_bar = [0.0f64; 64];
+    let mut tau_bar = [0.0f64; 16];
     let mut tau_vec;
-    let tau: &mut [f64] = if n <= 64 {
+    let tau: &mut [f64] = if n <= 16 {
         &mut tau_bar[..n]
     } else {
         tau_vec = vec![0.0; n];

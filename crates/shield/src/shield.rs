@@ -1,6 +1,8 @@
 //! The online shield (paper Alg. 1, lines 8-21): hits, holds, re-planning, alternatives, and
 //! the corrected action in each mode.
 
+use smallvec::SmallVec;
+
 use crate::error::{Error, Result, finite};
 use crate::exact::{Disc, project_two};
 use crate::geometry::{Shape, Vec2};
@@ -422,13 +424,19 @@ impl Shield {
     }
 
     /// Switches the first event to the alternative with the highest barrier (paper Alg. 1,
-    /// lines 19-21).
-    fn choose_alternative(&mut self, x: Vec2) {
-        if self.engagement != Engagement::Approach || self.plan.is_empty() {
-            return;
+    /// lines 19-21), and returns the barrier.
+    fn choose_alternative(&mut self, x: Vec2) -> f64 {
+        let current = self.barrier(x);
+        if self.engagement != Engagement::Approach
+            || self.plan.first().is_none_or(|e| e.regions.len() < 2)
+        {
+            return current;
         }
-        let mut best = (self.barrier(x), self.plan[0].choice);
+        let mut best = (current, self.plan[0].choice);
         for k in 0..self.plan[0].regions.len() {
+            if k == best.1 {
+                continue;
+            }
             self.plan[0].choice = k;
             let b = self.barrier(x);
             if b > best.0 {
@@ -436,6 +444,7 @@ impl Shield {
             }
         }
         self.plan[0].choice = best.1;
+        best.0
     }
 
     /// One step: registers visits at `(agent, t)`, then corrects `u_rl`.
@@ -461,8 +470,7 @@ impl Shield {
         self.t = t;
         let mut hits = Vec::new();
         self.register(agent, t, &mut hits);
-        self.choose_alternative(agent);
-        let barrier = self.barrier(agent);
+        let barrier = self.choose_alternative(agent);
         let (action, slack, feasible) = match self.config.mode {
             Mode::None => (u_rl, 0.0, true),
             Mode::Exact => self.exact(agent, u_rl),
@@ -507,8 +515,10 @@ impl Shield {
         let cfg = &self.config;
         let world = self.world();
         let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
-        let mut discs = vec![input];
-        let mut planes = Vec::new();
+        // Most steps have two discs and no half-plane: keep them off the heap.
+        let mut discs: SmallVec<[Disc; 4]> = SmallVec::new();
+        discs.push(input);
+        let mut planes: SmallVec<[HalfPlane; 4]> = SmallVec::new();
         let mut feasible = true;
         let next = self.t + 1;
         let look = Lookahead { inflate: true, later_deadline: None };
@@ -589,7 +599,7 @@ impl Shield {
         }
         let solved = if planes.is_empty() && discs.len() <= 2 {
             let second = discs.get(1).copied().unwrap_or(input);
-            project_two(u_rl, &discs[0], &second)
+            project_two(u_rl, &input, &second)
         } else {
             qp::project(u_rl, &discs, &planes).ok().flatten()
         };

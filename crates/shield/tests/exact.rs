@@ -103,12 +103,17 @@ fn check(case: Case, episodes: usize, seed: u64) {
     assert!(checked >= episodes * 9 / 10, "only {checked} of {episodes} starts were feasible");
 }
 
+/// Episodes per case: 40 in the test suite; `SHIELD_ADVERSARY_EPISODES` runs more.
+fn episodes() -> usize {
+    std::env::var("SHIELD_ADVERSARY_EPISODES").ok().and_then(|v| v.parse().ok()).unwrap_or(40)
+}
+
 #[test]
 fn case1_exact_never_violates_under_an_adversary() {
-    check(case1(), 40, 1);
+    check(case1(), episodes(), 1);
 }
 
 #[test]
 fn case2_exact_never_violates_under_an_adversary() {
-    check(case2(), 40, 2);
+    check(case2(), episodes(), 2);
 }
