@@ -6,7 +6,7 @@ use smallvec::SmallVec;
 use crate::error::{Error, Result, finite};
 use crate::exact::{Disc, project_two};
 use crate::geometry::{Shape, Vec2};
-use crate::plan::{Engagement, Event, Lookahead, World, barrier_gradient, chain};
+use crate::plan::{Chain, Engagement, Event, Lookahead, World, barrier_gradient, chain};
 use crate::qp::{self, Constraint, HalfPlane};
 use crate::search::{Candidate, Progress, search, task_events};
 use crate::task::{Region, Task, TaskKind, compile};
@@ -391,6 +391,15 @@ impl Shield {
     /// ranks above the current one, which stays valid whatever is decided.
     fn count_visit(&mut self, x: Vec2, t: i64) -> bool {
         let task = self.plan[0].task;
+        // Counting only ranks above keeping when it plans fewer visits or a larger barrier; a
+        // count that cannot lower the number of visits is not worth a search (keeping is valid).
+        if let TaskKind::Periodic { to, period, .. } = self.tasks[task].kind {
+            let planned = self.plan.iter().filter(|e| e.task == task).count() as i64;
+            let after = if t >= to { 0 } else { ((to - t) + period - 1).div_euclid(period).max(1) };
+            if after >= planned {
+                return false;
+            }
+        }
         let mut progress = self.progress.clone();
         progress[task] = Progress::Periodic { last: Some(t) };
         let world = self.world();
@@ -423,28 +432,48 @@ impl Shield {
         self.plan = self.best_plan(&self.progress, x, t).map(|c| c.events).unwrap_or_default();
     }
 
+    /// The chain of the current plan and engagement at the current time.
+    fn current_chain(&self) -> Option<Chain> {
+        self.plan.first()?;
+        Some(chain(&self.plan, &self.world(), self.t, self.engagement, Lookahead::default()))
+    }
+
+    /// `b(x)` from the current plan's chain.
+    fn barrier_from(&self, c: Option<&Chain>, x: Vec2) -> f64 {
+        match (c, self.plan.first()) {
+            (Some(c), Some(first)) => {
+                let r = first.region();
+                let d = self.regions[r].shape.signed_distance(self.centres[r], x);
+                c.barrier(d, self.config.u_max - self.config.d_max)
+            }
+            _ => f64::INFINITY,
+        }
+    }
+
     /// Switches the first event to the alternative with the highest barrier (paper Alg. 1,
-    /// lines 19-21), and returns the barrier.
-    fn choose_alternative(&mut self, x: Vec2) -> f64 {
-        let current = self.barrier(x);
+    /// lines 19-21); returns the barrier and the chain of the plan as chosen.
+    fn choose_alternative(&mut self, x: Vec2) -> (f64, Option<Chain>) {
+        let chain_now = self.current_chain();
+        let current = self.barrier_from(chain_now.as_ref(), x);
         if self.engagement != Engagement::Approach
             || self.plan.first().is_none_or(|e| e.regions.len() < 2)
         {
-            return current;
+            return (current, chain_now);
         }
-        let mut best = (current, self.plan[0].choice);
+        let mut best = (current, self.plan[0].choice, chain_now);
         for k in 0..self.plan[0].regions.len() {
             if k == best.1 {
                 continue;
             }
             self.plan[0].choice = k;
-            let b = self.barrier(x);
+            let c = self.current_chain();
+            let b = self.barrier_from(c.as_ref(), x);
             if b > best.0 {
-                best = (b, k);
+                best = (b, k, c);
             }
         }
         self.plan[0].choice = best.1;
-        best.0
+        (best.0, best.2)
     }
 
     /// One step: registers visits at `(agent, t)`, then corrects `u_rl`.
@@ -470,10 +499,10 @@ impl Shield {
         self.t = t;
         let mut hits = Vec::new();
         self.register(agent, t, &mut hits);
-        let barrier = self.choose_alternative(agent);
+        let (barrier, chain_now) = self.choose_alternative(agent);
         let (action, slack, feasible) = match self.config.mode {
             Mode::None => (u_rl, 0.0, true),
-            Mode::Exact => self.exact(agent, u_rl),
+            Mode::Exact => self.exact(agent, u_rl, chain_now.as_ref()),
             Mode::CbfQp => self.cbf_qp(agent, u_rl, targets, barrier)?,
         };
         let u_cbf = action - u_rl;
@@ -511,7 +540,7 @@ impl Shield {
 
     /// The exact shield: the closest action to `u_rl` such that `b(x_{t+1}, t+1) >= 0` for
     /// every disturbance and target move, with the holds and invariants.
-    fn exact(&self, x: Vec2, u_rl: Vec2) -> (Vec2, f64, bool) {
+    fn exact(&self, x: Vec2, u_rl: Vec2, chain_now: Option<&Chain>) -> (Vec2, f64, bool) {
         let cfg = &self.config;
         let world = self.world();
         let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
@@ -538,9 +567,31 @@ impl Shield {
             // once released, a sure entry at t+1 registers the visit, after which the barrier
             // is at least the current floor.
             let approach = || {
-                let ch = chain(&self.plan, &world, next, Engagement::Approach, look);
-                let reach = (ch.floor >= 0.0).then_some(
-                    radius + ch.reach * world.closing - region.v_max - cfg.d_max - cfg.margin,
+                // One step on, in the worst case, every pairwise travel term stays the same
+                // (distances grow by both speeds, drift bounds shrink by as much) and the first
+                // target may flee by v_1: so reach(t+1) = reach(t) - 1 + v_1 / (u_max - d_max)
+                // exactly, and floor(t+1) lies in [floor(t) - 1, floor(t)]. Only that band
+                // needs the chain evaluated again.
+                let now = match chain_now {
+                    Some(c) if self.engagement == Engagement::Approach => c.clone(),
+                    _ => chain(
+                        &self.plan,
+                        &world,
+                        self.t,
+                        Engagement::Approach,
+                        Lookahead::default(),
+                    ),
+                };
+                let (floor_ok, reach) = if now.floor >= 1.0 {
+                    (true, now.reach - 1.0 + region.v_max / world.closing)
+                } else if now.floor < 0.0 {
+                    (false, now.reach)
+                } else {
+                    let ch = chain(&self.plan, &world, next, Engagement::Approach, look);
+                    (ch.floor >= 0.0, ch.reach)
+                };
+                let reach = floor_ok.then_some(
+                    radius + reach * world.closing - region.v_max - cfg.d_max - cfg.margin,
                 );
                 let enter = released.then_some(stay);
                 match (reach, enter) {
@@ -653,14 +704,46 @@ impl Shield {
             let sign = if inside { -1.0 } else { 1.0 };
             add(sign * n, -sign * n.dot(&targets[region].velocity), sign * sd);
         }
-        let sol = match (constraints.as_slice(), cfg.solver) {
+        // A constraint with no gradient in x (the barrier while holding or waiting) cannot be
+        // met by any action: it only sets a floor under the slack, eps >= beta. Folding it in
+        // keeps a single constraint, and the closed form, in the common case.
+        let floor = constraints
+            .iter()
+            .filter(|c| c.a.norm_squared() == 0.0)
+            .fold(0.0f64, |m, c| m.max(c.beta));
+        constraints.retain(|c| c.a.norm_squared() > 0.0);
+        let input = Disc { centre: -u_rl, radius: cfg.u_max };
+        let mut feasible = true;
+        let mut sol = match (constraints.as_mut_slice(), cfg.solver) {
             ([], _) => {
-                let u = Disc { centre: -u_rl, radius: cfg.u_max }.project(Vec2::zeros());
-                return Ok((u_rl + u, 0.0, true));
+                let u = input.project(Vec2::zeros());
+                qp::Solution { u, eps: 0.0, objective: u.norm_squared() }
             }
-            ([c], QpSolver::ClosedForm) => qp::closed_form(u_rl, cfg.u_max, cfg.k_slack, c),
-            (cs, _) => qp::clarabel(u_rl, cfg.u_max, cfg.k_slack, cs)?,
+            ([c], QpSolver::ClosedForm) => {
+                c.beta -= floor;
+                qp::closed_form(u_rl, cfg.u_max, cfg.k_slack, c)
+            }
+            (cs, _) => {
+                for c in cs.iter_mut() {
+                    c.beta -= floor;
+                }
+                match qp::clarabel(u_rl, cfg.u_max, cfg.k_slack, cs) {
+                    Ok(s) => s,
+                    // The status is checked; without a solution, enforce the most violated
+                    // constraint alone, exactly, and say the step was not fully solved.
+                    Err(_) => {
+                        feasible = false;
+                        let worst = cs
+                            .iter()
+                            .max_by(|a, b| (a.beta / a.a.norm()).total_cmp(&(b.beta / b.a.norm())))
+                            .copied()
+                            .unwrap_or(Constraint { a: Vec2::zeros(), beta: 0.0 });
+                        qp::closed_form(u_rl, cfg.u_max, cfg.k_slack, &worst)
+                    }
+                }
+            }
         };
-        Ok((u_rl + sol.u, sol.eps, true))
+        sol.eps += floor;
+        Ok((u_rl + sol.u, sol.eps, feasible))
     }
 }

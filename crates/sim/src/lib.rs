@@ -1,7 +1,17 @@
-//! Scenarios, batched rollouts with the STL shield in the loop, and the pieces of the
-//! `shieldsim` command line.
-//!
-//! For now this crate holds the trace reader behind `shieldsim robustness`; the simulator
-//! itself comes with the simulator issue.
+#![doc = include_str!("../README.md")]
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+pub mod batch;
+pub mod env;
+pub mod mcap_log;
+pub mod metrics;
+pub mod policy;
+pub mod rollout;
+pub mod scenario;
 pub mod trace_csv;
+
+pub use env::{Env, EnvError};
+pub use metrics::{EpisodeStats, Summary};
+pub use policy::Policy;
+pub use rollout::{Rollout, RolloutConfig};
+pub use scenario::{Scenario, ScenarioError};

@@ -154,3 +154,87 @@ fn bad_traces_exit_2_naming_file_line_and_column() {
     );
     fails_with(&shieldsim(&["robustness", C, "--trace", &fixture(), "--at", "-1"]), &["'-1'"]);
 }
+
+#[test]
+fn rollout_json_has_the_design_keys() {
+    let o = shieldsim(&[
+        "rollout",
+        "--scenario",
+        "case1",
+        "--episodes",
+        "20",
+        "--policy",
+        "goal",
+        "--shield",
+        "exact",
+        "--threads",
+        "2",
+        "--seed",
+        "0",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    for key in [
+        "episodes",
+        "steps",
+        "satisfaction_rate",
+        "violations",
+        "mean_return",
+        "max_lateness_steps",
+        "min_barrier",
+        "mean_slack",
+        "intervention_rate",
+        "steps_per_second",
+        "wall_seconds",
+        "threads",
+        "seed",
+        "scenario",
+        "shield",
+        "policy",
+    ] {
+        assert!(text.contains(&format!("\"{key}\":")), "missing {key} in {text}");
+    }
+    assert!(text.contains("\"satisfaction_rate\":1.0"), "{text}");
+    assert!(text.contains("\"episodes\":20,"));
+    assert_eq!(text.lines().count(), 1);
+    // Unshielded, the greedy learner misses the charging windows.
+    let o = shieldsim(&[
+        "rollout",
+        "--scenario",
+        "case1",
+        "--episodes",
+        "20",
+        "--policy",
+        "goal",
+        "--shield",
+        "none",
+        "--json",
+    ]);
+    assert!(stdout(&o).contains("\"satisfaction_rate\":0.0"), "{}", stdout(&o));
+}
+
+#[test]
+fn check_scenario_prints_tasks_and_plan() {
+    let o = shieldsim(&["check", "--scenario", "case2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("task 0:   F[0,60] G[0,10] target1"), "{text}");
+    assert!(text.contains("visit target2    window [150, 180], hold 10"), "{text}");
+}
+
+#[test]
+fn malformed_scenarios_exit_2_with_file_line_and_reason() {
+    let dir = repo().join("tests/fixtures/scenarios");
+    for (file, needle) in [
+        ("unknown_key.toml", "unknown_key.toml:16:1: unknown field `speed`"),
+        ("wrong_type.toml", "wrong_type.toml:7:11: invalid type"),
+        ("missing_spec.toml", "missing_spec.toml:1:1: missing field `spec`"),
+        ("unknown_region.toml", "unknown_region.toml:8:38: spec: unknown region 'chargr2'"),
+    ] {
+        let path = dir.join(file).display().to_string();
+        fails_with(&shieldsim(&["rollout", "--scenario", &path, "--episodes", "1"]), &[needle]);
+        fails_with(&shieldsim(&["check", "--scenario", &path]), &[needle]);
+    }
+    fails_with(&shieldsim(&["rollout", "--scenario", "case9"]), &["case9", "cannot read the file"]);
+}

@@ -1,12 +1,18 @@
-//! `shieldsim`: check STL formulas, compute robustness over CSV traces (and, with the
-//! simulator, run shielded rollouts).
+//! `shieldsim`: shielded rollouts of the STL case studies, scenario and formula checks, and
+//! robustness over CSV traces.
 
-use std::io::{self, BufWriter, Write};
+use std::io::{self, BufWriter, IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use sim::mcap_log::McapLog;
+use sim::rollout::{RolloutConfig, mode_name};
+use sim::{Policy, Scenario};
 use stl::Mode;
 
 #[derive(Parser)]
@@ -16,12 +22,71 @@ struct Cli {
     command: Command,
 }
 
+/// How the shield enforces the task.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ShieldArg {
+    /// The discrete-time robust shield.
+    Exact,
+    /// The paper's CBF-QP.
+    CbfQp,
+    /// No shield.
+    None,
+}
+
+impl From<ShieldArg> for shield::Mode {
+    fn from(s: ShieldArg) -> Self {
+        match s {
+            ShieldArg::Exact => shield::Mode::Exact,
+            ShieldArg::CbfQp => shield::Mode::CbfQp,
+            ShieldArg::None => shield::Mode::None,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
-    /// Parse a formula; print it normalised, with its horizon and signals.
+    /// Run episodes of a built-in policy with the shield in the loop and summarise them.
+    Rollout {
+        /// A preset (`case1`, `case2`) or a scenario file.
+        #[arg(long, default_value = "case1")]
+        scenario: String,
+        /// Episodes to run.
+        #[arg(long, default_value_t = 100)]
+        episodes: u64,
+        /// The learner.
+        #[arg(long, value_enum, default_value = "random")]
+        policy: Policy,
+        /// The shield.
+        #[arg(long, value_enum, default_value = "exact")]
+        shield: ShieldArg,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Seed; episode k uses the RNG stream (seed, k, 0).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Write an MCAP log (Foxglove) of the first episodes to this file.
+        #[arg(long, value_name = "FILE")]
+        mcap: Option<PathBuf>,
+        /// How many episodes the MCAP log holds.
+        #[arg(long, default_value_t = 1, value_name = "N")]
+        mcap_episodes: u64,
+        /// Print one JSON object instead of the readable summary.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Parse a formula, or a scenario: print it normalised, its horizon, and for a scenario its
+    /// tasks and the plan from a sampled start.
     Check {
         /// The STL formula, e.g. `G[0,210] F[0,90] (charger1 | charger2)`.
-        formula: String,
+        #[arg(required_unless_present = "scenario", conflicts_with = "scenario")]
+        formula: Option<String>,
+        /// A preset (`case1`, `case2`) or a scenario file.
+        #[arg(long)]
+        scenario: Option<String>,
+        /// Seed of the sampled start.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// Robustness of a formula over a CSV trace (header: signal names; a `t` column is ignored).
     Robustness {
@@ -56,16 +121,197 @@ fn parse(formula: &str) -> anyhow::Result<stl::Formula> {
     stl::parse(formula).map_err(|e| Rendered(e.render(formula)).into())
 }
 
+fn scenario(name: &str) -> anyhow::Result<Scenario> {
+    Scenario::load(name).map_err(|e| Rendered(format!("error: {e}")).into())
+}
+
+fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> anyhow::Result<()> {
+    let sc = Arc::new(scenario(name)?);
+    writeln!(out, "scenario: {}", sc.name)?;
+    writeln!(out, "spec:     {}", sc.spec)?;
+    writeln!(out, "horizon:  {} steps (spec horizon {})", sc.horizon, sc.spec.horizon())?;
+    writeln!(
+        out,
+        "agent:    u_max {} d_max {} ({:?} disturbance)",
+        sc.u_max, sc.d_max, sc.disturbance
+    )?;
+    for t in &sc.targets {
+        writeln!(
+            out,
+            "target:   {} {:?} v_max {} moving {:?}",
+            t.region.name, t.region.shape, t.region.v_max, t.motion
+        )?;
+    }
+    let mut env = sim::Env::new(Arc::clone(&sc), shield::Mode::Exact)?;
+    for (k, task) in env.shield().tasks().iter().enumerate() {
+        writeln!(out, "task {k}:   {}  =>  {:?}", task.text, task.kind)?;
+    }
+    env.reset(seed, 0, 0)?;
+    let x = env.agent();
+    writeln!(out, "start:    ({:.3}, {:.3}), barrier {:.3}", x.x, x.y, env.shield().barrier(x))?;
+    writeln!(out, "plan:")?;
+    for e in env.shield().plan() {
+        let region = &sc.targets[e.region()].region.name;
+        let alts: Vec<&str> =
+            e.regions.iter().map(|&r| sc.targets[r].region.name.as_str()).collect();
+        writeln!(
+            out,
+            "  visit {region:<10} window [{}, {}]{}{}  (task {}, alternatives {})",
+            e.release,
+            e.deadline,
+            if e.hold > 0 { format!(", hold {}", e.hold) } else { String::new() },
+            if e.depart_at_deadline { ", leave at the deadline" } else { "" },
+            e.task,
+            alts.join("|")
+        )?;
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn rollout(
+    out: &mut impl Write,
+    name: &str,
+    episodes: u64,
+    policy: Policy,
+    shield: ShieldArg,
+    threads: Option<usize>,
+    seed: u64,
+    mcap: Option<PathBuf>,
+    mcap_episodes: u64,
+    json: bool,
+) -> anyhow::Result<()> {
+    let sc = Arc::new(scenario(name)?);
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let cfg = RolloutConfig {
+        episodes,
+        policy,
+        mode: shield.into(),
+        threads,
+        seed,
+        record_episodes: if mcap.is_some() { mcap_episodes } else { 0 },
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        // A second Ctrl-C while finishing still kills the process.
+        let _ = ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+    }
+    let bar = if io::stdout().is_terminal() {
+        let bar = ProgressBar::new(episodes);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{spinner} {pos}/{len} episodes [{bar:40}] {per_sec} eta {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut log = match &mcap {
+        Some(path) => Some(McapLog::create(path, &sc)?),
+        None => None,
+    };
+    let progress = |n: u64| bar.set_position(n);
+    let sc2 = Arc::clone(&sc);
+    let mut on_records = |k: u64, records: &[sim::env::StepRecord]| -> anyhow::Result<()> {
+        if let Some(log) = &mut log {
+            log.episode(&sc2, k, records)?;
+        }
+        Ok(())
+    };
+    let result = sim::rollout::run(Arc::clone(&sc), &cfg, &progress, &mut on_records, &stop)?;
+    bar.finish_and_clear();
+    if let Some(log) = log {
+        log.finish().context("finishing the MCAP file")?;
+    }
+    let s = &result.summary;
+    if json {
+        writeln!(out, "{}", serde_json::to_string(s)?)?;
+    } else {
+        writeln!(
+            out,
+            "scenario {}  shield {}  policy {}  seed {}  threads {}",
+            s.scenario, s.shield, s.policy, s.seed, s.threads
+        )?;
+        if s.interrupted {
+            writeln!(out, "interrupted after {} of {} episodes", s.episodes, episodes)?;
+        }
+        writeln!(out, "episodes            {}", s.episodes)?;
+        writeln!(
+            out,
+            "satisfaction rate   {:.4}  ({} violated, judged by the STL monitor)",
+            s.satisfaction_rate, s.violations
+        )?;
+        writeln!(out, "mean return         {:.3}", s.mean_return)?;
+        writeln!(out, "mean robustness     {:.4}", s.mean_robustness)?;
+        writeln!(out, "max lateness        {} steps", s.max_lateness_steps)?;
+        writeln!(out, "min barrier         {:.4}", s.min_barrier)?;
+        writeln!(out, "mean slack          {:.3e} per step", s.mean_slack)?;
+        writeln!(out, "intervention rate   {:.4}", s.intervention_rate)?;
+        if s.infeasible_steps > 0 {
+            writeln!(out, "infeasible steps    {}", s.infeasible_steps)?;
+        }
+        writeln!(
+            out,
+            "throughput          {:.3e} steps/s ({} steps in {:.2} s)",
+            s.steps_per_second, s.steps, s.wall_seconds
+        )?;
+        if let Some(path) = &mcap {
+            writeln!(
+                out,
+                "mcap                {} ({} episode{})",
+                path.display(),
+                mcap_episodes.min(s.episodes),
+                if mcap_episodes == 1 { "" } else { "s" }
+            )?;
+        }
+    }
+    let _ = mode_name;
+    Ok(())
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     let stdout = io::stdout();
     let mut out = BufWriter::new(stdout.lock());
     match cli.command {
-        Command::Check { formula } => {
+        Command::Rollout {
+            scenario,
+            episodes,
+            policy,
+            shield,
+            threads,
+            seed,
+            mcap,
+            mcap_episodes,
+            json,
+        } => rollout(
+            &mut out,
+            &scenario,
+            episodes,
+            policy,
+            shield,
+            threads,
+            seed,
+            mcap,
+            mcap_episodes,
+            json,
+        )?,
+        Command::Check { formula: Some(formula), .. } => {
             let f = parse(&formula)?;
             writeln!(out, "formula: {f}")?;
             writeln!(out, "horizon: {}", f.horizon())?;
             writeln!(out, "signals: {}", f.signals().join(", "))?;
         }
+        Command::Check { scenario: Some(name), seed, .. } => check_scenario(&mut out, &name, seed)?,
+        Command::Check { .. } => anyhow::bail!("give a formula or --scenario"),
         Command::Robustness { formula, trace, at, truncate } => {
             let f = parse(&formula)?;
             let trace = sim::trace_csv::read(&trace)?;
@@ -74,10 +320,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 stl::Monitor::new(&f, trace.names()).map_err(|e| Rendered(e.render(&formula)))?;
             let columns = trace.columns();
             match at {
-                Some(t) => {
-                    let rho = monitor.robustness_at(&columns, t, mode)?;
-                    writeln!(out, "{rho}")?;
-                }
+                Some(t) => writeln!(out, "{}", monitor.robustness_at(&columns, t, mode)?)?,
                 None => {
                     for rho in monitor.robustness(&columns, mode)? {
                         writeln!(out, "{rho}")?;

@@ -1,0 +1,310 @@
+//! One environment: the agent, the targets, the disturbance, the reward, the shield in the
+//! loop, and the record of the episode that the STL monitor judges at its end.
+
+use std::sync::Arc;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use shield::{Mode, Report, Shield, TargetState, Vec2};
+
+use crate::metrics::EpisodeStats;
+use crate::scenario::{Disturbance, MotionState, Scenario, Start};
+
+/// Errors while running an environment.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EnvError {
+    /// The shield refused an input (NaN action, ...).
+    #[error(transparent)]
+    Shield(#[from] shield::Error),
+    /// The STL monitor could not judge the episode.
+    #[error("monitor: {0}")]
+    Monitor(#[from] stl::Error),
+}
+
+/// The RNG stream of episode `episode` of environment `env` in a run seeded with `seed`:
+/// independent of thread count and batch split. SplitMix64 of the three, then ChaCha8.
+pub fn stream(seed: u64, env: u64, episode: u64) -> ChaCha8Rng {
+    let mut z = seed;
+    for word in [env, episode] {
+        z = splitmix(z ^ splitmix(word));
+    }
+    ChaCha8Rng::seed_from_u64(z)
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Uniform in the disc of radius `r`, by rejection from the square (no trigonometry: about
+/// 1.27 pairs of draws on average).
+#[inline]
+pub fn in_disc(rng: &mut ChaCha8Rng, r: f64) -> Vec2 {
+    loop {
+        let p = Vec2::new(2.0 * rng.random::<f64>() - 1.0, 2.0 * rng.random::<f64>() - 1.0);
+        if p.norm_squared() <= 1.0 {
+            return p * r;
+        }
+    }
+}
+
+/// What one step of one environment recorded (for logs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepRecord {
+    /// Time before the step.
+    pub t: u32,
+    /// Agent position before the step.
+    pub agent: Vec2,
+    /// The learner's action.
+    pub u_rl: Vec2,
+    /// The shield's report (executed action, barrier, ...).
+    pub report: Report,
+    /// Region centres before the step.
+    pub centres: Vec<Vec2>,
+}
+
+/// One environment.
+#[derive(Debug, Clone)]
+pub struct Env {
+    scenario: Arc<Scenario>,
+    shield: Shield,
+    monitor: stl::Monitor,
+    mode: Mode,
+    rng: ChaCha8Rng,
+    t: u32,
+    x: Vec2,
+    motion: Vec<MotionState>,
+    targets: Vec<TargetState>,
+    agent_trace: Vec<Vec2>,
+    centre_trace: Vec<Vec2>,
+    stats: EpisodeStats,
+    record: Option<Vec<StepRecord>>,
+}
+
+impl Env {
+    /// A new environment for `scenario`, enforcing with `mode`. Call [`reset`](Self::reset)
+    /// before stepping.
+    pub fn new(scenario: Arc<Scenario>, mode: Mode) -> Result<Env, EnvError> {
+        let config = shield::Config::new(scenario.u_max, scenario.d_max).with_mode(mode);
+        let shield = Shield::new(&scenario.spec, scenario.regions(), config)?;
+        let monitor = stl::Monitor::new(&scenario.spec, &scenario.target_names())?;
+        let n = scenario.targets.len();
+        let h = scenario.horizon as usize;
+        Ok(Env {
+            shield,
+            monitor,
+            mode,
+            rng: stream(0, 0, 0),
+            t: 0,
+            x: Vec2::zeros(),
+            motion: Vec::with_capacity(n),
+            targets: vec![TargetState::default(); n],
+            agent_trace: Vec::with_capacity(h + 1),
+            centre_trace: Vec::with_capacity((h + 1) * n),
+            stats: EpisodeStats::default(),
+            record: None,
+            scenario,
+        })
+    }
+
+    /// Whether to keep a [`StepRecord`] of every step of the next episodes.
+    pub fn set_recording(&mut self, on: bool) {
+        self.record = on.then(Vec::new);
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The scenario, shared.
+    pub fn scenario_arc(&self) -> &Arc<Scenario> {
+        &self.scenario
+    }
+
+    /// The shield.
+    pub fn shield(&self) -> &Shield {
+        &self.shield
+    }
+
+    /// Current time.
+    pub fn t(&self) -> u32 {
+        self.t
+    }
+
+    /// Agent position.
+    pub fn agent(&self) -> Vec2 {
+        self.x
+    }
+
+    /// Region centres and measured velocities.
+    pub fn targets(&self) -> &[TargetState] {
+        &self.targets
+    }
+
+    /// The RNG of the current episode (a random policy draws from it, so a rollout is
+    /// reproducible).
+    pub fn rng(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
+    }
+
+    /// Starts episode `episode` of environment `index` in a run seeded with `seed`: targets at
+    /// their starts, the agent at a feasible start, the shield planned.
+    pub fn reset(&mut self, seed: u64, index: u64, episode: u64) -> Result<(), EnvError> {
+        self.rng = stream(seed, index, episode);
+        let sc = Arc::clone(&self.scenario);
+        self.t = 0;
+        self.motion.clear();
+        for target in &sc.targets {
+            let state = target.motion.start(&mut self.rng);
+            self.motion.push(state);
+        }
+        for (ts, m) in self.targets.iter_mut().zip(&self.motion) {
+            *ts = TargetState { position: m.position, velocity: Vec2::zeros() };
+        }
+        let centres: Vec<Vec2> = self.motion.iter().map(|m| m.position).collect();
+        let mut draws = 0;
+        self.x = match sc.start {
+            Start::Fixed(p) => {
+                draws = 1;
+                self.shield.reset(p, &centres, 0)?;
+                p
+            }
+            Start::Sample { around, max_draws } => {
+                let mut found = None;
+                while draws < max_draws {
+                    draws += 1;
+                    let p = match around {
+                        Some((c, r)) => c + in_disc(&mut self.rng, r),
+                        None => Vec2::new(
+                            self.rng.random_range(sc.world_min.x..=sc.world_max.x),
+                            self.rng.random_range(sc.world_min.y..=sc.world_max.y),
+                        ),
+                    };
+                    let in_world = p.x >= sc.world_min.x
+                        && p.x <= sc.world_max.x
+                        && p.y >= sc.world_min.y
+                        && p.y <= sc.world_max.y;
+                    if in_world && self.shield.reset(p, &centres, 0)? >= 0.0 {
+                        found = Some(p);
+                        break;
+                    }
+                }
+                found.ok_or(shield::Error::InfeasibleStart {
+                    draws,
+                    hint: format!("no feasible start for scenario '{}'", sc.name),
+                })?
+            }
+        };
+        self.agent_trace.clear();
+        self.centre_trace.clear();
+        self.agent_trace.push(self.x);
+        self.centre_trace.extend_from_slice(&centres);
+        self.stats = EpisodeStats { start_draws: draws, ..EpisodeStats::default() };
+        if let Some(r) = &mut self.record {
+            r.clear();
+        }
+        Ok(())
+    }
+
+    /// One step with the learner's action `u_rl`: shield, disturbance, target motion, reward.
+    /// Returns the reward and whether the episode has reached its horizon.
+    pub fn step(&mut self, u_rl: Vec2) -> Result<(f64, bool), EnvError> {
+        let sc = &*self.scenario;
+        let report = self.shield.filter(self.x, u_rl, &self.targets, i64::from(self.t))?;
+        let mut u = match self.mode {
+            Mode::None => u_rl,
+            _ => report.action,
+        };
+        // The input bound holds whatever the mode (the QP meets it only to solver accuracy).
+        let n = u.norm();
+        if n > sc.u_max {
+            u *= sc.u_max / n;
+        }
+        let d = match sc.disturbance {
+            Disturbance::UniformDisc => in_disc(&mut self.rng, sc.d_max),
+            Disturbance::Boundary => {
+                let a = self.rng.random::<f64>() * std::f64::consts::TAU;
+                Vec2::new(sc.d_max * a.cos(), sc.d_max * a.sin())
+            }
+            Disturbance::None => Vec2::zeros(),
+        };
+        if let Some(r) = &mut self.record {
+            r.push(StepRecord {
+                t: self.t,
+                agent: self.x,
+                u_rl,
+                report: report.clone(),
+                centres: self.targets.iter().map(|s| s.position).collect(),
+            });
+        }
+        self.x += u + d;
+        for ((target, state), ts) in sc.targets.iter().zip(&mut self.motion).zip(&mut self.targets)
+        {
+            let before = state.position;
+            target.motion.step(state, self.t, sc.world_min, sc.world_max, &mut self.rng);
+            *ts = TargetState { position: state.position, velocity: state.position - before };
+        }
+        self.t += 1;
+        let reward = sc.reward.at(self.x);
+        self.agent_trace.push(self.x);
+        self.centre_trace.extend(self.targets.iter().map(|s| s.position));
+        let s = &mut self.stats;
+        s.steps += 1;
+        s.ret += reward;
+        s.min_barrier = s.min_barrier.min(report.barrier);
+        s.total_slack += report.slack;
+        s.interventions += u64::from(report.intervened);
+        s.infeasible_steps += u64::from(!report.feasible);
+        for hit in &report.hits {
+            s.max_lateness = s.max_lateness.max(hit.lateness);
+        }
+        Ok((reward, self.t >= sc.horizon))
+    }
+
+    /// Judges the episode so far with the STL monitor on the real trajectory and target tracks
+    /// (the shield's bookkeeping plays no part), and returns its statistics.
+    pub fn finish(&mut self) -> Result<EpisodeStats, EnvError> {
+        let sc = &*self.scenario;
+        let n = sc.targets.len();
+        let columns: Vec<Vec<f64>> = (0..n)
+            .map(|k| {
+                let shape = &sc.targets[k].region.shape;
+                self.agent_trace
+                    .iter()
+                    .enumerate()
+                    .map(|(t, &x)| shape.membership(self.centre_trace[t * n + k], x))
+                    .collect()
+            })
+            .collect();
+        let cols: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+        let mut stats = self.stats.clone();
+        stats.satisfied = self.monitor.satisfied_at(&cols, 0, stl::Mode::Strict)?;
+        stats.robustness = self.monitor.robustness_at(&cols, 0, stl::Mode::Strict)?;
+        // Visits the plan still owes past their deadline count as late by the time elapsed.
+        let now = i64::from(self.t);
+        for e in self.shield.plan() {
+            if e.deadline < now {
+                stats.max_lateness = stats.max_lateness.max(now - e.deadline);
+            }
+        }
+        Ok(stats)
+    }
+
+    /// The records of the current episode, if recording.
+    pub fn records(&self) -> Option<&[StepRecord]> {
+        self.record.as_deref()
+    }
+
+    /// Agent positions of the episode so far (one per sample).
+    pub fn agent_trace(&self) -> &[Vec2] {
+        &self.agent_trace
+    }
+
+    /// Region centres of the episode so far, `targets` per sample.
+    pub fn centre_trace(&self) -> &[Vec2] {
+        &self.centre_trace
+    }
+}

@@ -1,0 +1,137 @@
+//! Rollouts: many episodes of a built-in policy, in parallel, deterministic for any number of
+//! threads.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use shield::Mode;
+
+use crate::env::{Env, EnvError, StepRecord};
+use crate::metrics::{EpisodeStats, Summary};
+use crate::policy::Policy;
+use crate::scenario::Scenario;
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct RolloutConfig {
+    /// Episodes.
+    pub episodes: u64,
+    /// Policy.
+    pub policy: Policy,
+    /// Shield mode.
+    pub mode: Mode,
+    /// Worker threads (the rollout owns its pool).
+    pub threads: usize,
+    /// Seed: episode `k` uses the stream `(seed, k, 0)`.
+    pub seed: u64,
+    /// Keep step records of the first this many episodes (for logs).
+    pub record_episodes: u64,
+}
+
+/// A finished rollout.
+#[derive(Debug, Clone)]
+pub struct Rollout {
+    /// The summary (with timing).
+    pub summary: Summary,
+    /// Every episode, in order.
+    pub episodes: Vec<EpisodeStats>,
+}
+
+/// Episodes a worker takes at a time: the split depends on the input only.
+const CHUNK: u64 = 32;
+/// Episodes between two progress/log flushes.
+const WAVE: u64 = 4096;
+
+/// Short name of a shield mode.
+pub fn mode_name(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Exact => "exact",
+        Mode::CbfQp => "cbf-qp",
+        Mode::None => "none",
+    }
+}
+
+/// One episode of environment index `k`.
+fn episode(env: &mut Env, cfg: &RolloutConfig, k: u64) -> Result<EpisodeStats, EnvError> {
+    env.reset(cfg.seed, k, 0)?;
+    let sc = Arc::clone(env.scenario_arc());
+    loop {
+        let x = env.agent();
+        let u = cfg.policy.act(&sc, x, env.rng());
+        let (_, done) = env.step(u)?;
+        if done {
+            return env.finish();
+        }
+    }
+}
+
+/// Runs the rollout. `on_progress(done)` is called from worker threads after each episode;
+/// `on_records(k, records)` gets the step records of recorded episodes, in episode order;
+/// `stop` ends the run early (between waves), with `summary.interrupted` set.
+pub fn run(
+    scenario: Arc<Scenario>,
+    cfg: &RolloutConfig,
+    on_progress: &(dyn Fn(u64) + Sync),
+    on_records: &mut dyn FnMut(u64, &[StepRecord]) -> anyhow::Result<()>,
+    stop: &AtomicBool,
+) -> anyhow::Result<Rollout> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads.max(1)).build()?;
+    let template = Env::new(Arc::clone(&scenario), cfg.mode)?;
+    let done = AtomicU64::new(0);
+    let start = Instant::now();
+    let mut episodes: Vec<EpisodeStats> = Vec::with_capacity(cfg.episodes as usize);
+    let mut interrupted = false;
+    let mut wave_start = 0;
+    while wave_start < cfg.episodes {
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+        let wave_end = (wave_start + WAVE).min(cfg.episodes);
+        let chunks: Vec<(u64, u64)> = (wave_start..wave_end)
+            .step_by(CHUNK as usize)
+            .map(|c| (c, (c + CHUNK).min(wave_end)))
+            .collect();
+        type Out = (Vec<EpisodeStats>, Vec<(u64, Vec<StepRecord>)>);
+        let results: Vec<Result<Out, EnvError>> = pool.install(|| {
+            chunks
+                .par_iter()
+                .map(|&(a, b)| {
+                    let mut env = template.clone();
+                    let mut stats = Vec::with_capacity((b - a) as usize);
+                    let mut records = Vec::new();
+                    for k in a..b {
+                        env.set_recording(k < cfg.record_episodes);
+                        stats.push(episode(&mut env, cfg, k)?);
+                        if let Some(r) = env.records() {
+                            records.push((k, r.to_vec()));
+                        }
+                        on_progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+                    }
+                    Ok((stats, records))
+                })
+                .collect()
+        });
+        for r in results {
+            let (stats, records) = r?;
+            episodes.extend(stats);
+            for (k, rec) in records {
+                on_records(k, &rec)?;
+            }
+        }
+        wave_start = wave_end;
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let mut summary = Summary::from_episodes(&episodes);
+    summary.wall_seconds = wall;
+    summary.steps_per_second = if wall > 0.0 { summary.steps as f64 / wall } else { 0.0 };
+    summary.threads = cfg.threads.max(1);
+    summary.seed = cfg.seed;
+    summary.scenario = scenario.name.clone();
+    summary.shield = mode_name(cfg.mode).to_owned();
+    summary.policy = cfg.policy.name().to_owned();
+    summary.interrupted = interrupted;
+    Ok(Rollout { summary, episodes })
+}

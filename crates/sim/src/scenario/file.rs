@@ -1,0 +1,199 @@
+//! The scenario file format: TOML, every key known (unknown keys are errors).
+
+use serde::Deserialize;
+use toml::Spanned;
+
+/// `[x, y]`.
+pub type Point = [f64; 2];
+
+/// The whole file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Name shown in summaries (default: the file name).
+    pub name: Option<String>,
+    /// Steps per episode.
+    pub horizon: Spanned<u32>,
+    /// The STL task.
+    pub spec: Spanned<String>,
+    /// World bounds.
+    pub world: Spanned<WorldFile>,
+    /// The agent.
+    pub agent: AgentFile,
+    /// The disturbance model (default: uniform in the disc `|d| <= d_max`).
+    #[serde(default)]
+    pub disturbance: DisturbanceFile,
+    /// The learner's reward.
+    pub reward: RewardFile,
+    /// Regions the spec names, as moving targets.
+    pub targets: Spanned<Vec<TargetFile>>,
+}
+
+/// `[world]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldFile {
+    /// Lower corner.
+    pub min: Point,
+    /// Upper corner.
+    pub max: Point,
+}
+
+/// `[agent]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentFile {
+    /// Input bound (m per step).
+    pub u_max: Spanned<f64>,
+    /// Disturbance bound (m per step).
+    pub d_max: Spanned<f64>,
+    /// Where episodes start.
+    pub start: Spanned<StartFile>,
+}
+
+/// `agent.start`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum StartFile {
+    /// Always the same position.
+    Fixed {
+        /// The position.
+        position: Point,
+    },
+    /// Uniform draws, redrawn until the shield finds a feasible plan (paper Def. 2).
+    Sample {
+        /// Draw within `radius` of this target's start (default: anywhere in the world).
+        around: Option<String>,
+        /// Radius (m) around the target.
+        #[serde(default = "default_radius")]
+        radius: f64,
+        /// Draws before giving up.
+        #[serde(default = "default_draws")]
+        max_draws: usize,
+    },
+}
+
+fn default_radius() -> f64 {
+    3.0
+}
+
+fn default_draws() -> usize {
+    1000
+}
+
+/// `[disturbance]`.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum DisturbanceFile {
+    /// Uniform in the disc `|d| <= d_max`.
+    #[default]
+    UniformDisc,
+    /// Always on the disc's edge, in a uniform direction (the worst magnitude).
+    Boundary,
+    /// No disturbance.
+    None,
+}
+
+/// `[reward]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardFile {
+    /// The goal region.
+    pub goal: GoalFile,
+    /// Reward per step inside the goal (default 1).
+    #[serde(default = "one")]
+    pub inside: f64,
+    /// Penalty per metre from the goal's edge, per step outside (default 0.01).
+    #[serde(default = "hundredth")]
+    pub distance_weight: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn hundredth() -> f64 {
+    0.01
+}
+
+/// `reward.goal`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalFile {
+    /// Centre.
+    pub centre: Point,
+    /// Radius.
+    pub radius: f64,
+}
+
+/// `[[targets]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetFile {
+    /// The region's name in the spec.
+    pub name: Spanned<String>,
+    /// Its shape.
+    pub shape: ShapeFile,
+    /// Speed bound the shield relies on (m per step).
+    pub v_max: Spanned<f64>,
+    /// How it moves (unknown to the shield).
+    pub motion: Spanned<MotionFile>,
+}
+
+/// `targets.shape`.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeFile {
+    /// A disc.
+    Disc {
+        /// Radius (m).
+        radius: f64,
+    },
+    /// An axis-aligned box.
+    Box {
+        /// Half width and half height (m).
+        half: Point,
+    },
+}
+
+/// `targets.motion`.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MotionFile {
+    /// Does not move.
+    Static {
+        /// Where it is.
+        position: Point,
+    },
+    /// Back and forth between two points, starting at `from`.
+    Shuttle {
+        /// Start and one end.
+        from: Point,
+        /// The other end.
+        to: Point,
+        /// Speed (m per step).
+        speed: f64,
+    },
+    /// Around a circle, counter-clockwise.
+    Circle {
+        /// Centre of the circle.
+        centre: Point,
+        /// Radius of the circle (m).
+        radius: f64,
+        /// Speed along the circle (m per step).
+        speed: f64,
+        /// Starting angle (radians, 0 = +x).
+        #[serde(default)]
+        phase: f64,
+    },
+    /// Constant speed, heading perturbed each step by a uniform turn in `[-turn, turn]`,
+    /// reflecting at the world's bounds.
+    RandomWalk {
+        /// Start position.
+        start: Point,
+        /// Speed (m per step).
+        speed: f64,
+        /// Largest turn per step (radians).
+        turn: f64,
+    },
+}

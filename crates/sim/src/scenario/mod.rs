@@ -1,0 +1,358 @@
+//! Scenarios: the TOML format (`file.rs`), validation with file/line/reason errors, the
+//! built-in presets, and target motion.
+
+pub mod file;
+mod motion;
+
+use std::ops::Range;
+use std::path::Path;
+
+use shield::{Region, Shape, Vec2};
+
+pub use file::{DisturbanceFile as Disturbance, ScenarioFile};
+pub use motion::{Motion, MotionState};
+
+/// The built-in presets, by name, with their TOML text (also shipped under `scenarios/`).
+pub const PRESETS: [(&str, &str); 2] = [
+    ("case1", include_str!("../../../../scenarios/case1.toml")),
+    ("case2", include_str!("../../../../scenarios/case2.toml")),
+];
+
+/// A scenario that could not be read: where and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{origin}:{line}:{column}: {message}")]
+pub struct ScenarioError {
+    /// The file (or `<preset NAME>`).
+    pub origin: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// Where an episode starts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// Always here.
+    Fixed(Vec2),
+    /// Uniform in a disc (or the world), redrawn until the shield finds a feasible plan.
+    Sample {
+        /// Centre and radius of the disc; `None` for the whole world.
+        around: Option<(Vec2, f64)>,
+        /// Draws before giving up.
+        max_draws: usize,
+    },
+}
+
+/// A moving target region.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Target {
+    /// The region the shield sees (name, shape, speed bound).
+    pub region: Region,
+    /// How it really moves.
+    pub motion: Motion,
+}
+
+/// The goal of the learner's reward: `inside` per step in the disc, minus `distance_weight`
+/// per metre from its edge, per step outside.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reward {
+    /// Goal centre.
+    pub centre: Vec2,
+    /// Goal radius.
+    pub radius: f64,
+    /// Reward per step inside.
+    pub inside: f64,
+    /// Penalty per metre outside.
+    pub distance_weight: f64,
+}
+
+impl Reward {
+    /// The reward for being at `x` after a step.
+    #[inline]
+    pub fn at(&self, x: Vec2) -> f64 {
+        let d = (x - self.centre).norm() - self.radius;
+        if d <= 0.0 { self.inside } else { -self.distance_weight * d }
+    }
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Its name.
+    pub name: String,
+    /// Steps per episode.
+    pub horizon: u32,
+    /// The spec's text.
+    pub spec_text: String,
+    /// The parsed spec.
+    pub spec: stl::Formula,
+    /// World lower corner.
+    pub world_min: Vec2,
+    /// World upper corner.
+    pub world_max: Vec2,
+    /// Input bound.
+    pub u_max: f64,
+    /// Disturbance bound.
+    pub d_max: f64,
+    /// Disturbance model.
+    pub disturbance: Disturbance,
+    /// Episode starts.
+    pub start: Start,
+    /// The reward.
+    pub reward: Reward,
+    /// The targets, in file order (the shield's region table).
+    pub targets: Vec<Target>,
+}
+
+fn v(p: [f64; 2]) -> Vec2 {
+    Vec2::new(p[0], p[1])
+}
+
+/// 1-based line and column of byte `offset` in `text`.
+fn position(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+struct Ctx<'a> {
+    origin: &'a str,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, span: Range<usize>, message: impl Into<String>) -> ScenarioError {
+        let (line, column) = position(self.text, span.start);
+        ScenarioError { origin: self.origin.to_owned(), line, column, message: message.into() }
+    }
+}
+
+impl Scenario {
+    /// A built-in preset by name (`case1`, `case2`).
+    pub fn preset(name: &str) -> Option<Scenario> {
+        PRESETS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .and_then(|(n, text)| Scenario::from_toml(text, &format!("<preset {n}>"), n).ok())
+    }
+
+    /// A preset name or a file path.
+    pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
+        if let Some((n, text)) = PRESETS.iter().find(|(n, _)| *n == name_or_path) {
+            return Scenario::from_toml(text, &format!("<preset {n}>"), n);
+        }
+        Scenario::from_file(Path::new(name_or_path))
+    }
+
+    /// Reads and validates a scenario file.
+    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            origin: origin.clone(),
+            line: 1,
+            column: 1,
+            message: format!("cannot read the file: {e}"),
+        })?;
+        let stem =
+            path.file_stem().map_or_else(|| origin.clone(), |s| s.to_string_lossy().into_owned());
+        Scenario::from_toml(&text, &origin, &stem)
+    }
+
+    /// Parses and validates scenario text; `origin` names it in errors, `default_name` is used
+    /// when the file has no `name`.
+    pub fn from_toml(
+        text: &str,
+        origin: &str,
+        default_name: &str,
+    ) -> Result<Scenario, ScenarioError> {
+        let ctx = Ctx { origin, text };
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
+            let span = e.span().unwrap_or(0..0);
+            ctx.err(span, e.message().trim().to_owned())
+        })?;
+        Scenario::validate(file, &ctx, default_name)
+    }
+
+    fn validate(
+        f: ScenarioFile,
+        ctx: &Ctx<'_>,
+        default_name: &str,
+    ) -> Result<Scenario, ScenarioError> {
+        let world = f.world.get_ref();
+        let (world_min, world_max) = (v(world.min), v(world.max));
+        let finite = |p: Vec2| p.x.is_finite() && p.y.is_finite();
+        if !(finite(world_min)
+            && finite(world_max)
+            && world_min.x < world_max.x
+            && world_min.y < world_max.y)
+        {
+            return Err(ctx.err(
+                f.world.span(),
+                format!(
+                    "empty world: min {:?} must be below max {:?} on both axes",
+                    world.min, world.max
+                ),
+            ));
+        }
+        let (u_max, d_max) = (*f.agent.u_max.get_ref(), *f.agent.d_max.get_ref());
+        if !(u_max.is_finite() && u_max > 0.0) {
+            return Err(ctx.err(f.agent.u_max.span(), format!("u_max = {u_max} must be positive")));
+        }
+        if !(d_max.is_finite() && (0.0..u_max).contains(&d_max)) {
+            return Err(ctx.err(
+                f.agent.d_max.span(),
+                format!("d_max = {d_max} must be in [0, u_max = {u_max})"),
+            ));
+        }
+        let closing = u_max - d_max;
+        if f.targets.get_ref().is_empty() {
+            return Err(ctx.err(f.targets.span(), "no targets: the spec needs regions to name"));
+        }
+        let mut targets: Vec<Target> = Vec::new();
+        for t in f.targets.get_ref() {
+            let name = t.name.get_ref();
+            if targets.iter().any(|o| &o.region.name == name) {
+                return Err(ctx.err(t.name.span(), format!("target '{name}' is defined twice")));
+            }
+            let shape = match t.shape {
+                file::ShapeFile::Disc { radius } => Shape::Disc { radius },
+                file::ShapeFile::Box { half } => Shape::Box { half: v(half) },
+            };
+            if !shape.is_valid() {
+                return Err(ctx
+                    .err(t.name.span(), format!("target '{name}': shape sizes must be positive")));
+            }
+            let v_max = *t.v_max.get_ref();
+            if !(v_max.is_finite() && v_max >= 0.0) {
+                return Err(ctx.err(
+                    t.v_max.span(),
+                    format!("target '{name}': v_max = {v_max} must be non-negative"),
+                ));
+            }
+            if v_max >= closing {
+                return Err(ctx.err(
+                    t.v_max.span(),
+                    format!(
+                        "target '{name}' may move at {v_max} m/step, faster than the agent can follow \
+                         (u_max - d_max = {closing}): it could never be reached or held"
+                    ),
+                ));
+            }
+            let motion = Motion::from_file(t.motion.get_ref())
+                .map_err(|m| ctx.err(t.motion.span(), format!("target '{name}': {m}")))?;
+            if motion.speed() > v_max * (1.0 + 1e-12) {
+                return Err(ctx.err(
+                    t.motion.span(),
+                    format!(
+                        "target '{name}' moves at {} m/step, above its v_max = {v_max}",
+                        motion.speed()
+                    ),
+                ));
+            }
+            targets.push(Target { region: Region { name: name.clone(), shape, v_max }, motion });
+        }
+        let spec_text = f.spec.get_ref().clone();
+        // The spec's text starts one byte after the opening quote of the value.
+        let spec_at = f.spec.span().start + 1;
+        let spec = stl::parse(&spec_text).map_err(|e| {
+            let (line, column) = position(ctx.text, spec_at + e.span.start);
+            ScenarioError {
+                origin: ctx.origin.to_owned(),
+                line,
+                column,
+                message: format!("spec: {e}\n{}", e.render(&spec_text)),
+            }
+        })?;
+        let regions: Vec<Region> = targets.iter().map(|t| t.region.clone()).collect();
+        shield::compile(&spec, &regions).map_err(|e| {
+            let at = e.span().map_or(f.spec.span().start, |s| spec_at + s.start);
+            let (line, column) = position(ctx.text, at);
+            let detail = e
+                .span()
+                .map(|_| {
+                    format!(
+                        "\n{}",
+                        stl::render(&spec_text, e.span().unwrap_or_default(), &e.to_string())
+                    )
+                })
+                .unwrap_or_default();
+            ScenarioError {
+                origin: ctx.origin.to_owned(),
+                line,
+                column,
+                message: format!("spec: {e}{detail}"),
+            }
+        })?;
+        let horizon = *f.horizon.get_ref();
+        if u64::from(horizon) < spec.horizon() {
+            return Err(ctx.err(
+                f.horizon.span(),
+                format!("horizon = {horizon} steps is shorter than the spec's horizon {} (its verdict at t = 0 needs that many)", spec.horizon()),
+            ));
+        }
+        let start = match f.agent.start.get_ref() {
+            file::StartFile::Fixed { position } => Start::Fixed(v(*position)),
+            file::StartFile::Sample { around, radius, max_draws } => {
+                if *max_draws == 0 || !(radius.is_finite() && *radius > 0.0) {
+                    return Err(ctx.err(
+                        f.agent.start.span(),
+                        "start: radius must be positive and max_draws at least 1",
+                    ));
+                }
+                let around = match around {
+                    None => None,
+                    Some(name) => {
+                        let t =
+                            targets.iter().find(|t| &t.region.name == name).ok_or_else(|| {
+                                ctx.err(
+                                    f.agent.start.span(),
+                                    format!("start: no target named '{name}'"),
+                                )
+                            })?;
+                        Some((t.motion.position(0), *radius))
+                    }
+                };
+                Start::Sample { around, max_draws: *max_draws }
+            }
+        };
+        let g = &f.reward.goal;
+        if !(g.radius.is_finite() && g.radius > 0.0 && finite(v(g.centre))) {
+            return Err(
+                ctx.err(0..0, "reward.goal: the radius must be positive and the centre finite")
+            );
+        }
+        Ok(Scenario {
+            name: f.name.clone().unwrap_or_else(|| default_name.to_owned()),
+            horizon,
+            spec_text,
+            spec,
+            world_min,
+            world_max,
+            u_max,
+            d_max,
+            disturbance: f.disturbance,
+            start,
+            reward: Reward {
+                centre: v(g.centre),
+                radius: g.radius,
+                inside: f.reward.inside,
+                distance_weight: f.reward.distance_weight,
+            },
+            targets,
+        })
+    }
+
+    /// The shield's region table.
+    pub fn regions(&self) -> Vec<Region> {
+        self.targets.iter().map(|t| t.region.clone()).collect()
+    }
+
+    /// The target names, in table order.
+    pub fn target_names(&self) -> Vec<&str> {
+        self.targets.iter().map(|t| t.region.name.as_str()).collect()
+    }
+}

@@ -1,0 +1,154 @@
+//! Target motion: how the regions really move (the shield only knows their speed bounds).
+
+use rand::{Rng, RngExt};
+use shield::Vec2;
+
+use super::file::MotionFile;
+
+/// A motion model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Motion {
+    /// Fixed.
+    Static(Vec2),
+    /// Back and forth on a segment.
+    Shuttle {
+        /// Start.
+        from: Vec2,
+        /// Other end.
+        to: Vec2,
+        /// Speed.
+        speed: f64,
+    },
+    /// Around a circle.
+    Circle {
+        /// Centre.
+        centre: Vec2,
+        /// Radius.
+        radius: f64,
+        /// Speed along the circle.
+        speed: f64,
+        /// Angle at t = 0.
+        phase: f64,
+    },
+    /// Random heading, constant speed, reflecting at the world's bounds.
+    RandomWalk {
+        /// Start.
+        start: Vec2,
+        /// Speed.
+        speed: f64,
+        /// Largest turn per step.
+        turn: f64,
+    },
+}
+
+/// The per-episode state of a motion (only random walks have any).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionState {
+    /// Current position.
+    pub position: Vec2,
+    /// Heading (radians), for random walks.
+    pub heading: f64,
+}
+
+impl Motion {
+    pub(crate) fn from_file(m: &MotionFile) -> Result<Motion, String> {
+        let p = |a: [f64; 2]| Vec2::new(a[0], a[1]);
+        let ok = |x: f64| x.is_finite() && x >= 0.0;
+        let m = match *m {
+            MotionFile::Static { position } => Motion::Static(p(position)),
+            MotionFile::Shuttle { from, to, speed } => {
+                if !ok(speed) || p(from) == p(to) {
+                    return Err(
+                        "shuttle: the ends must differ and the speed be non-negative".into()
+                    );
+                }
+                Motion::Shuttle { from: p(from), to: p(to), speed }
+            }
+            MotionFile::Circle { centre, radius, speed, phase } => {
+                if !(ok(speed) && radius.is_finite() && radius > 0.0 && phase.is_finite()) {
+                    return Err(
+                        "circle: the radius must be positive, the speed non-negative".into()
+                    );
+                }
+                Motion::Circle { centre: p(centre), radius, speed, phase }
+            }
+            MotionFile::RandomWalk { start, speed, turn } => {
+                if !(ok(speed) && ok(turn)) {
+                    return Err("random_walk: speed and turn must be non-negative".into());
+                }
+                Motion::RandomWalk { start: p(start), speed, turn }
+            }
+        };
+        let finite = |v: Vec2| v.x.is_finite() && v.y.is_finite();
+        if !finite(m.position(0)) {
+            return Err("positions must be finite".into());
+        }
+        Ok(m)
+    }
+
+    /// The largest distance it covers in one step.
+    pub fn speed(&self) -> f64 {
+        match *self {
+            Motion::Static(_) => 0.0,
+            Motion::Shuttle { speed, .. }
+            | Motion::Circle { speed, .. }
+            | Motion::RandomWalk { speed, .. } => speed,
+        }
+    }
+
+    /// Position at step `t` for the deterministic models (the start for a random walk).
+    pub fn position(&self, t: u32) -> Vec2 {
+        let t = f64::from(t);
+        match *self {
+            Motion::Static(p) => p,
+            Motion::Shuttle { from, to, speed } => {
+                let d = to - from;
+                let len = d.norm();
+                let s = (speed * t) % (2.0 * len);
+                from + d * ((if s <= len { s } else { 2.0 * len - s }) / len)
+            }
+            Motion::Circle { centre, radius, speed, phase } => {
+                let a = phase + speed * t / radius;
+                centre + Vec2::new(radius * a.cos(), radius * a.sin())
+            }
+            Motion::RandomWalk { start, .. } => start,
+        }
+    }
+
+    /// The state at the start of an episode (a random walk draws its first heading).
+    pub fn start(&self, rng: &mut impl Rng) -> MotionState {
+        let heading = match self {
+            Motion::RandomWalk { .. } => rng.random_range(0.0..std::f64::consts::TAU),
+            _ => 0.0,
+        };
+        MotionState { position: self.position(0), heading }
+    }
+
+    /// Advances `state` from step `t` to `t + 1` inside the world `[min, max]`.
+    pub fn step(&self, state: &mut MotionState, t: u32, min: Vec2, max: Vec2, rng: &mut impl Rng) {
+        match *self {
+            Motion::RandomWalk { speed, turn, .. } => {
+                if turn > 0.0 {
+                    state.heading += rng.random_range(-turn..=turn);
+                }
+                let mut p = state.position
+                    + Vec2::new(speed * state.heading.cos(), speed * state.heading.sin());
+                let (mut dx, mut dy) = (state.heading.cos(), state.heading.sin());
+                for axis in 0..2 {
+                    let (lo, hi) = (min[axis], max[axis]);
+                    if p[axis] < lo {
+                        p[axis] = (2.0 * lo - p[axis]).min(hi);
+                    } else if p[axis] > hi {
+                        p[axis] = (2.0 * hi - p[axis]).max(lo);
+                    } else {
+                        continue;
+                    }
+                    if axis == 0 { dx = -dx } else { dy = -dy }
+                }
+                state.heading = dy.atan2(dx);
+                state.position = p;
+            }
+            _ => state.position = self.position(t + 1),
+        }
+    }
+}

@@ -1,0 +1,109 @@
+//! Determinism is a contract: the same seed gives the same bits for any thread count and any
+//! batch split.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use shield::Mode;
+use sim::batch::{Batch, StepBuffers};
+use sim::rollout::{RolloutConfig, run};
+use sim::{Policy, Scenario};
+
+/// Every observation and reward of `steps` batched steps, as bits.
+fn batch_bits(scenario: &str, n: usize, threads: usize, steps: usize) -> Vec<u64> {
+    let sc = Arc::new(Scenario::preset(scenario).unwrap());
+    let mut b = Batch::new(sc, n, Mode::Exact, 7, threads).unwrap();
+    let dim = b.obs_dim();
+    let mut obs = vec![0.0; n * dim];
+    let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
+    b.reset(Some(7), &mut obs).unwrap();
+    let mut bits: Vec<u64> = obs.iter().map(|v| v.to_bits()).collect();
+    for k in 0..steps {
+        // A fixed pseudo-random action per env and step (independent of threads).
+        let actions: Vec<f64> =
+            (0..2 * n).map(|i| (((i * 31 + k * 17) % 41) as f64 / 20.0 - 1.0) * 0.2).collect();
+        b.step(
+            &actions,
+            StepBuffers {
+                obs: &mut obs,
+                rewards: &mut rew,
+                terminated: &mut term,
+                truncated: &mut trunc,
+            },
+        )
+        .unwrap();
+        bits.extend(obs.iter().chain(&rew).map(|v| v.to_bits()));
+        bits.extend(trunc.iter().map(|&t| u64::from(t)));
+        for (i, s) in b.take_finished() {
+            bits.extend([
+                i as u64,
+                s.robustness.to_bits(),
+                s.ret.to_bits(),
+                u64::from(s.satisfied),
+            ]);
+        }
+    }
+    bits
+}
+
+#[test]
+fn batched_steps_are_bit_identical_for_1_2_and_4_threads() {
+    for scenario in ["case1", "case2"] {
+        // 130 envs (not a multiple of the work chunk) over 320 steps: every env finishes an
+        // episode and starts the next.
+        let one = batch_bits(scenario, 130, 1, 320);
+        assert_eq!(one, batch_bits(scenario, 130, 2, 320), "{scenario}: 2 threads differ");
+        assert_eq!(one, batch_bits(scenario, 130, 4, 320), "{scenario}: 4 threads differ");
+    }
+}
+
+#[test]
+fn a_batch_split_does_not_change_an_environment() {
+    // Environment i of a batch of 130 and of a batch of 10 sees the same stream.
+    let big = batch_bits("case2", 10, 2, 50);
+    let small = batch_bits("case2", 10, 1, 50);
+    assert_eq!(big, small);
+    let sc = Arc::new(Scenario::preset("case2").unwrap());
+    let mut a = Batch::new(Arc::clone(&sc), 130, Mode::Exact, 3, 2).unwrap();
+    let mut b = Batch::new(sc, 5, Mode::Exact, 3, 2).unwrap();
+    let dim = a.obs_dim();
+    let (mut oa, mut ob) = (vec![0.0; 130 * dim], vec![0.0; 5 * dim]);
+    a.reset(Some(3), &mut oa).unwrap();
+    b.reset(Some(3), &mut ob).unwrap();
+    assert_eq!(
+        oa[..5 * dim].iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        ob.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn rollouts_are_bit_identical_for_1_2_and_4_threads() {
+    let sc = Arc::new(Scenario::preset("case2").unwrap());
+    let stats = |threads| {
+        let cfg = RolloutConfig {
+            episodes: 100,
+            policy: Policy::Random,
+            mode: Mode::CbfQp,
+            threads,
+            seed: 11,
+            record_episodes: 0,
+        };
+        let r = run(Arc::clone(&sc), &cfg, &|_| {}, &mut |_, _| Ok(()), &AtomicBool::new(false))
+            .unwrap();
+        r.episodes
+            .iter()
+            .flat_map(|e| {
+                [
+                    e.robustness.to_bits(),
+                    e.ret.to_bits(),
+                    e.min_barrier.to_bits(),
+                    e.total_slack.to_bits(),
+                    e.interventions,
+                ]
+            })
+            .collect::<Vec<u64>>()
+    };
+    let one = stats(1);
+    assert_eq!(one, stats(2));
+    assert_eq!(one, stats(4));
+}

@@ -1,0 +1,70 @@
+//! Scenario files: presets, motion models, and malformed files refused with file, line and
+//! reason.
+
+use std::path::Path;
+
+use shield::Vec2;
+use sim::Scenario;
+use sim::scenario::Motion;
+
+fn fixture(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/scenarios").join(name)
+}
+
+#[test]
+fn presets_have_the_design_numbers() {
+    let c1 = Scenario::preset("case1").unwrap();
+    assert_eq!((c1.horizon, c1.u_max, c1.d_max), (300, 0.2, 0.04));
+    assert_eq!(c1.target_names(), vec!["charger1", "charger2"]);
+    assert_eq!(c1.targets[0].motion.position(0), Vec2::new(1.0, 1.5));
+    // Shuttles: out and back at 0.03 m/step.
+    assert!((c1.targets[0].motion.position(100) - Vec2::new(4.0, 1.5)).norm() < 1e-12);
+    let back = c1.targets[0].motion.position(300); // 9 m out and back 1 m
+    assert!((back - Vec2::new(9.0 - 1.0, 1.5)).norm() < 1e-9, "{back:?}");
+    assert_eq!(c1.targets[1].motion.position(0), Vec2::new(8.5, 9.0));
+    let c2 = Scenario::preset("case2").unwrap();
+    assert_eq!(c2.target_names(), vec!["target1", "target2", "charger"]);
+    assert_eq!(c2.targets[2].motion.position(0), Vec2::new(8.0, 5.0));
+    let Motion::Circle { radius, speed, .. } = c2.targets[2].motion else { panic!("circle") };
+    assert_eq!((radius, speed), (3.0, 0.015));
+    // The preset files shipped under scenarios/ are the built-in presets.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    for name in ["case1", "case2"] {
+        let from_file = Scenario::from_file(&root.join(format!("{name}.toml"))).unwrap();
+        assert_eq!(from_file.spec_text, Scenario::preset(name).unwrap().spec_text);
+    }
+    assert!(Scenario::preset("case3").is_none());
+}
+
+#[test]
+fn the_reward_is_one_inside_the_goal_and_a_distance_penalty_outside() {
+    let r = Scenario::preset("case1").unwrap().reward;
+    assert_eq!(r.at(Vec2::new(2.0, 8.5)), 1.0);
+    assert!((r.at(Vec2::new(5.0, 8.0)) + 0.02).abs() < 1e-12);
+}
+
+/// Each malformed file: its error names the file and the line, and says what is wrong.
+#[test]
+fn malformed_files_are_refused_with_file_line_and_reason() {
+    let cases = [
+        (
+            "unknown_key.toml",
+            16,
+            "unknown field `speed`, expected one of `u_max`, `d_max`, `start`",
+        ),
+        ("wrong_type.toml", 7, "invalid type: string \"long\", expected u32"),
+        ("missing_spec.toml", 1, "missing field `spec`"),
+        ("unknown_region.toml", 8, "unknown region 'chargr2' (did you mean 'charger2'?)"),
+        ("bad_formula.toml", 8, "expected ']' after interval bound"),
+        ("fast_target.toml", 38, "faster than the agent can follow"),
+        ("empty_world.toml", 10, "empty world"),
+        ("not_toml.toml", 1, "expected nothing"),
+    ];
+    for (file, line, reason) in cases {
+        let err = Scenario::from_file(&fixture(file)).unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains(file), "{file}: {text}");
+        assert_eq!(err.line, line, "{file}: {text}");
+        assert!(text.contains(reason), "{file}: missing {reason:?} in {text}");
+    }
+}
