@@ -132,6 +132,25 @@ pub fn sup_inf(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> (f64, Vec2, Vec2) {
     (value, g, -g)
 }
 
+/// The value of [`sup_inf`] alone (the barrier chain's inner loop needs no gradient).
+#[inline]
+pub fn sup_inf_value(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
+    let value = match (*a, *b) {
+        (Shape::Disc { radius: ra }, Shape::Disc { radius: rb }) => ((ca - cb).norm() - rb) + ra,
+        (Shape::Disc { radius }, _) => b.signed_distance(cb, ca) + radius,
+        (Shape::Box { half }, _) => [
+            Vec2::new(half.x, half.y),
+            Vec2::new(-half.x, half.y),
+            Vec2::new(half.x, -half.y),
+            Vec2::new(-half.x, -half.y),
+        ]
+        .iter()
+        .map(|o| b.signed_distance(cb, ca + o))
+        .fold(f64::NEG_INFINITY, f64::max),
+    };
+    value.max(0.0)
+}
+
 /// `Dist_wc(P_i, P_j, tau_i, tau_j) = sup inf + v_i tau_i + v_j tau_j` (paper eq. 7).
 pub fn worst_case_pair_distance(a: (&Shape, Vec2, f64, f64), b: (&Shape, Vec2, f64, f64)) -> f64 {
     let (sa, ca, va, ta) = a;
@@ -171,6 +190,7 @@ mod tests {
         // Box to disc: the far corner of the box decides.
         let d = Shape::Disc { radius: 1.0 };
         let (s, ga, gb) = sup_inf(&b, c, &d, v(5.0, 0.0));
+        assert_eq!(s, sup_inf_value(&b, c, &d, v(5.0, 0.0)));
         assert!((s - ((6.0f64).hypot(0.5) - 1.0)).abs() < 1e-12);
         assert!((ga + gb).norm() < 1e-15);
     }

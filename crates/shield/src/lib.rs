@@ -16,5 +16,6 @@ pub use feasible::{Start, StartRegion, sample_start};
 pub use geometry::{Shape, Vec2};
 pub use plan::{Engagement, Event};
 pub use shield::{Config, EventInfo, Hit, Mode, QpSolver, Report, Shield, TargetState};
+pub use smallvec;
 pub use stl;
 pub use task::{Region, Task, TaskKind, compile};

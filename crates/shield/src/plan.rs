@@ -24,7 +24,9 @@
 //! `b` depends on `x` only through `Dist(x, P_1)`, and every term falls at most as fast as the
 //! agent closes in at `u_max - d_max`: moving straight at the first target never lowers `b`.
 
-use crate::geometry::{Vec2, sup_inf};
+use smallvec::SmallVec;
+
+use crate::geometry::{Vec2, sup_inf, sup_inf_value};
 use crate::task::Region;
 
 /// A pending visit of a plan.
@@ -32,8 +34,9 @@ use crate::task::Region;
 pub struct Event {
     /// The task it serves (index into the shield's tasks).
     pub task: usize,
-    /// Region alternatives (indices into the region table).
-    pub regions: Vec<usize>,
+    /// Region alternatives (indices into the region table), inline up to four: the chain reads
+    /// them on every step.
+    pub regions: SmallVec<[usize; 4]>,
     /// Which alternative the plan uses (index into `regions`).
     pub choice: usize,
     /// Earliest time a visit counts.
@@ -233,7 +236,7 @@ pub fn chain_at(
         let e = &events[j];
         let (rp, rj) = (prev.region(), e.region());
         let (vp, vj) = (world.regions[rp].v_max, world.regions[rj].v_max);
-        let (gap, _, _) = sup_inf(
+        let gap = sup_inf_value(
             &world.regions[rp].shape,
             world.centres[rp],
             &world.regions[rj].shape,

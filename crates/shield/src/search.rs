@@ -43,7 +43,7 @@ impl Progress {
 pub fn task_events(task: &Task, index: usize, progress: Progress) -> Vec<Event> {
     let event = |regions: &Vec<usize>, release, deadline, hold, depart, periodic| Event {
         task: index,
-        regions: regions.clone(),
+        regions: regions.iter().copied().collect(),
         choice: 0,
         release,
         deadline,

@@ -461,8 +461,19 @@ impl Shield {
             return (current, chain_now);
         }
         let mut best = (current, self.plan[0].choice, chain_now);
+        let closing = self.config.u_max - self.config.d_max;
         for k in 0..self.plan[0].regions.len() {
             if k == best.1 {
+                continue;
+            }
+            // The first event's own slack bounds the barrier from above: skip an alternative
+            // that cannot beat the best without evaluating its whole chain.
+            let e = &self.plan[0];
+            let r = e.regions[k];
+            let tau = self.plan.iter().map(|e| e.deadline).min().unwrap_or(e.deadline) - self.t;
+            let dist = self.regions[r].shape.signed_distance(self.centres[r], x);
+            let arrive = (dist + self.regions[r].v_max * tau as f64) / closing;
+            if (e.deadline - self.t) as f64 - arrive <= best.0 {
                 continue;
             }
             self.plan[0].choice = k;

@@ -50,7 +50,7 @@ fn instance(seed: u64, boxes: bool) -> Instance {
             Event {
                 task: k,
                 choice: (rng.next() * nalt as f64) as usize,
-                regions,
+                regions: regions.into(),
                 release: if rng.next() < 0.3 {
                     deadline - 10 - (rng.next() * 20.0) as i64
                 } else {

@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand_pcg::Pcg64Mcg;
 use shield::{Mode, Report, Shield, TargetState, Vec2};
 
 use crate::metrics::EpisodeStats;
@@ -22,13 +22,14 @@ pub enum EnvError {
 }
 
 /// The RNG stream of episode `episode` of environment `env` in a run seeded with `seed`:
-/// independent of thread count and batch split. SplitMix64 of the three, then ChaCha8.
-pub fn stream(seed: u64, env: u64, episode: u64) -> ChaCha8Rng {
+/// independent of thread count and batch split. SplitMix64 of the three seeds a PCG-64 (MCG):
+/// a small, fast generator of good statistical quality, which is all a simulation needs.
+pub fn stream(seed: u64, env: u64, episode: u64) -> Pcg64Mcg {
     let mut z = seed;
     for word in [env, episode] {
         z = splitmix(z ^ splitmix(word));
     }
-    ChaCha8Rng::seed_from_u64(z)
+    Pcg64Mcg::seed_from_u64(z)
 }
 
 fn splitmix(mut z: u64) -> u64 {
@@ -41,7 +42,7 @@ fn splitmix(mut z: u64) -> u64 {
 /// Uniform in the disc of radius `r`, by rejection from the square (no trigonometry: about
 /// 1.27 pairs of draws on average).
 #[inline]
-pub fn in_disc(rng: &mut ChaCha8Rng, r: f64) -> Vec2 {
+pub fn in_disc(rng: &mut Pcg64Mcg, r: f64) -> Vec2 {
     loop {
         let p = Vec2::new(2.0 * rng.random::<f64>() - 1.0, 2.0 * rng.random::<f64>() - 1.0);
         if p.norm_squared() <= 1.0 {
@@ -72,7 +73,7 @@ pub struct Env {
     shield: Shield,
     monitor: stl::Monitor,
     mode: Mode,
-    rng: ChaCha8Rng,
+    rng: Pcg64Mcg,
     t: u32,
     x: Vec2,
     motion: Vec<MotionState>,
@@ -146,7 +147,7 @@ impl Env {
 
     /// The RNG of the current episode (a random policy draws from it, so a rollout is
     /// reproducible).
-    pub fn rng(&mut self) -> &mut ChaCha8Rng {
+    pub fn rng(&mut self) -> &mut Pcg64Mcg {
         &mut self.rng
     }
 

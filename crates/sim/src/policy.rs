@@ -1,6 +1,6 @@
 //! The CLI's built-in learners.
 
-use rand_chacha::ChaCha8Rng;
+use rand_pcg::Pcg64Mcg;
 use shield::Vec2;
 
 use crate::env::in_disc;
@@ -20,7 +20,7 @@ pub enum Policy {
 impl Policy {
     /// The action at `x`; a random policy draws from `rng` (the episode's stream).
     #[inline]
-    pub fn act(self, scenario: &Scenario, x: Vec2, rng: &mut ChaCha8Rng) -> Vec2 {
+    pub fn act(self, scenario: &Scenario, x: Vec2, rng: &mut Pcg64Mcg) -> Vec2 {
         match self {
             Policy::Zero => Vec2::zeros(),
             Policy::Random => in_disc(rng, scenario.u_max),

@@ -18,6 +18,8 @@ pub enum Motion {
         to: Vec2,
         /// Speed.
         speed: f64,
+        /// `|to - from|`, kept so a step needs no square root.
+        length: f64,
     },
     /// Around a circle.
     Circle {
@@ -62,7 +64,12 @@ impl Motion {
                         "shuttle: the ends must differ and the speed be non-negative".into()
                     );
                 }
-                Motion::Shuttle { from: p(from), to: p(to), speed }
+                Motion::Shuttle {
+                    from: p(from),
+                    to: p(to),
+                    speed,
+                    length: (p(to) - p(from)).norm(),
+                }
             }
             MotionFile::Circle { centre, radius, speed, phase } => {
                 if !(ok(speed) && radius.is_finite() && radius > 0.0 && phase.is_finite()) {
@@ -101,10 +108,11 @@ impl Motion {
         let t = f64::from(t);
         match *self {
             Motion::Static(p) => p,
-            Motion::Shuttle { from, to, speed } => {
+            Motion::Shuttle { from, to, speed, length: len } => {
                 let d = to - from;
-                let len = d.norm();
-                let s = (speed * t) % (2.0 * len);
+                let period = 2.0 * len;
+                let x = speed * t;
+                let s = x - period * (x / period).floor();
                 from + d * ((if s <= len { s } else { 2.0 * len - s }) / len)
             }
             Motion::Circle { centre, radius, speed, phase } => {
