@@ -187,7 +187,41 @@ impl Batch {
         self.check("truncated", out.truncated.len(), 1)?;
         let (seed, dim) = (self.seed, self.obs_dim);
         let StepBuffers { obs, rewards, terminated, truncated } = out;
+        let body = |slots: &mut [Slot],
+                    actions: &[f64],
+                    obs: &mut [f64],
+                    rewards: &mut [f64],
+                    terminated: &mut [bool],
+                    truncated: &mut [bool]|
+         -> Result<(), BatchError> {
+            for (k, slot) in slots.iter_mut().enumerate() {
+                let fail = |source| BatchError::Env { index: slot.index as usize, source };
+                terminated[k] = false;
+                if slot.needs_reset {
+                    slot.episode += 1;
+                    slot.env.reset(seed, slot.index, slot.episode).map_err(fail)?;
+                    slot.needs_reset = false;
+                    rewards[k] = 0.0;
+                    truncated[k] = false;
+                } else {
+                    let u = Vec2::new(actions[2 * k], actions[2 * k + 1]);
+                    let (r, done) = slot.env.step(u).map_err(fail)?;
+                    rewards[k] = r;
+                    truncated[k] = done;
+                    if done {
+                        slot.finished = Some(slot.env.finish().map_err(fail)?);
+                        slot.needs_reset = true;
+                    }
+                }
+                Self::observe(&slot.env, &mut obs[k * dim..(k + 1) * dim]);
+            }
+            Ok(())
+        };
         let slots = &mut self.slots;
+        // A batch of one chunk runs on the calling thread: waking the pool costs more.
+        if slots.len() <= CHUNK {
+            return body(slots, actions, obs, rewards, terminated, truncated);
+        }
         self.pool.install(|| {
             slots
                 .par_chunks_mut(CHUNK)
@@ -196,30 +230,7 @@ impl Batch {
                 .zip(rewards.par_chunks_mut(CHUNK))
                 .zip(terminated.par_chunks_mut(CHUNK))
                 .zip(truncated.par_chunks_mut(CHUNK))
-                .try_for_each(|(((((slots, actions), obs), rewards), terminated), truncated)| {
-                    for (k, slot) in slots.iter_mut().enumerate() {
-                        let fail = |source| BatchError::Env { index: slot.index as usize, source };
-                        terminated[k] = false;
-                        if slot.needs_reset {
-                            slot.episode += 1;
-                            slot.env.reset(seed, slot.index, slot.episode).map_err(fail)?;
-                            slot.needs_reset = false;
-                            rewards[k] = 0.0;
-                            truncated[k] = false;
-                        } else {
-                            let u = Vec2::new(actions[2 * k], actions[2 * k + 1]);
-                            let (r, done) = slot.env.step(u).map_err(fail)?;
-                            rewards[k] = r;
-                            truncated[k] = done;
-                            if done {
-                                slot.finished = Some(slot.env.finish().map_err(fail)?);
-                                slot.needs_reset = true;
-                            }
-                        }
-                        Self::observe(&slot.env, &mut obs[k * dim..(k + 1) * dim]);
-                    }
-                    Ok(())
-                })
+                .try_for_each(|(((((s, a), o), r), te), tr)| body(s, a, o, r, te, tr))
         })
     }
 
