@@ -11,7 +11,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use sim::mcap_log::McapLog;
-use sim::rollout::{RolloutConfig, mode_name};
+use sim::rollout::RolloutConfig;
 use sim::{Policy, Scenario};
 use stl::Mode;
 
@@ -46,35 +46,7 @@ impl From<ShieldArg> for shield::Mode {
 #[derive(Subcommand)]
 enum Command {
     /// Run episodes of a built-in policy with the shield in the loop and summarise them.
-    Rollout {
-        /// A preset (`case1`, `case2`) or a scenario file.
-        #[arg(long, default_value = "case1")]
-        scenario: String,
-        /// Episodes to run.
-        #[arg(long, default_value_t = 100)]
-        episodes: u64,
-        /// The learner.
-        #[arg(long, value_enum, default_value = "random")]
-        policy: Policy,
-        /// The shield.
-        #[arg(long, value_enum, default_value = "exact")]
-        shield: ShieldArg,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Seed; episode k uses the RNG stream (seed, k, 0).
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Write an MCAP log (Foxglove) of the first episodes to this file.
-        #[arg(long, value_name = "FILE")]
-        mcap: Option<PathBuf>,
-        /// How many episodes the MCAP log holds.
-        #[arg(long, default_value_t = 1, value_name = "N")]
-        mcap_episodes: u64,
-        /// Print one JSON object instead of the readable summary.
-        #[arg(long)]
-        json: bool,
-    },
+    Rollout(RolloutArgs),
     /// Parse a formula, or a scenario: print it normalised, its horizon, and for a scenario its
     /// tasks and the plan from a sampled start.
     Check {
@@ -103,6 +75,37 @@ enum Command {
         #[arg(long)]
         truncate: bool,
     },
+}
+
+#[derive(clap::Args)]
+struct RolloutArgs {
+    /// A preset (`case1`, `case2`) or a scenario file.
+    #[arg(long, default_value = "case1")]
+    scenario: String,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 100)]
+    episodes: u64,
+    /// The learner.
+    #[arg(long, value_enum, default_value = "random")]
+    policy: Policy,
+    /// The shield.
+    #[arg(long, value_enum, default_value = "exact")]
+    shield: ShieldArg,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Seed; episode k uses the RNG stream (seed, k, 0).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write an MCAP log (Foxglove) of the first episodes to this file.
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
+    /// How many episodes the MCAP log holds.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    mcap_episodes: u64,
+    /// Print one JSON object instead of the readable summary.
+    #[arg(long)]
+    json: bool,
 }
 
 /// An error whose text is already formatted (a caret diagnostic): printed as it is.
@@ -168,20 +171,19 @@ fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> anyhow::Result
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
-fn rollout(
-    out: &mut impl Write,
-    name: &str,
-    episodes: u64,
-    policy: Policy,
-    shield: ShieldArg,
-    threads: Option<usize>,
-    seed: u64,
-    mcap: Option<PathBuf>,
-    mcap_episodes: u64,
-    json: bool,
-) -> anyhow::Result<()> {
-    let sc = Arc::new(scenario(name)?);
+fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result<()> {
+    let RolloutArgs {
+        scenario: name,
+        episodes,
+        policy,
+        shield,
+        threads,
+        seed,
+        mcap,
+        mcap_episodes,
+        json,
+    } = args;
+    let sc = Arc::new(scenario(&name)?);
     let threads =
         threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let cfg = RolloutConfig {
@@ -274,7 +276,6 @@ fn rollout(
             )?;
         }
     }
-    let _ = mode_name;
     Ok(())
 }
 
@@ -282,28 +283,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     let stdout = io::stdout();
     let mut out = BufWriter::new(stdout.lock());
     match cli.command {
-        Command::Rollout {
-            scenario,
-            episodes,
-            policy,
-            shield,
-            threads,
-            seed,
-            mcap,
-            mcap_episodes,
-            json,
-        } => rollout(
-            &mut out,
-            &scenario,
-            episodes,
-            policy,
-            shield,
-            threads,
-            seed,
-            mcap,
-            mcap_episodes,
-            json,
-        )?,
+        Command::Rollout(args) => rollout(&mut out, args)?,
         Command::Check { formula: Some(formula), .. } => {
             let f = parse(&formula)?;
             writeln!(out, "formula: {f}")?;
