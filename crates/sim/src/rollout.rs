@@ -103,6 +103,10 @@ pub fn run(
                     let mut stats = Vec::with_capacity((b - a) as usize);
                     let mut records = Vec::new();
                     for k in a..b {
+                        // Stop promptly on Ctrl-C: the episodes done so far are summarised.
+                        if stop.load(Ordering::Relaxed) {
+                            break;
+                        }
                         env.set_recording(k < cfg.record_episodes);
                         stats.push(episode(&mut env, cfg, k)?);
                         if let Some(r) = env.records() {
@@ -122,6 +126,10 @@ pub fn run(
             }
         }
         wave_start = wave_end;
+        if stop.load(Ordering::Relaxed) {
+            interrupted = episodes.len() < cfg.episodes as usize;
+            break;
+        }
     }
     let wall = start.elapsed().as_secs_f64();
     let mut summary = Summary::from_episodes(&episodes);

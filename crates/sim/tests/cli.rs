@@ -238,3 +238,40 @@ fn malformed_scenarios_exit_2_with_file_line_and_reason() {
     }
     fails_with(&shieldsim(&["rollout", "--scenario", "case9"]), &["case9", "cannot read the file"]);
 }
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_a_rollout_with_a_summary_and_a_complete_mcap_file() {
+    use std::process::Stdio;
+    let dir = std::env::temp_dir().join(format!("shieldsim-sigint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mcap = dir.join("run.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_shieldsim"))
+        .args([
+            "rollout",
+            "--scenario",
+            "case1",
+            "--episodes",
+            "100000000",
+            "--threads",
+            "2",
+            "--json",
+            "--mcap",
+        ])
+        .arg(&mcap)
+        .args(["--mcap-episodes", "2"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    assert!(text.contains("\"interrupted\":true"), "{text}");
+    // The file was finished: it ends with the MCAP magic after a footer.
+    let bytes = std::fs::read(&mcap).unwrap();
+    assert!(bytes.len() > 1000 && bytes.ends_with(b"\x89MCAP0\r\n"), "{} bytes", bytes.len());
+}
