@@ -182,13 +182,7 @@ pub fn chain_at(
     let d1 = e1.deadline as f64 - tf;
     let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
     let v1 = speed(e1);
-    let (mut alpha, mut alpha_dt, mut alpha_from, mut beta, mut beta_dt): (
-        f64,
-        f64,
-        usize,
-        f64,
-        f64,
-    );
+    let (mut alpha, mut alpha_dt, mut beta, mut beta_dt): (f64, f64, f64, f64);
     let (mut dep_alpha, mut dep_alpha_dt, mut dep_beta, mut t_dep);
     // d t_dep / dt: -1 but for an agent waiting inside past the release (departure fixed).
     let mut t_dep_dt = -1.0;
@@ -198,7 +192,6 @@ pub fn chain_at(
         Engagement::Holding { until } => {
             // Entry is done; the event has no slack of its own, only its remaining hold.
             let rest = until as f64 - tf;
-            alpha_from = 0;
             (beta_dt, dep_alpha, dep_alpha_dt, dep_beta, t_dep) =
                 (0.0, rest, -1.0, f64::NEG_INFINITY, rest);
         }
@@ -211,7 +204,6 @@ pub fn chain_at(
             } else {
                 (s * v1 * tau[0], -s * v1)
             };
-            alpha_from = 0;
             out.floor = d1 - alpha;
             out.reach = d1 - beta;
             out.dt = (-1.0 - alpha_dt, -1.0 - beta_dt);
@@ -231,7 +223,6 @@ pub fn chain_at(
     }
 
     let mut prev = e1;
-    let _ = alpha_from;
     for j in 1..n {
         let e = &events[j];
         let (rp, rj) = (prev.region(), e.region());
@@ -247,6 +238,7 @@ pub fn chain_at(
         let travel_dt = s * (vp * t_dep_dt - vj);
         let release = e.release as f64 - tf;
         let arrive = dep_alpha + travel;
+        let alpha_from;
         if release > arrive {
             (alpha, alpha_dt, alpha_from) = (release, -1.0, j);
         } else {

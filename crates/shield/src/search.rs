@@ -32,6 +32,13 @@ impl Progress {
     }
 }
 
+/// How many visits a periodic task `G[.., to] F[0,period]` still needs when its last counted
+/// visit (or its start) is `f`: the visits due by `f + period`, `f + 2 period`, ... until one at
+/// or after `to`.
+pub fn visits_needed(f: i64, to: i64, period: i64) -> i64 {
+    ((to - f) + period - 1).div_euclid(period).max(1)
+}
+
 /// The pending events of `task` (index `index`) given its progress, in the order they must
 /// happen.
 ///
@@ -65,7 +72,7 @@ pub fn task_events(task: &Task, index: usize, progress: Progress) -> Vec<Event> 
             if counted.is_some_and(|v| v >= *to) {
                 return Vec::new();
             }
-            let n = ((to - f) + period - 1).div_euclid(*period).max(1);
+            let n = visits_needed(f, *to, *period);
             let mut release = if counted.is_some() { f + 1 } else { f };
             (1..=n)
                 .map(|k| {

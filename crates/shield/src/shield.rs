@@ -8,7 +8,7 @@ use crate::exact::{Disc, project_two};
 use crate::geometry::{Shape, Vec2};
 use crate::plan::{Chain, Engagement, Event, Lookahead, World, barrier_gradient, chain};
 use crate::qp::{self, Constraint, HalfPlane};
-use crate::search::{Candidate, Progress, search, task_events};
+use crate::search::{Candidate, Progress, search, task_events, visits_needed};
 use crate::task::{Region, Task, TaskKind, compile};
 
 /// How the shield enforces the task.
@@ -298,11 +298,7 @@ impl Shield {
     /// `b(x, t)` of the current plan at the last time the shield saw; `+inf` when nothing is
     /// left to plan.
     pub fn barrier(&self, x: Vec2) -> f64 {
-        let Some(first) = self.plan.first() else { return f64::INFINITY };
-        let world = self.world();
-        let c = chain(&self.plan, &world, self.t, self.engagement, Lookahead::default());
-        let r = first.region();
-        c.barrier(self.regions[r].shape.signed_distance(self.centres[r], x), world.closing)
+        self.barrier_from(self.current_chain().as_ref(), x)
     }
 
     /// `b(x, t)` of the current plan and engagement with the region centres at `centres`,
@@ -395,7 +391,7 @@ impl Shield {
         // count that cannot lower the number of visits is not worth a search (keeping is valid).
         if let TaskKind::Periodic { to, period, .. } = self.tasks[task].kind {
             let planned = self.plan.iter().filter(|e| e.task == task).count() as i64;
-            let after = if t >= to { 0 } else { ((to - t) + period - 1).div_euclid(period).max(1) };
+            let after = if t >= to { 0 } else { visits_needed(t, to, period) };
             if after >= planned {
                 return false;
             }

@@ -134,18 +134,18 @@ impl Ctx<'_> {
 impl Scenario {
     /// A built-in preset by name (`case1`, `case2`).
     pub fn preset(name: &str) -> Option<Scenario> {
-        PRESETS
-            .iter()
-            .find(|(n, _)| *n == name)
-            .and_then(|(n, text)| Scenario::from_toml(text, &format!("<preset {n}>"), n).ok())
+        Scenario::from_preset(name)?.ok()
     }
 
     /// A preset name or a file path.
     pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
-        if let Some((n, text)) = PRESETS.iter().find(|(n, _)| *n == name_or_path) {
-            return Scenario::from_toml(text, &format!("<preset {n}>"), n);
-        }
-        Scenario::from_file(Path::new(name_or_path))
+        Scenario::from_preset(name_or_path)
+            .unwrap_or_else(|| Scenario::from_file(Path::new(name_or_path)))
+    }
+
+    fn from_preset(name: &str) -> Option<Result<Scenario, ScenarioError>> {
+        let (n, text) = PRESETS.iter().find(|(n, _)| *n == name)?;
+        Some(Scenario::from_toml(text, &format!("<preset {n}>"), n))
     }
 
     /// Reads and validates a scenario file.
