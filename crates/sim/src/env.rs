@@ -282,8 +282,7 @@ impl Env {
             .collect();
         let cols: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
         let mut stats = self.stats.clone();
-        stats.satisfied = self.monitor.satisfied_at(&cols, 0, stl::Mode::Strict)?;
-        stats.robustness = self.monitor.robustness_at(&cols, 0, stl::Mode::Strict)?;
+        (stats.robustness, stats.satisfied) = self.monitor.judge_at(&cols, 0, stl::Mode::Strict)?;
         // Visits the plan still owes past their deadline count as late by the time elapsed.
         let now = i64::from(self.t);
         for e in self.shield.plan() {

@@ -64,6 +64,9 @@ proptest! {
             // Values, not bits: the two evaluations may break ties between 0 and -0 differently.
             prop_assert_eq!(m.robustness_at(&cols, t as u64, Mode::Truncated).unwrap(), full[t]);
             prop_assert_eq!(m.satisfied_at(&cols, t as u64, Mode::Truncated).unwrap(), sats[t]);
+            let (rho, sat) = m.judge_at(&cols, t as u64, Mode::Truncated).unwrap();
+            prop_assert!(same(rho, full[t]));
+            prop_assert_eq!(sat, sats[t]);
             let strict = m.robustness_at(&cols, t as u64, Mode::Strict);
             prop_assert_eq!(strict.is_ok(), t as u64 + m.horizon() < tr[0].len() as u64);
         }

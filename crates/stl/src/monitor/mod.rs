@@ -201,6 +201,25 @@ impl Monitor {
     pub fn satisfied_at(&self, columns: &[&[f64]], t: u64, mode: Mode) -> Result<bool> {
         self.value_at(columns, t, mode)
     }
+
+    /// Robustness and Boolean satisfaction at time `t`, with one evaluation where possible.
+    ///
+    /// The sign of the robustness decides satisfaction exactly wherever it is not zero
+    /// (every operator is a `min`, a `max`, a negation or a comparison `lhs - rhs`, and
+    /// `lhs - rhs > 0` holds exactly when `lhs > rhs` in IEEE arithmetic). Only a zero or
+    /// NaN robustness runs the Boolean semantics as well, so the answer is always that of
+    /// [`Monitor::satisfied_at`].
+    pub fn judge_at(&self, columns: &[&[f64]], t: u64, mode: Mode) -> Result<(f64, bool)> {
+        let rho: f64 = self.value_at(columns, t, mode)?;
+        let sat = if rho > 0.0 {
+            true
+        } else if rho < 0.0 {
+            false
+        } else {
+            self.value_at(columns, t, mode)?
+        };
+        Ok((rho, sat))
+    }
 }
 
 impl Formula {
