@@ -1,4 +1,15 @@
-//! Python bindings (`pyshield._pyshield`). Built out in the Python package issue.
+//! Python bindings of the STL shield: the native module `pyshield._pyshield` behind the
+//! `pyshield` package (which adds the Gymnasium environments and the Stable-Baselines3
+//! adapter in Python).
+//!
+//! Every Rust error becomes an exception of `pyshield._errors` (see [`errors`]); no panic
+//! reaches Python.
+
+mod arrays;
+mod errors;
+mod formula;
+mod shield_api;
+mod sim_api;
 
 use pyo3::prelude::*;
 
@@ -6,5 +17,14 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _pyshield(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(formula::parse, m)?)?;
+    m.add_class::<formula::Formula>()?;
+    m.add_class::<formula::Verdict>()?;
+    m.add_class::<formula::OnlineMonitor>()?;
+    m.add_class::<shield_api::Shield>()?;
+    m.add_class::<sim_api::Scenario>()?;
+    m.add_class::<sim_api::Env>()?;
+    m.add_class::<sim_api::BatchCore>()?;
+    m.add_function(wrap_pyfunction!(sim_api::rollout, m)?)?;
     Ok(())
 }

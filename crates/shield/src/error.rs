@@ -4,7 +4,6 @@ use stl::Span;
 
 /// Everything that can go wrong when building or running a shield.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
 pub enum Error {
     /// A conjunct of the specification is outside the enforceable fragment.
     #[error("cannot enforce '{formula}': {reason}")]

@@ -226,6 +226,11 @@ impl Shield {
         &self.tasks
     }
 
+    /// Whether [`reset`](Self::reset) has been called.
+    pub fn is_ready(&self) -> bool {
+        self.ready
+    }
+
     /// The region table.
     pub fn regions(&self) -> &[Region] {
         &self.regions

@@ -41,6 +41,7 @@ fn bench(c: &mut Criterion) {
                             rewards: &mut rew,
                             terminated: &mut term,
                             truncated: &mut trunc,
+                            info: None,
                         },
                     )
                     .expect("step");

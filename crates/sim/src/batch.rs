@@ -22,6 +22,24 @@ use crate::env::{Env, EnvError};
 use crate::metrics::EpisodeStats;
 use crate::scenario::Scenario;
 
+/// Writes the observation of `env` (see the module docs for the layout) into `out`, which holds
+/// `3 + 4 * targets` values.
+pub fn observe(env: &Env, out: &mut [f64]) {
+    let x = env.agent();
+    out[0] = x.x;
+    out[1] = x.y;
+    for (k, t) in env.targets().iter().enumerate() {
+        out[2 + 4 * k..6 + 4 * k].copy_from_slice(&[
+            t.position.x,
+            t.position.y,
+            t.velocity.x,
+            t.velocity.y,
+        ]);
+    }
+    let h = f64::from(env.scenario().horizon);
+    out[out.len() - 1] = (h - f64::from(env.t())) / h;
+}
+
 /// Environments per unit of parallel work.
 const CHUNK: usize = 64;
 
@@ -82,6 +100,59 @@ pub struct StepBuffers<'a> {
     pub terminated: &'a mut [bool],
     /// True on the last step of an episode.
     pub truncated: &'a mut [bool],
+    /// What the shield did, if wanted.
+    pub info: Option<InfoBuffers<'a>>,
+}
+
+/// What the shield did at one batched step, one entry per environment (two for vectors). An
+/// environment that was reset by the step reports zero actions, zero slack and the barrier of
+/// its start state.
+#[derive(Debug)]
+pub struct InfoBuffers<'a> {
+    /// The executed action `u_rl + u_cbf`, clipped to `|u| <= u_max` (m per step).
+    pub executed: &'a mut [f64],
+    /// The shield's correction `u_cbf`.
+    pub u_cbf: &'a mut [f64],
+    /// The barrier value before the step.
+    pub barrier: &'a mut [f64],
+    /// The CBF-QP slack.
+    pub slack: &'a mut [f64],
+    /// Whether the shield changed the action.
+    pub intervened: &'a mut [bool],
+}
+
+impl<'a> InfoBuffers<'a> {
+    /// Splits into pieces of `n` environments (the last may be shorter).
+    fn split(self, n: usize) -> Vec<InfoBuffers<'a>> {
+        let InfoBuffers { executed, u_cbf, barrier, slack, intervened } = self;
+        executed
+            .chunks_mut(2 * n)
+            .zip(u_cbf.chunks_mut(2 * n))
+            .zip(barrier.chunks_mut(n))
+            .zip(slack.chunks_mut(n))
+            .zip(intervened.chunks_mut(n))
+            .map(|((((executed, u_cbf), barrier), slack), intervened)| InfoBuffers {
+                executed,
+                u_cbf,
+                barrier,
+                slack,
+                intervened,
+            })
+            .collect()
+    }
+
+    /// Writes environment `k`'s entry.
+    fn write(&mut self, k: usize, env: &Env) {
+        let (u, cbf, slack, intervened) = match env.last_report() {
+            Some(r) => (env.executed(), r.u_cbf, r.slack, r.intervened),
+            None => (Vec2::zeros(), Vec2::zeros(), 0.0, false),
+        };
+        self.executed[2 * k..2 * k + 2].copy_from_slice(&[u.x, u.y]);
+        self.u_cbf[2 * k..2 * k + 2].copy_from_slice(&[cbf.x, cbf.y]);
+        self.barrier[k] = env.barrier();
+        self.slack[k] = slack;
+        self.intervened[k] = intervened;
+    }
 }
 
 impl Batch {
@@ -133,22 +204,6 @@ impl Batch {
         if got == expected { Ok(()) } else { Err(BatchError::Shape { what, expected, got }) }
     }
 
-    fn observe(env: &Env, out: &mut [f64]) {
-        let x = env.agent();
-        out[0] = x.x;
-        out[1] = x.y;
-        for (k, t) in env.targets().iter().enumerate() {
-            out[2 + 4 * k..6 + 4 * k].copy_from_slice(&[
-                t.position.x,
-                t.position.y,
-                t.velocity.x,
-                t.velocity.y,
-            ]);
-        }
-        let h = f64::from(env.scenario().horizon);
-        out[out.len() - 1] = (h - f64::from(env.t())) / h;
-    }
-
     /// Resets every environment (seeding the run with `seed` if given) and writes the first
     /// observations.
     pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f64]) -> Result<(), BatchError> {
@@ -170,7 +225,7 @@ impl Batch {
                         })?;
                         slot.needs_reset = false;
                         slot.finished = None;
-                        Self::observe(&slot.env, o);
+                        observe(&slot.env, o);
                     }
                     Ok(())
                 },
@@ -185,14 +240,22 @@ impl Batch {
         self.check("rewards", out.rewards.len(), 1)?;
         self.check("terminated", out.terminated.len(), 1)?;
         self.check("truncated", out.truncated.len(), 1)?;
+        if let Some(info) = &out.info {
+            self.check("executed actions", info.executed.len(), 2)?;
+            self.check("u_cbf", info.u_cbf.len(), 2)?;
+            self.check("barrier", info.barrier.len(), 1)?;
+            self.check("slack", info.slack.len(), 1)?;
+            self.check("intervened", info.intervened.len(), 1)?;
+        }
         let (seed, dim) = (self.seed, self.obs_dim);
-        let StepBuffers { obs, rewards, terminated, truncated } = out;
+        let StepBuffers { obs, rewards, terminated, truncated, info } = out;
         let body = |slots: &mut [Slot],
                     actions: &[f64],
                     obs: &mut [f64],
                     rewards: &mut [f64],
                     terminated: &mut [bool],
-                    truncated: &mut [bool]|
+                    truncated: &mut [bool],
+                    mut info: Option<InfoBuffers<'_>>|
          -> Result<(), BatchError> {
             for (k, slot) in slots.iter_mut().enumerate() {
                 let fail = |source| BatchError::Env { index: slot.index as usize, source };
@@ -213,15 +276,22 @@ impl Batch {
                         slot.needs_reset = true;
                     }
                 }
-                Self::observe(&slot.env, &mut obs[k * dim..(k + 1) * dim]);
+                observe(&slot.env, &mut obs[k * dim..(k + 1) * dim]);
+                if let Some(info) = &mut info {
+                    info.write(k, &slot.env);
+                }
             }
             Ok(())
         };
         let slots = &mut self.slots;
         // A batch of one chunk runs on the calling thread: waking the pool costs more.
         if slots.len() <= CHUNK {
-            return body(slots, actions, obs, rewards, terminated, truncated);
+            return body(slots, actions, obs, rewards, terminated, truncated, info);
         }
+        let infos: Vec<Option<InfoBuffers<'_>>> = match info {
+            Some(info) => info.split(CHUNK).into_iter().map(Some).collect(),
+            None => (0..slots.len().div_ceil(CHUNK)).map(|_| None).collect(),
+        };
         self.pool.install(|| {
             slots
                 .par_chunks_mut(CHUNK)
@@ -230,8 +300,36 @@ impl Batch {
                 .zip(rewards.par_chunks_mut(CHUNK))
                 .zip(terminated.par_chunks_mut(CHUNK))
                 .zip(truncated.par_chunks_mut(CHUNK))
-                .try_for_each(|(((((s, a), o), r), te), tr)| body(s, a, o, r, te, tr))
+                .zip(infos.into_par_iter())
+                .try_for_each(|((((((s, a), o), r), te), tr), i)| body(s, a, o, r, te, tr, i))
         })
+    }
+
+    /// Starts the next episode of every environment whose episode ended at the last step, and
+    /// writes its first observation into its row of `obs` (other rows are left as they are):
+    /// same-step auto-reset, as Stable-Baselines3 expects, instead of `NEXT_STEP`. Returns
+    /// how many were reset.
+    pub fn reset_finished(&mut self, obs: &mut [f64]) -> Result<usize, BatchError> {
+        self.check("observations", obs.len(), self.obs_dim)?;
+        let (seed, dim) = (self.seed, self.obs_dim);
+        let mut count = 0;
+        for (slot, o) in self.slots.iter_mut().zip(obs.chunks_mut(dim)) {
+            if slot.needs_reset {
+                slot.episode += 1;
+                slot.env
+                    .reset(seed, slot.index, slot.episode)
+                    .map_err(|source| BatchError::Env { index: slot.index as usize, source })?;
+                slot.needs_reset = false;
+                observe(&slot.env, o);
+                count += 1;
+            }
+        }
+        Ok(count)
+    }
+
+    /// The episode index environment `i` is running (its RNG stream is `(seed, i, episode)`).
+    pub fn episode(&self, i: usize) -> Option<u64> {
+        self.slots.get(i).map(|s| s.episode)
     }
 
     /// Statistics of episodes that ended at the last step, by environment index.

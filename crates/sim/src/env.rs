@@ -82,6 +82,9 @@ pub struct Env {
     centre_trace: Vec<Vec2>,
     stats: EpisodeStats,
     record: Option<Vec<StepRecord>>,
+    last: Option<Report>,
+    executed: Vec2,
+    barrier: f64,
 }
 
 impl Env {
@@ -106,6 +109,9 @@ impl Env {
             centre_trace: Vec::with_capacity((h + 1) * n),
             stats: EpisodeStats::default(),
             record: None,
+            last: None,
+            executed: Vec2::zeros(),
+            barrier: f64::NAN,
             scenario,
         })
     }
@@ -128,6 +134,29 @@ impl Env {
     /// The shield.
     pub fn shield(&self) -> &Shield {
         &self.shield
+    }
+
+    /// The shield's report of the last step (`None` right after a reset).
+    pub fn last_report(&self) -> Option<&Report> {
+        self.last.as_ref()
+    }
+
+    /// The action the agent really executed at the last step, before the disturbance: the
+    /// shield's action clipped to `|u| <= u_max` (zero right after a reset).
+    pub fn executed(&self) -> Vec2 {
+        self.executed
+    }
+
+    /// The barrier value the shield reported last: at the start state after a reset, before
+    /// the executed action after a step.
+    pub fn barrier(&self) -> f64 {
+        self.barrier
+    }
+
+    /// Statistics of the episode so far (satisfaction and robustness are set by
+    /// [`finish`](Self::finish) only).
+    pub fn stats(&self) -> &EpisodeStats {
+        &self.stats
     }
 
     /// Current time.
@@ -170,7 +199,7 @@ impl Env {
         self.x = match sc.start {
             Start::Fixed(p) => {
                 draws = 1;
-                self.shield.reset(p, &centres, 0)?;
+                self.barrier = self.shield.reset(p, &centres, 0)?;
                 p
             }
             Start::Sample { around, max_draws } => {
@@ -188,9 +217,13 @@ impl Env {
                         && p.x <= sc.world_max.x
                         && p.y >= sc.world_min.y
                         && p.y <= sc.world_max.y;
-                    if in_world && self.shield.reset(p, &centres, 0)? >= 0.0 {
-                        found = Some(p);
-                        break;
+                    if in_world {
+                        let b = self.shield.reset(p, &centres, 0)?;
+                        if b >= 0.0 {
+                            self.barrier = b;
+                            found = Some(p);
+                            break;
+                        }
                     }
                 }
                 found.ok_or(shield::Error::InfeasibleStart {
@@ -207,6 +240,8 @@ impl Env {
         if let Some(r) = &mut self.record {
             r.clear();
         }
+        self.last = None;
+        self.executed = Vec2::zeros();
         Ok(())
     }
 
@@ -262,6 +297,9 @@ impl Env {
         for hit in &report.hits {
             s.max_lateness = s.max_lateness.max(hit.lateness);
         }
+        self.executed = u;
+        self.barrier = report.barrier;
+        self.last = Some(report);
         Ok((reward, self.t >= sc.horizon))
     }
 

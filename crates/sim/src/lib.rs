@@ -13,5 +13,5 @@ pub mod trace_csv;
 pub use env::{Env, EnvError};
 pub use metrics::{EpisodeStats, Summary};
 pub use policy::Policy;
-pub use rollout::{Rollout, RolloutConfig};
+pub use rollout::{Rollout, RolloutConfig, RolloutError};
 pub use scenario::{Scenario, ScenarioError};

@@ -44,6 +44,25 @@ const CHUNK: u64 = 32;
 /// Episodes between two progress/log flushes.
 const WAVE: u64 = 4096;
 
+/// Why a rollout stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum RolloutError {
+    /// An environment failed.
+    #[error("episode {episode}: {source}")]
+    Env {
+        /// Which episode.
+        episode: u64,
+        /// Why.
+        source: EnvError,
+    },
+    /// The thread pool could not start.
+    #[error("thread pool: {0}")]
+    Pool(#[from] rayon::ThreadPoolBuildError),
+    /// The records callback failed (writing a log).
+    #[error("writing records: {0:#}")]
+    Records(anyhow::Error),
+}
+
 /// Short name of a shield mode.
 pub fn mode_name(mode: Mode) -> &'static str {
     match mode {
@@ -76,9 +95,10 @@ pub fn run(
     on_progress: &(dyn Fn(u64) + Sync),
     on_records: &mut dyn FnMut(u64, &[StepRecord]) -> anyhow::Result<()>,
     stop: &AtomicBool,
-) -> anyhow::Result<Rollout> {
+) -> Result<Rollout, RolloutError> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads.max(1)).build()?;
-    let template = Env::new(Arc::clone(&scenario), cfg.mode)?;
+    let template = Env::new(Arc::clone(&scenario), cfg.mode)
+        .map_err(|source| RolloutError::Env { episode: 0, source })?;
     let done = AtomicU64::new(0);
     let start = Instant::now();
     let mut episodes: Vec<EpisodeStats> = Vec::with_capacity(cfg.episodes as usize);
@@ -95,7 +115,7 @@ pub fn run(
             .map(|c| (c, (c + CHUNK).min(wave_end)))
             .collect();
         type Out = (Vec<EpisodeStats>, Vec<(u64, Vec<StepRecord>)>);
-        let results: Vec<Result<Out, EnvError>> = pool.install(|| {
+        let results: Vec<Result<Out, RolloutError>> = pool.install(|| {
             chunks
                 .par_iter()
                 .map(|&(a, b)| {
@@ -108,7 +128,9 @@ pub fn run(
                             break;
                         }
                         env.set_recording(k < cfg.record_episodes);
-                        stats.push(episode(&mut env, cfg, k)?);
+                        let e = episode(&mut env, cfg, k)
+                            .map_err(|source| RolloutError::Env { episode: k, source })?;
+                        stats.push(e);
                         if let Some(r) = env.records() {
                             records.push((k, r.to_vec()));
                         }
@@ -122,7 +144,7 @@ pub fn run(
             let (stats, records) = r?;
             episodes.extend(stats);
             for (k, rec) in records {
-                on_records(k, &rec)?;
+                on_records(k, &rec).map_err(RolloutError::Records)?;
             }
         }
         wave_start = wave_end;

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use shield::Mode;
-use sim::batch::{Batch, StepBuffers};
+use sim::batch::{Batch, InfoBuffers, StepBuffers};
 use sim::rollout::{RolloutConfig, run};
 use sim::{Policy, Scenario};
 
@@ -16,6 +16,8 @@ fn batch_bits(scenario: &str, n: usize, threads: usize, steps: usize) -> Vec<u64
     let dim = b.obs_dim();
     let mut obs = vec![0.0; n * dim];
     let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
+    let (mut exe, mut cbf) = (vec![0.0; 2 * n], vec![0.0; 2 * n]);
+    let (mut bar, mut slack, mut inter) = (vec![0.0; n], vec![0.0; n], vec![false; n]);
     b.reset(Some(7), &mut obs).unwrap();
     let mut bits: Vec<u64> = obs.iter().map(|v| v.to_bits()).collect();
     for k in 0..steps {
@@ -29,10 +31,19 @@ fn batch_bits(scenario: &str, n: usize, threads: usize, steps: usize) -> Vec<u64
                 rewards: &mut rew,
                 terminated: &mut term,
                 truncated: &mut trunc,
+                info: Some(InfoBuffers {
+                    executed: &mut exe,
+                    u_cbf: &mut cbf,
+                    barrier: &mut bar,
+                    slack: &mut slack,
+                    intervened: &mut inter,
+                }),
             },
         )
         .unwrap();
         bits.extend(obs.iter().chain(&rew).map(|v| v.to_bits()));
+        bits.extend(exe.iter().chain(&cbf).chain(&bar).chain(&slack).map(|v| v.to_bits()));
+        bits.extend(inter.iter().map(|&t| u64::from(t)));
         bits.extend(trunc.iter().map(|&t| u64::from(t)));
         for (i, s) in b.take_finished() {
             bits.extend([
@@ -106,4 +117,60 @@ fn rollouts_are_bit_identical_for_1_2_and_4_threads() {
     let one = stats(1);
     assert_eq!(one, stats(2));
     assert_eq!(one, stats(4));
+}
+
+#[test]
+fn step_info_reports_the_shield_and_same_step_reset_starts_the_next_episode() {
+    let sc = Arc::new(Scenario::preset("case1").unwrap());
+    let horizon = sc.horizon as usize;
+    let u_max = sc.u_max;
+    let n = 3;
+    let mut b = Batch::new(sc, n, Mode::Exact, 5, 1).unwrap();
+    let dim = b.obs_dim();
+    let mut obs = vec![0.0; n * dim];
+    let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
+    let (mut exe, mut cbf) = (vec![0.0; 2 * n], vec![0.0; 2 * n]);
+    let (mut bar, mut slack, mut inter) = (vec![0.0; n], vec![0.0; n], vec![false; n]);
+    b.reset(Some(5), &mut obs).unwrap();
+    // Full speed along +x: the exact shield must bend it at some point of every episode.
+    let actions: Vec<f64> = (0..n).flat_map(|_| [u_max, 0.0]).collect();
+    let mut intervened = 0;
+    for step in 1..=horizon {
+        b.step(
+            &actions,
+            StepBuffers {
+                obs: &mut obs,
+                rewards: &mut rew,
+                terminated: &mut term,
+                truncated: &mut trunc,
+                info: Some(InfoBuffers {
+                    executed: &mut exe,
+                    u_cbf: &mut cbf,
+                    barrier: &mut bar,
+                    slack: &mut slack,
+                    intervened: &mut inter,
+                }),
+            },
+        )
+        .unwrap();
+        for k in 0..n {
+            // executed = u_rl + u_cbf, and the exact shield keeps the barrier non-negative.
+            let sum = [actions[2 * k] + cbf[2 * k], actions[2 * k + 1] + cbf[2 * k + 1]];
+            assert!((sum[0] - exe[2 * k]).abs() < 1e-12 && (sum[1] - exe[2 * k + 1]).abs() < 1e-12);
+            assert!(bar[k] >= 0.0, "barrier {} at step {step}", bar[k]);
+            assert_eq!(inter[k], cbf[2 * k].hypot(cbf[2 * k + 1]) > 1e-12 * u_max);
+            intervened += usize::from(inter[k]);
+        }
+        assert_eq!(trunc.iter().all(|&t| t), step == horizon);
+    }
+    assert!(intervened > 0);
+    assert_eq!(b.take_finished().len(), n);
+    assert_eq!(b.episode(0), Some(0));
+    // Same-step reset: every env starts episode 1 and reports its first observation.
+    assert_eq!(b.reset_finished(&mut obs).unwrap(), n);
+    assert_eq!(b.episode(0), Some(1));
+    assert_eq!(obs[dim - 1], 1.0, "time left of a fresh episode");
+    assert_eq!(b.reset_finished(&mut obs).unwrap(), 0);
+    // A wrong buffer is an error, not a panic.
+    assert!(b.reset_finished(&mut obs[1..]).is_err());
 }

@@ -7,7 +7,6 @@ use crate::span::Span;
 
 /// Everything that can go wrong in this crate.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
 pub enum Error {
     /// The formula text did not parse.
     #[error(transparent)]

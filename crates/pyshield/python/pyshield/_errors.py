@@ -1,0 +1,94 @@
+"""The exceptions of pyshield: one tree under :class:`PyShieldError`.
+
+Errors about what a caller passed in subclass :class:`ValueError` as well, so code that
+already catches ``ValueError`` keeps working; errors of a run subclass :class:`RuntimeError`.
+"""
+
+from __future__ import annotations
+
+
+class PyShieldError(Exception):
+    """Base class of every error raised by pyshield."""
+
+
+class STLSyntaxError(PyShieldError, ValueError):
+    """A formula text could not be parsed.
+
+    ``str(err)`` holds the message and the source line with a caret under the offending part.
+    """
+
+    source: str
+    """The formula text."""
+    start: int
+    """Index of the first offending character in :attr:`source`."""
+    end: int
+    """Index one past the last offending character (``== start`` at the end of the text)."""
+    line: int
+    """1-based line of :attr:`start`."""
+    column: int
+    """1-based column (in characters) of :attr:`start`."""
+    reason: str
+    """The message alone, without the caret diagnostic."""
+    expected: list[str]
+    """What the parser would have accepted at the error, as shown to users."""
+
+
+class STLError(PyShieldError, ValueError):
+    """A formula could not be evaluated on the given signals (unknown or missing signal,
+    mismatched lengths, non-finite sample, a trace shorter than the formula's horizon, ...)."""
+
+
+class SpecError(PyShieldError, ValueError):
+    """A specification the shield cannot enforce, or that names an unknown region.
+
+    :attr:`start` and :attr:`end` locate the offending part of the specification text when
+    known, else they are ``None``.
+    """
+
+    start: int | None
+    end: int | None
+
+
+class ParameterError(PyShieldError, ValueError):
+    """A parameter out of range (``u_max``, ``d_max``, a region radius, a thread count, ...)."""
+
+
+class ScenarioError(PyShieldError, ValueError):
+    """A scenario file that cannot be used: where (:attr:`origin`, :attr:`line`,
+    :attr:`column`) and why."""
+
+    origin: str
+    line: int
+    column: int
+
+
+class InputError(PyShieldError, ValueError):
+    """An array of the wrong shape or dtype, or a NaN or infinite input (state, action,
+    target position). The message names the input and the expected shape."""
+
+
+class InfeasibleStartError(PyShieldError, RuntimeError):
+    """No start state from which the task can be guaranteed was found."""
+
+
+class SolverError(PyShieldError, RuntimeError):
+    """The QP solver did not return a solution."""
+
+
+class StateError(PyShieldError, RuntimeError):
+    """A method called in the wrong state (a shield stepped before ``reset``, a finished
+    online monitor fed a sample, an environment stepped before ``reset``)."""
+
+
+__all__ = [
+    "InfeasibleStartError",
+    "InputError",
+    "ParameterError",
+    "PyShieldError",
+    "STLError",
+    "STLSyntaxError",
+    "ScenarioError",
+    "SolverError",
+    "SpecError",
+    "StateError",
+]

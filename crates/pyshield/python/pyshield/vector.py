@@ -1,0 +1,146 @@
+"""Many environments of one scenario stepped together in Rust: a Gymnasium ``VectorEnv``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from . import _spaces
+from ._errors import InputError
+from ._pyshield import BatchCore, Scenario
+
+#: Per-episode statistics reported when an episode ends (keys of ``info["episode_stats"]``).
+EPISODE_KEYS = (
+    "satisfied",
+    "robustness",
+    "return",
+    "length",
+    "max_lateness",
+    "min_barrier",
+    "total_slack",
+    "intervention_rate",
+)
+
+
+class VectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` environments of a scenario, stepped in Rust on ``threads`` threads with the
+    GIL released.
+
+    Spaces, rewards and the meaning of actions are those of :class:`pyshield.ShieldedEnv`.
+    Environment ``i`` runs its episodes ``0, 1, ...`` on the RNG streams ``(seed, i,
+    episode)``: results are bit-identical for any ``threads``.
+
+    Auto-reset is ``AutoresetMode.NEXT_STEP``: the step that ends an episode returns
+    ``truncated[i] = True`` with the episode's last observation; the next step ignores that
+    environment's action and returns the first observation of its next episode, with reward
+    0.
+
+    ``info`` holds, as arrays over the environments (each with its ``_key`` mask): ``u``
+    (executed actions, m per step), ``u_cbf``, ``executed_action`` (``u`` in action units),
+    ``barrier``, ``slack`` and ``intervened``; where an episode ended, ``satisfied``,
+    ``robustness`` and ``episode_stats`` (a dict of arrays, keys in ``EPISODE_KEYS``).
+
+    Rust writes every result into buffers it owns. With ``copy=True`` (the default) each call
+    returns fresh copies; with ``copy=False`` it returns the buffers themselves, which the next
+    call overwrites.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "case1",
+        num_envs: int = 1,
+        seed: int = 0,
+        shield: str = "exact",
+        threads: int | None = None,
+        copy: bool = True,
+    ) -> None:
+        self.scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(str(scenario))
+        self.shield = shield
+        self.copy = copy
+        self.u_max = self.scenario.u_max
+        self._core = BatchCore(
+            self.scenario,
+            int(num_envs),
+            shield=shield,
+            seed=int(seed),
+            threads=threads,
+            action_scale=self.u_max,
+        )
+        self.num_envs = self._core.num_envs
+        self.single_observation_space = _spaces.observation_space(self.scenario)
+        self.single_action_space = _spaces.action_space()
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = None
+        self._all = np.ones(self.num_envs, dtype=bool)
+
+    @property
+    def core(self) -> BatchCore:
+        """The Rust batch (its buffers, ``reset_finished``, ``episode``)."""
+        return self._core
+
+    def _out(self, a: np.ndarray) -> np.ndarray:
+        return a.copy() if self.copy else a
+
+    def reset(
+        self,
+        *,
+        seed: int | list[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        if isinstance(seed, (list, tuple)):
+            raise InputError(
+                "seed: give one int (environment i then uses the streams (seed, i, episode)) "
+                "or None, not a list"
+            )
+        if seed is not None:
+            super().reset(seed=seed)
+        self._core.reset(None if seed is None else int(seed))
+        return self._out(self._core.obs), {}
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        finished = self._core.step(actions)
+        core = self._core
+        u = core.executed
+        info: dict[str, Any] = {
+            "u": self._out(u),
+            "u_cbf": self._out(core.u_cbf),
+            "executed_action": np.clip(u / self.u_max, -1.0, 1.0).astype(np.float32),
+            "barrier": self._out(core.barrier),
+            "slack": self._out(core.slack),
+            "intervened": self._out(core.intervened),
+        }
+        for key in ("u", "u_cbf", "executed_action", "barrier", "slack", "intervened"):
+            info["_" + key] = self._all
+        if finished:
+            mask = np.zeros(self.num_envs, dtype=bool)
+            stats = {
+                k: np.zeros(self.num_envs, dtype=bool if k == "satisfied" else np.float64)
+                for k in EPISODE_KEYS
+            }
+            for i, s in finished:
+                mask[i] = True
+                for k in EPISODE_KEYS:
+                    stats[k][i] = s[k]
+            info["episode_stats"] = stats
+            info["_episode_stats"] = mask
+            info["satisfied"], info["_satisfied"] = stats["satisfied"], mask
+            info["robustness"], info["_robustness"] = stats["robustness"], mask
+        return (
+            self._out(core.obs),
+            self._out(core.rewards),
+            self._out(core.terminated),
+            self._out(core.truncated),
+            info,
+        )
+
+    def close_extras(self, **kwargs: Any) -> None:
+        pass

@@ -1,0 +1,269 @@
+//! The STL API: `parse`, `Formula` (offline robustness and satisfaction) and `OnlineMonitor`.
+
+use numpy::{PyArray1, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyMapping, PyString};
+
+use crate::arrays::{expect_shape, f64_array, finite, values};
+use crate::errors::{Failure, Result};
+
+/// Parses an STL formula.
+#[pyfunction]
+pub(crate) fn parse(text: &str) -> Result<Formula> {
+    Formula::parse(text)
+}
+
+/// A parsed STL formula. Signals are read from a mapping of names to 1-D arrays, or from a 2-D
+/// array of shape `(samples, len(names))` with `names=`.
+#[pyclass(module = "pyshield._pyshield", frozen)]
+pub(crate) struct Formula {
+    pub(crate) inner: stl::Formula,
+    text: String,
+}
+
+impl Formula {
+    pub(crate) fn parse(text: &str) -> Result<Formula> {
+        let inner =
+            stl::parse(text).map_err(|error| Failure::Syntax { error, source: text.to_owned() })?;
+        Ok(Formula { inner, text: text.to_owned() })
+    }
+}
+
+fn mode(truncate: bool) -> stl::Mode {
+    if truncate { stl::Mode::Truncated } else { stl::Mode::Strict }
+}
+
+/// Signal names and columns from what the caller passed.
+fn read_signals(
+    signals: &Bound<'_, PyAny>,
+    names: Option<Vec<String>>,
+) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+    if let Ok(map) = signals.cast::<PyMapping>() {
+        if names.is_some() {
+            return Err(Failure::Input(
+                "names=: only for a 2-D array; a mapping names its signals itself".into(),
+            ));
+        }
+        let items = map.items().map_err(|e| Failure::Input(format!("signals: {e}")))?;
+        let mut out = (Vec::new(), Vec::new());
+        for item in items.iter() {
+            let (key, value): (Bound<'_, PyAny>, Bound<'_, PyAny>) =
+                item.extract().map_err(|e| Failure::Input(format!("signals: {e}")))?;
+            let name = key
+                .cast::<PyString>()
+                .map_err(|_| Failure::Input(format!("signals: key {key} is not a string")))?
+                .to_string();
+            let what = format!("signal '{name}'");
+            let a = f64_array(&value, &what)?;
+            expect_shape(&a, &[None], &what)?;
+            out.0.push(name);
+            out.1.push(values(&a));
+        }
+        return Ok(out);
+    }
+    let Some(names) = names else {
+        return Err(Failure::Input(
+            "signals: give a mapping of names to 1-D arrays, or a 2-D array with names=[...]"
+                .into(),
+        ));
+    };
+    let a = f64_array(signals, "signals")?;
+    expect_shape(&a, &[None, Some(names.len())], "signals (samples x names)")?;
+    let n = a.shape()[0];
+    let flat = values(&a);
+    let k = names.len();
+    let columns = (0..k).map(|j| (0..n).map(|i| flat[i * k + j]).collect()).collect();
+    Ok((names, columns))
+}
+
+impl Formula {
+    fn monitor(
+        &self,
+        signals: &Bound<'_, PyAny>,
+        names: Option<Vec<String>>,
+    ) -> Result<(stl::Monitor, Vec<Vec<f64>>)> {
+        let (names, columns) = read_signals(signals, names)?;
+        Ok((stl::Monitor::new(&self.inner, &names)?, columns))
+    }
+}
+
+fn slices(columns: &[Vec<f64>]) -> Vec<&[f64]> {
+    columns.iter().map(Vec::as_slice).collect()
+}
+
+#[pymethods]
+impl Formula {
+    #[new]
+    fn new(text: &str) -> Result<Formula> {
+        Formula::parse(text)
+    }
+
+    /// Samples after `t` that the value at `t` depends on.
+    #[getter]
+    fn horizon(&self) -> u64 {
+        self.inner.horizon()
+    }
+
+    /// Signal names the formula reads, in order of first use.
+    #[getter]
+    fn signals(&self) -> Vec<String> {
+        self.inner.signals().into_iter().map(str::to_owned).collect()
+    }
+
+    /// The text it was parsed from.
+    #[getter]
+    fn text(&self) -> &str {
+        &self.text
+    }
+
+    fn __str__(&self) -> String {
+        self.inner.to_string()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Formula({:?})", self.inner.to_string())
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Formula>().is_ok_and(|o| o.get().inner.to_string() == self.inner.to_string())
+    }
+
+    fn __hash__(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        self.inner.to_string().hash(&mut h);
+        h.finish()
+    }
+
+    /// Robustness at every time: `samples - horizon` values, or `samples` with
+    /// `truncate=True` (windows cut at the last sample).
+    #[pyo3(signature = (signals, *, names = None, truncate = false))]
+    fn robustness<'py>(
+        &self,
+        py: Python<'py>,
+        signals: &Bound<'py, PyAny>,
+        names: Option<Vec<String>>,
+        truncate: bool,
+    ) -> Result<Bound<'py, PyArray1<f64>>> {
+        let (m, cols) = self.monitor(signals, names)?;
+        let cols = slices(&cols);
+        let out = py.detach(|| m.robustness(&cols, mode(truncate)))?;
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Boolean satisfaction at every time (exact also where the robustness is 0).
+    #[pyo3(signature = (signals, *, names = None, truncate = false))]
+    fn satisfied<'py>(
+        &self,
+        py: Python<'py>,
+        signals: &Bound<'py, PyAny>,
+        names: Option<Vec<String>>,
+        truncate: bool,
+    ) -> Result<Bound<'py, PyArray1<bool>>> {
+        let (m, cols) = self.monitor(signals, names)?;
+        let cols = slices(&cols);
+        let out = py.detach(|| m.satisfied(&cols, mode(truncate)))?;
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Robustness at time `t` (reads samples `t..=t + horizon` only).
+    #[pyo3(signature = (signals, t, *, names = None, truncate = false))]
+    fn robustness_at(
+        &self,
+        signals: &Bound<'_, PyAny>,
+        t: u64,
+        names: Option<Vec<String>>,
+        truncate: bool,
+    ) -> Result<f64> {
+        let (m, cols) = self.monitor(signals, names)?;
+        Ok(m.robustness_at(&slices(&cols), t, mode(truncate))?)
+    }
+
+    /// Boolean satisfaction at time `t`.
+    #[pyo3(signature = (signals, t, *, names = None, truncate = false))]
+    fn satisfied_at(
+        &self,
+        signals: &Bound<'_, PyAny>,
+        t: u64,
+        names: Option<Vec<String>>,
+        truncate: bool,
+    ) -> Result<bool> {
+        let (m, cols) = self.monitor(signals, names)?;
+        Ok(m.satisfied_at(&slices(&cols), t, mode(truncate))?)
+    }
+}
+
+/// One verdict of the online monitor: robustness and satisfaction at sample `t`.
+#[pyclass(module = "pyshield._pyshield", frozen, get_all)]
+#[derive(Clone, Copy)]
+pub(crate) struct Verdict {
+    t: u64,
+    robustness: f64,
+    satisfied: bool,
+}
+
+#[pymethods]
+impl Verdict {
+    fn __repr__(&self) -> String {
+        format!(
+            "Verdict(t={}, robustness={}, satisfied={})",
+            self.t,
+            self.robustness,
+            if self.satisfied { "True" } else { "False" }
+        )
+    }
+}
+
+fn verdicts(v: &[stl::Verdict]) -> Vec<Verdict> {
+    v.iter().map(|v| Verdict { t: v.t, robustness: v.robustness, satisfied: v.satisfied }).collect()
+}
+
+/// Monitors a formula sample by sample with bounded memory: a verdict for time `t` is given as
+/// soon as sample `t + horizon` has arrived; `finish()` gives the rest, truncated at the last
+/// sample.
+#[pyclass(module = "pyshield._pyshield")]
+pub(crate) struct OnlineMonitor {
+    inner: stl::OnlineMonitor,
+    width: usize,
+}
+
+#[pymethods]
+impl OnlineMonitor {
+    #[new]
+    fn new(formula: &Bound<'_, PyAny>, names: Vec<String>) -> Result<OnlineMonitor> {
+        let parsed;
+        let f = match formula.cast::<Formula>() {
+            Ok(f) => &f.get().inner,
+            Err(_) => {
+                let text: String = formula.extract().map_err(|_| {
+                    Failure::Input("formula: give a Formula or a formula text".into())
+                })?;
+                parsed = Formula::parse(&text)?;
+                &parsed.inner
+            }
+        };
+        Ok(OnlineMonitor { inner: stl::OnlineMonitor::new(f, &names)?, width: names.len() })
+    }
+
+    /// Samples pushed so far.
+    #[getter]
+    fn samples(&self) -> u64 {
+        self.inner.samples()
+    }
+
+    /// Feeds one sample (one value per name, in the order of `names`); returns the verdicts
+    /// that became final.
+    fn push(&mut self, sample: &Bound<'_, PyAny>) -> Result<Vec<Verdict>> {
+        let a = f64_array(sample, "sample")?;
+        expect_shape(&a, &[Some(self.width)], "sample")?;
+        let v = values(&a);
+        finite(&v, 1, "sample")?;
+        Ok(verdicts(self.inner.push(&v)?))
+    }
+
+    /// Ends the trace: the verdicts of the last `horizon` samples, with windows cut at the
+    /// last sample.
+    fn finish(&mut self) -> Vec<Verdict> {
+        verdicts(self.inner.finish())
+    }
+}

@@ -1,0 +1,290 @@
+//! `Shield`: the safety filter alone, for a user's own environment.
+
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyMapping, PyString};
+use shield::{Config, Engagement, Mode, QpSolver, Region, Shape, TargetState, Vec2};
+
+use crate::arrays::{point, points};
+use crate::errors::{Failure, Result};
+use crate::formula::Formula;
+
+/// A shield mode from its name.
+pub(crate) fn parse_mode(name: &str) -> Result<Mode> {
+    match name {
+        "exact" => Ok(Mode::Exact),
+        "cbf-qp" | "cbf_qp" => Ok(Mode::CbfQp),
+        "none" => Ok(Mode::None),
+        other => Err(Failure::Parameter(format!(
+            "shield mode '{other}': expected 'exact', 'cbf-qp' or 'none'"
+        ))),
+    }
+}
+
+/// An engagement's name for info dicts.
+fn engagement(e: Engagement) -> &'static str {
+    match e {
+        Engagement::Approach => "approach",
+        Engagement::Waiting => "waiting",
+        Engagement::Holding { .. } => "holding",
+    }
+}
+
+/// Reads `{name: {"radius": r} | {"half": (w, h)}, "v_max": v}` into the region table.
+fn read_regions(regions: &Bound<'_, PyAny>) -> Result<Vec<Region>> {
+    let map = regions.cast::<PyMapping>().map_err(|_| {
+        Failure::Input(
+            "regions: expected a mapping of names to {'radius': r} or {'half': (w, h)}, with \
+             an optional 'v_max'"
+                .into(),
+        )
+    })?;
+    let items = map.items().map_err(|e| Failure::Input(format!("regions: {e}")))?;
+    let mut out = Vec::new();
+    for item in items.iter() {
+        let (key, value): (Bound<'_, PyAny>, Bound<'_, PyAny>) =
+            item.extract().map_err(|e| Failure::Input(format!("regions: {e}")))?;
+        let name = key
+            .cast::<PyString>()
+            .map_err(|_| Failure::Input(format!("regions: key {key} is not a string")))?
+            .to_string();
+        let spec = value.cast::<PyMapping>().map_err(|_| {
+            Failure::Input(format!("region '{name}': expected a mapping such as {{'radius': 0.5}}"))
+        })?;
+        let get = |k: &str| -> Result<Option<Bound<'_, PyAny>>> {
+            match spec.contains(k) {
+                Ok(true) => spec
+                    .get_item(k)
+                    .map(Some)
+                    .map_err(|e| Failure::Input(format!("region '{name}': {e}"))),
+                Ok(false) => Ok(None),
+                Err(e) => Err(Failure::Input(format!("region '{name}': {e}"))),
+            }
+        };
+        let number = |v: Bound<'_, PyAny>, k: &str| -> Result<f64> {
+            v.extract::<f64>()
+                .map_err(|_| Failure::Input(format!("region '{name}': '{k}' must be a number")))
+        };
+        for k in spec.keys().map_err(|e| Failure::Input(format!("region '{name}': {e}")))? {
+            let k: String = k.extract().unwrap_or_default();
+            if !matches!(k.as_str(), "radius" | "half" | "v_max") {
+                return Err(Failure::Input(format!(
+                    "region '{name}': unknown key '{k}' (expected 'radius' or 'half', and \
+                     'v_max')"
+                )));
+            }
+        }
+        let shape = match (get("radius")?, get("half")?) {
+            (Some(r), None) => Shape::Disc { radius: number(r, "radius")? },
+            (None, Some(h)) => Shape::Box { half: point(&h, &format!("region '{name}': half"))? },
+            _ => {
+                return Err(Failure::Input(format!(
+                    "region '{name}': give exactly one of 'radius' (a disc) or 'half' (a box's \
+                     half extents)"
+                )));
+            }
+        };
+        let v_max = match get("v_max")? {
+            Some(v) => number(v, "v_max")?,
+            None => 0.0,
+        };
+        out.push(Region { name, shape, v_max });
+    }
+    Ok(out)
+}
+
+/// The STL shield as a filter: `reset` at the start of an episode, then `filter` every step.
+#[pyclass(module = "pyshield._pyshield")]
+pub(crate) struct Shield {
+    inner: shield::Shield,
+    names: Vec<String>,
+}
+
+/// A point as a numpy array.
+pub(crate) fn vec2<'py>(py: Python<'py>, v: Vec2) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, vec![v.x, v.y])
+}
+
+/// The report of one step as a dict.
+pub(crate) fn report_dict<'py>(
+    py: Python<'py>,
+    r: &shield::Report,
+    names: &[String],
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("u_cbf", vec2(py, r.u_cbf))?;
+    d.set_item("barrier", r.barrier)?;
+    d.set_item("slack", r.slack)?;
+    d.set_item("intervened", r.intervened)?;
+    d.set_item("feasible", r.feasible)?;
+    match &r.event {
+        Some(e) => {
+            let ev = PyDict::new(py);
+            ev.set_item("task", e.task)?;
+            ev.set_item("region", names.get(e.region).map_or("", String::as_str))?;
+            ev.set_item("release", e.release)?;
+            ev.set_item("deadline", e.deadline)?;
+            ev.set_item("engagement", engagement(e.engagement))?;
+            if let Engagement::Holding { until } = e.engagement {
+                ev.set_item("hold_until", until)?;
+            }
+            d.set_item("deadline", e.deadline)?;
+            d.set_item("event", ev)?;
+        }
+        None => {
+            d.set_item("deadline", py.None())?;
+            d.set_item("event", py.None())?;
+        }
+    }
+    let hits = PyList::empty(py);
+    for h in &r.hits {
+        let hd = PyDict::new(py);
+        hd.set_item("task", h.task)?;
+        hd.set_item("region", names.get(h.region).map_or("", String::as_str))?;
+        hd.set_item("t", h.t)?;
+        hd.set_item("lateness", h.lateness)?;
+        hd.set_item("completed", h.completed)?;
+        hits.append(hd)?;
+    }
+    d.set_item("hits", hits)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl Shield {
+    #[new]
+    #[pyo3(signature = (
+        spec, regions, *, u_max, d_max, mode = "exact", gamma = 0.5, k_slack = 1e4,
+        solver = "closed-form", margin = 1e-9
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        spec: &Bound<'_, PyAny>,
+        regions: &Bound<'_, PyAny>,
+        u_max: f64,
+        d_max: f64,
+        mode: &str,
+        gamma: f64,
+        k_slack: f64,
+        solver: &str,
+        margin: f64,
+    ) -> Result<Shield> {
+        let formula = match spec.cast::<Formula>() {
+            Ok(f) => f.get().inner.clone(),
+            Err(_) => {
+                let text: String = spec
+                    .extract()
+                    .map_err(|_| Failure::Input("spec: give a Formula or a formula text".into()))?;
+                Formula::parse(&text)?.inner
+            }
+        };
+        let regions = read_regions(regions)?;
+        let solver = match solver {
+            "closed-form" | "closed_form" => QpSolver::ClosedForm,
+            "clarabel" => QpSolver::Clarabel,
+            other => {
+                return Err(Failure::Parameter(format!(
+                    "solver '{other}': expected 'closed-form' or 'clarabel'"
+                )));
+            }
+        };
+        let config = Config {
+            mode: parse_mode(mode)?,
+            gamma,
+            k_slack,
+            solver,
+            margin,
+            ..Config::new(u_max, d_max)
+        };
+        let names = regions.iter().map(|r| r.name.clone()).collect();
+        Ok(Shield { inner: shield::Shield::new(&formula, regions, config)?, names })
+    }
+
+    /// Region names, in the order targets are given.
+    #[getter]
+    fn region_names(&self) -> Vec<String> {
+        self.names.clone()
+    }
+
+    /// The enforcement mode: 'exact', 'cbf-qp' or 'none'.
+    #[getter]
+    fn mode(&self) -> &'static str {
+        sim::rollout::mode_name(self.inner.config().mode)
+    }
+
+    /// The conjuncts the shield enforces, printed.
+    #[getter]
+    fn tasks(&self) -> Vec<String> {
+        self.inner.tasks().iter().map(|t| t.text.clone()).collect()
+    }
+
+    /// The planned sequence of visits: one dict per event.
+    #[getter]
+    fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for e in self.inner.plan() {
+            let d = PyDict::new(py);
+            d.set_item("task", e.task)?;
+            d.set_item("region", self.names.get(e.region()).map_or("", String::as_str))?;
+            d.set_item("release", e.release)?;
+            d.set_item("deadline", e.deadline)?;
+            d.set_item("hold", e.hold)?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+
+    /// Starts an episode at time `t`: plans the visits and returns the barrier value (`>= 0`
+    /// when the task can be guaranteed from here). `targets`: region centres, shape `(k, 2)`.
+    #[pyo3(signature = (agent_xy, targets, t = 0))]
+    fn reset(
+        &mut self,
+        agent_xy: &Bound<'_, PyAny>,
+        targets: &Bound<'_, PyAny>,
+        t: i64,
+    ) -> Result<f64> {
+        let x = point(agent_xy, "agent_xy")?;
+        let c = points(targets, self.names.len(), "targets")?;
+        Ok(self.inner.reset(x, &c, t)?)
+    }
+
+    /// The barrier at `agent_xy` with the current plan and region centres.
+    fn barrier(&self, agent_xy: &Bound<'_, PyAny>) -> Result<f64> {
+        if !self.inner.is_ready() {
+            return Err(Failure::Shield(shield::Error::NotReset));
+        }
+        Ok(self.inner.barrier(point(agent_xy, "agent_xy")?))
+    }
+
+    /// Filters the learner's action `u_rl` at time `t`. `targets_xy` and `targets_vel`: region
+    /// centres and velocities (m per step), shape `(k, 2)`. Returns the action to execute and
+    /// an info dict: `u_cbf`, `barrier`, `slack`, `intervened`, `feasible`, `deadline`,
+    /// `event` and `hits`.
+    fn filter<'py>(
+        &mut self,
+        py: Python<'py>,
+        agent_xy: &Bound<'py, PyAny>,
+        u_rl: &Bound<'py, PyAny>,
+        targets_xy: &Bound<'py, PyAny>,
+        targets_vel: &Bound<'py, PyAny>,
+        t: i64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
+        let k = self.names.len();
+        let x = point(agent_xy, "agent_xy")?;
+        let u = point(u_rl, "u_rl")?;
+        let c = points(targets_xy, k, "targets_xy")?;
+        let v = points(targets_vel, k, "targets_vel")?;
+        let states: Vec<TargetState> = c
+            .into_iter()
+            .zip(v)
+            .map(|(position, velocity)| TargetState { position, velocity })
+            .collect();
+        let report = self.inner.filter(x, u, &states, t).map_err(Failure::Shield)?;
+        let info = report_dict(py, &report, &self.names)?;
+        Ok((vec2(py, report.action), info))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Shield(mode='{}', regions={:?})", self.mode(), self.names)
+    }
+}

@@ -1,0 +1,612 @@
+//! Scenarios, one environment, a batch of environments stepped in Rust, and rollouts.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use shield::{Shape, Vec2};
+use sim::batch::{Batch, InfoBuffers, StepBuffers, observe};
+use sim::{EpisodeStats, Policy, RolloutConfig};
+
+use crate::arrays::{expect_shape, f64_array, finite, point};
+use crate::errors::{Failure, Result};
+use crate::shield_api::{parse_mode, report_dict, vec2};
+
+/// A validated scenario: world, agent, targets, reward, STL spec and horizon.
+#[pyclass(module = "pyshield._pyshield", frozen)]
+pub(crate) struct Scenario {
+    pub(crate) inner: Arc<sim::Scenario>,
+}
+
+/// The point `(x, y)` as a tuple.
+fn pair(v: Vec2) -> (f64, f64) {
+    (v.x, v.y)
+}
+
+#[pymethods]
+impl Scenario {
+    /// A preset name (`'case1'`, `'case2'`) or the path of a TOML scenario file.
+    #[staticmethod]
+    fn load(name_or_path: &str) -> Result<Scenario> {
+        Ok(Scenario { inner: Arc::new(sim::Scenario::load(name_or_path)?) })
+    }
+
+    /// A scenario from TOML text; `origin` names it in error messages.
+    #[staticmethod]
+    #[pyo3(signature = (text, origin = "<string>", name = "custom"))]
+    fn from_toml(text: &str, origin: &str, name: &str) -> Result<Scenario> {
+        Ok(Scenario { inner: Arc::new(sim::Scenario::from_toml(text, origin, name)?) })
+    }
+
+    /// Names of the built-in presets.
+    #[staticmethod]
+    fn presets() -> Vec<&'static str> {
+        sim::scenario::PRESETS.iter().map(|(n, _)| *n).collect()
+    }
+
+    /// Its name.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.inner.name
+    }
+
+    /// Steps per episode.
+    #[getter]
+    fn horizon(&self) -> u32 {
+        self.inner.horizon
+    }
+
+    /// The STL specification's text.
+    #[getter]
+    fn spec(&self) -> &str {
+        &self.inner.spec_text
+    }
+
+    /// Input bound (m per step).
+    #[getter]
+    fn u_max(&self) -> f64 {
+        self.inner.u_max
+    }
+
+    /// Disturbance bound (m per step).
+    #[getter]
+    fn d_max(&self) -> f64 {
+        self.inner.d_max
+    }
+
+    /// World corners `((x_min, y_min), (x_max, y_max))`.
+    #[getter]
+    fn world(&self) -> ((f64, f64), (f64, f64)) {
+        (pair(self.inner.world_min), pair(self.inner.world_max))
+    }
+
+    /// The reward's goal: `(centre, radius)`.
+    #[getter]
+    fn goal(&self) -> ((f64, f64), f64) {
+        (pair(self.inner.reward.centre), self.inner.reward.radius)
+    }
+
+    /// Reward per step inside the goal and penalty per metre outside it.
+    #[getter]
+    fn reward_terms(&self) -> (f64, f64) {
+        (self.inner.reward.inside, self.inner.reward.distance_weight)
+    }
+
+    /// Target names, in observation order.
+    #[getter]
+    fn target_names(&self) -> Vec<String> {
+        self.inner.targets.iter().map(|t| t.region.name.clone()).collect()
+    }
+
+    /// One dict per target: `name`, `v_max` and `radius` (a disc) or `half` (a box).
+    #[getter]
+    fn targets<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for t in &self.inner.targets {
+            let d = PyDict::new(py);
+            d.set_item("name", &t.region.name)?;
+            d.set_item("v_max", t.region.v_max)?;
+            match t.region.shape {
+                Shape::Disc { radius } => d.set_item("radius", radius)?,
+                Shape::Box { half } => d.set_item("half", pair(half))?,
+            }
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+
+    /// Values per observation: agent `x, y`; per target `x, y, vx, vy`; time left.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        3 + 4 * self.inner.targets.len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Scenario('{}', horizon={})", self.inner.name, self.inner.horizon)
+    }
+}
+
+/// Episode statistics as a dict.
+fn stats_dict<'py>(py: Python<'py>, s: &EpisodeStats) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("satisfied", s.satisfied)?;
+    d.set_item("robustness", s.robustness)?;
+    d.set_item("return", s.ret)?;
+    d.set_item("length", s.steps)?;
+    d.set_item("max_lateness", s.max_lateness)?;
+    d.set_item("min_barrier", s.min_barrier)?;
+    d.set_item("total_slack", s.total_slack)?;
+    d.set_item("interventions", s.interventions)?;
+    let rate = if s.steps > 0 { s.interventions as f64 / s.steps as f64 } else { 0.0 };
+    d.set_item("intervention_rate", rate)?;
+    d.set_item("infeasible_steps", s.infeasible_steps)?;
+    d.set_item("start_draws", s.start_draws)?;
+    Ok(d)
+}
+
+/// Observation, reward, whether the horizon was reached, info.
+type StepOut<'py> = (Bound<'py, PyArray1<f64>>, f64, bool, Bound<'py, PyDict>);
+
+/// One environment, stepped from Python (the Gymnasium `Env` is built on it).
+#[pyclass(module = "pyshield._pyshield")]
+pub(crate) struct Env {
+    inner: sim::Env,
+    names: Vec<String>,
+    started: bool,
+    done: bool,
+}
+
+impl Env {
+    fn obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut o = vec![0.0; 3 + 4 * self.inner.scenario().targets.len()];
+        observe(&self.inner, &mut o);
+        PyArray1::from_vec(py, o)
+    }
+}
+
+#[pymethods]
+impl Env {
+    #[new]
+    #[pyo3(signature = (scenario, shield = "exact"))]
+    fn new(scenario: &Scenario, shield: &str) -> Result<Env> {
+        let inner = sim::Env::new(Arc::clone(&scenario.inner), parse_mode(shield)?)?;
+        let names = scenario.inner.targets.iter().map(|t| t.region.name.clone()).collect();
+        Ok(Env { inner, names, started: false, done: false })
+    }
+
+    /// Starts episode `episode` of the run seeded with `seed` (RNG stream `(seed, 0,
+    /// episode)`) and returns its first observation.
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: u64,
+        episode: u64,
+    ) -> Result<Bound<'py, PyArray1<f64>>> {
+        self.inner.reset(seed, 0, episode)?;
+        self.started = true;
+        self.done = false;
+        Ok(self.obs(py))
+    }
+
+    /// One step with the action `u` (m per step). Returns the observation, the reward,
+    /// whether the horizon was reached, and an info dict (the shield's report; at the end of
+    /// an episode also the STL monitor's verdict).
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        u: &Bound<'py, PyAny>,
+    ) -> PyResult<StepOut<'py>> {
+        if !self.started {
+            return Err(Failure::State("step() before reset()".into()).into());
+        }
+        if self.done {
+            return Err(Failure::State(
+                "the episode has reached its horizon: call reset() before stepping again".into(),
+            )
+            .into());
+        }
+        let u = point(u, "action")?;
+        let (reward, done) = self.inner.step(u).map_err(Failure::Env)?;
+        let info = match self.inner.last_report() {
+            Some(r) => report_dict(py, r, &self.names)?,
+            None => PyDict::new(py),
+        };
+        info.set_item("u", vec2(py, self.inner.executed()))?;
+        info.set_item("u_rl", vec2(py, u))?;
+        if done {
+            self.done = true;
+            let stats = self.inner.finish().map_err(Failure::Env)?;
+            info.set_item("satisfied", stats.satisfied)?;
+            info.set_item("robustness", stats.robustness)?;
+            info.set_item("episode_stats", stats_dict(py, &stats)?)?;
+        }
+        Ok((self.obs(py), reward, done, info))
+    }
+
+    /// The current observation.
+    fn observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.obs(py)
+    }
+
+    /// Current time (steps since the reset).
+    #[getter]
+    fn t(&self) -> u32 {
+        self.inner.t()
+    }
+
+    /// The barrier value at the last step (at the start state after a reset).
+    #[getter]
+    fn barrier(&self) -> f64 {
+        self.inner.barrier()
+    }
+
+    /// Agent positions of the episode so far, shape `(t + 1, 2)`.
+    fn agent_trace<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let flat: Vec<f64> = self.inner.agent_trace().iter().flat_map(|p| [p.x, p.y]).collect();
+        let n = flat.len() / 2;
+        PyArray1::from_vec(py, flat).reshape([n, 2])
+    }
+
+    /// Region centres now, shape `(targets, 2)`.
+    fn centres<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let flat: Vec<f64> =
+            self.inner.targets().iter().flat_map(|t| [t.position.x, t.position.y]).collect();
+        let n = flat.len() / 2;
+        PyArray1::from_vec(py, flat).reshape([n, 2])
+    }
+}
+
+/// Buffers of a batch, owned here and handed to Python as numpy arrays written in place.
+struct Buffers {
+    obs: Py<PyArray2<f64>>,
+    rewards: Py<PyArray1<f64>>,
+    terminated: Py<PyArray1<bool>>,
+    truncated: Py<PyArray1<bool>>,
+    executed: Py<PyArray2<f64>>,
+    u_cbf: Py<PyArray2<f64>>,
+    barrier: Py<PyArray1<f64>>,
+    slack: Py<PyArray1<f64>>,
+    intervened: Py<PyArray1<bool>>,
+}
+
+/// `num_envs` environments stepped together in Rust on a pool of `threads` threads, with the
+/// GIL released. Auto-reset is Gymnasium's `NEXT_STEP`; `reset_finished` gives same-step
+/// reset instead. The arrays it returns are its own buffers, rewritten by every call.
+#[pyclass(module = "pyshield._pyshield")]
+pub(crate) struct BatchCore {
+    inner: Batch,
+    buffers: Buffers,
+    actions: Vec<f64>,
+    scale: f64,
+    names: usize,
+}
+
+fn zeros2<'py>(py: Python<'py>, n: usize, m: usize) -> Py<PyArray2<f64>> {
+    PyArray2::zeros(py, [n, m], false).unbind()
+}
+
+fn zeros1<'py>(py: Python<'py>, n: usize) -> Py<PyArray1<f64>> {
+    PyArray1::zeros(py, [n], false).unbind()
+}
+
+fn falses<'py>(py: Python<'py>, n: usize) -> Py<PyArray1<bool>> {
+    PyArray1::from_vec(py, vec![false; n]).unbind()
+}
+
+#[pymethods]
+impl BatchCore {
+    #[new]
+    #[pyo3(signature = (scenario, num_envs, *, shield = "exact", seed = 0, threads = None, action_scale = 1.0))]
+    fn new(
+        py: Python<'_>,
+        scenario: &Scenario,
+        num_envs: usize,
+        shield: &str,
+        seed: u64,
+        threads: Option<usize>,
+        action_scale: f64,
+    ) -> Result<BatchCore> {
+        if num_envs == 0 {
+            return Err(Failure::Parameter("num_envs: must be at least 1".into()));
+        }
+        if !(action_scale.is_finite() && action_scale > 0.0) {
+            return Err(Failure::Parameter(format!(
+                "action_scale: {action_scale} must be a positive number"
+            )));
+        }
+        let threads = match threads {
+            Some(0) => return Err(Failure::Parameter("threads: must be at least 1".into())),
+            Some(t) => t,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        };
+        let inner =
+            Batch::new(Arc::clone(&scenario.inner), num_envs, parse_mode(shield)?, seed, threads)?;
+        let dim = inner.obs_dim();
+        let n = num_envs;
+        let buffers = Buffers {
+            obs: zeros2(py, n, dim),
+            rewards: zeros1(py, n),
+            terminated: falses(py, n),
+            truncated: falses(py, n),
+            executed: zeros2(py, n, 2),
+            u_cbf: zeros2(py, n, 2),
+            barrier: zeros1(py, n),
+            slack: zeros1(py, n),
+            intervened: falses(py, n),
+        };
+        Ok(BatchCore {
+            inner,
+            buffers,
+            actions: vec![0.0; 2 * n],
+            scale: action_scale,
+            names: scenario.inner.targets.len(),
+        })
+    }
+
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Values per observation.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim()
+    }
+
+    /// Observations, shape `(num_envs, obs_dim)`.
+    #[getter]
+    fn obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.buffers.obs.bind(py).clone()
+    }
+
+    /// Rewards of the last step.
+    #[getter]
+    fn rewards<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.buffers.rewards.bind(py).clone()
+    }
+
+    /// Always false: episodes end by time only.
+    #[getter]
+    fn terminated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.buffers.terminated.bind(py).clone()
+    }
+
+    /// True where the last step ended an episode.
+    #[getter]
+    fn truncated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.buffers.truncated.bind(py).clone()
+    }
+
+    /// The executed actions `u_rl + u_cbf` of the last step (m per step), `(num_envs, 2)`.
+    #[getter]
+    fn executed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.buffers.executed.bind(py).clone()
+    }
+
+    /// The shield's corrections `u_cbf` of the last step (m per step), `(num_envs, 2)`.
+    #[getter]
+    fn u_cbf<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.buffers.u_cbf.bind(py).clone()
+    }
+
+    /// Barrier values before the last step.
+    #[getter]
+    fn barrier<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.buffers.barrier.bind(py).clone()
+    }
+
+    /// CBF-QP slack of the last step.
+    #[getter]
+    fn slack<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.buffers.slack.bind(py).clone()
+    }
+
+    /// Where the shield changed the action at the last step.
+    #[getter]
+    fn intervened<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.buffers.intervened.bind(py).clone()
+    }
+
+    /// Resets every environment (re-seeding the run if `seed` is given) and writes the first
+    /// observations into `obs`.
+    #[pyo3(signature = (seed = None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        let obs = self.buffers.obs.bind(py).clone();
+        let mut obs = obs.try_readwrite().map_err(|e| Failure::State(format!("obs: {e}")))?;
+        let obs = obs.as_slice_mut().map_err(|e| Failure::State(format!("obs: {e}")))?;
+        let batch = &mut self.inner;
+        py.detach(|| batch.reset(seed, obs)).map_err(Failure::Batch)?;
+        Ok(())
+    }
+
+    /// Steps every environment with `actions` (shape `(num_envs, 2)`, multiplied by
+    /// `action_scale`), with the GIL released. Returns the statistics of the episodes that
+    /// ended at this step, as `(index, dict)` pairs.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<Vec<(usize, Bound<'py, PyDict>)>> {
+        let n = self.inner.len();
+        let a = f64_array(actions, "actions")?;
+        expect_shape(&a, &[Some(n), Some(2)], "actions")?;
+        {
+            let ro = a.readonly();
+            let src = ro.as_slice().map_err(|e| Failure::Input(format!("actions: {e}")))?;
+            finite(src, 2, "actions")?;
+            for (d, s) in self.actions.iter_mut().zip(src) {
+                *d = s * self.scale;
+            }
+        }
+        let b = &self.buffers;
+        let busy = |what: &str, e: &dyn std::fmt::Display| Failure::State(format!("{what}: {e}"));
+        let (obs, rew, term, trunc) = (
+            b.obs.bind(py).clone(),
+            b.rewards.bind(py).clone(),
+            b.terminated.bind(py).clone(),
+            b.truncated.bind(py).clone(),
+        );
+        let (exe, cbf, bar, slack, inter) = (
+            b.executed.bind(py).clone(),
+            b.u_cbf.bind(py).clone(),
+            b.barrier.bind(py).clone(),
+            b.slack.bind(py).clone(),
+            b.intervened.bind(py).clone(),
+        );
+        let mut obs = obs.try_readwrite().map_err(|e| busy("obs", &e))?;
+        let mut rew = rew.try_readwrite().map_err(|e| busy("rewards", &e))?;
+        let mut term = term.try_readwrite().map_err(|e| busy("terminated", &e))?;
+        let mut trunc = trunc.try_readwrite().map_err(|e| busy("truncated", &e))?;
+        let mut exe = exe.try_readwrite().map_err(|e| busy("executed", &e))?;
+        let mut cbf = cbf.try_readwrite().map_err(|e| busy("u_cbf", &e))?;
+        let mut bar = bar.try_readwrite().map_err(|e| busy("barrier", &e))?;
+        let mut slack = slack.try_readwrite().map_err(|e| busy("slack", &e))?;
+        let mut inter = inter.try_readwrite().map_err(|e| busy("intervened", &e))?;
+        let out = StepBuffers {
+            obs: obs.as_slice_mut().map_err(|e| busy("obs", &e))?,
+            rewards: rew.as_slice_mut().map_err(|e| busy("rewards", &e))?,
+            terminated: term.as_slice_mut().map_err(|e| busy("terminated", &e))?,
+            truncated: trunc.as_slice_mut().map_err(|e| busy("truncated", &e))?,
+            info: Some(InfoBuffers {
+                executed: exe.as_slice_mut().map_err(|e| busy("executed", &e))?,
+                u_cbf: cbf.as_slice_mut().map_err(|e| busy("u_cbf", &e))?,
+                barrier: bar.as_slice_mut().map_err(|e| busy("barrier", &e))?,
+                slack: slack.as_slice_mut().map_err(|e| busy("slack", &e))?,
+                intervened: inter.as_slice_mut().map_err(|e| busy("intervened", &e))?,
+            }),
+        };
+        let (batch, actions) = (&mut self.inner, &self.actions);
+        py.detach(|| batch.step(actions, out)).map_err(Failure::Batch)?;
+        let mut finished = Vec::new();
+        for (i, s) in self.inner.take_finished() {
+            finished.push((i, stats_dict(py, &s)?));
+        }
+        Ok(finished)
+    }
+
+    /// Starts the next episode of every environment whose episode ended at the last step and
+    /// writes its first observation into `obs` (same-step reset, as Stable-Baselines3 expects).
+    /// Returns how many were reset.
+    fn reset_finished(&mut self, py: Python<'_>) -> PyResult<usize> {
+        let obs = self.buffers.obs.bind(py).clone();
+        let mut obs = obs.try_readwrite().map_err(|e| Failure::State(format!("obs: {e}")))?;
+        let obs = obs.as_slice_mut().map_err(|e| Failure::State(format!("obs: {e}")))?;
+        let batch = &mut self.inner;
+        Ok(py.detach(|| batch.reset_finished(obs)).map_err(Failure::Batch)?)
+    }
+
+    /// The episode environment `index` is running.
+    fn episode(&self, index: usize) -> Result<u64> {
+        self.inner.episode(index).ok_or_else(|| {
+            Failure::Input(format!(
+                "index {index}: the batch has {} environments",
+                self.inner.len()
+            ))
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("BatchCore(num_envs={}, targets={})", self.inner.len(), self.names)
+    }
+}
+
+/// Runs `episodes` episodes of a built-in policy, as `shieldsim rollout --json` does, and
+/// returns the same summary as a dict (`scenario` defaults to `'case1'`) (with `episodes_stats`, one dict per episode, if
+/// `per_episode`). Ctrl-C stops it within the running episodes and raises
+/// `KeyboardInterrupt`.
+#[pyfunction]
+#[pyo3(signature = (
+    scenario = None, *, episodes = 1000, policy = "random", shield = "exact", threads = None,
+    seed = 0, per_episode = false
+))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn rollout<'py>(
+    py: Python<'py>,
+    scenario: Option<&Bound<'py, PyAny>>,
+    episodes: u64,
+    policy: &str,
+    shield: &str,
+    threads: Option<usize>,
+    seed: u64,
+    per_episode: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let load = |name: &str| sim::Scenario::load(name).map(Arc::new).map_err(Failure::Scenario);
+    let sc = match scenario {
+        None => load("case1")?,
+        Some(obj) => match obj.cast::<Scenario>() {
+            Ok(s) => Arc::clone(&s.get().inner),
+            Err(_) => {
+                let name: String = obj.extract().map_err(|_| {
+                    Failure::Input("scenario: give a Scenario, a preset name or a file path".into())
+                })?;
+                load(&name)?
+            }
+        },
+    };
+    let policy = match policy {
+        "zero" => Policy::Zero,
+        "random" => Policy::Random,
+        "goal" => Policy::Goal,
+        other => {
+            return Err(Failure::Parameter(format!(
+                "policy '{other}': expected 'zero', 'random' or 'goal'"
+            ))
+            .into());
+        }
+    };
+    let threads = match threads {
+        Some(0) => return Err(Failure::Parameter("threads: must be at least 1".into()).into()),
+        Some(t) => t,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let cfg = RolloutConfig {
+        episodes,
+        policy,
+        mode: parse_mode(shield)?,
+        threads,
+        seed,
+        record_episodes: 0,
+    };
+    let stop = AtomicBool::new(false);
+    let (result, interrupt) = py.detach(|| {
+        std::thread::scope(|s| {
+            let worker =
+                s.spawn(|| sim::rollout::run(sc, &cfg, &|_| {}, &mut |_, _| Ok(()), &stop));
+            let mut interrupt = None;
+            while !worker.is_finished() {
+                std::thread::sleep(Duration::from_millis(20));
+                if interrupt.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        stop.store(true, Ordering::Relaxed);
+                        interrupt = Some(e);
+                    }
+                }
+            }
+            (worker.join(), interrupt)
+        })
+    });
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
+    let rollout = result
+        .map_err(|_| {
+            Failure::State("the rollout thread panicked (a bug: please report it)".into())
+        })?
+        .map_err(Failure::Rollout)?;
+    let json = serde_json::to_string(&rollout.summary)
+        .map_err(|e| Failure::State(format!("summary: {e}")))?;
+    let summary = py.import("json")?.call_method1("loads", (json,))?.cast_into::<PyDict>()?;
+    if per_episode {
+        let list = PyList::empty(py);
+        for e in &rollout.episodes {
+            list.append(stats_dict(py, e)?)?;
+        }
+        summary.set_item("episodes_stats", list)?;
+    }
+    Ok(summary)
+}
