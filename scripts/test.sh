@@ -3,8 +3,10 @@
 # are the only prerequisites):
 #   1. formatting, clippy (warnings are errors) and rustdoc (warnings are errors);
 #   2. the Rust test suites of every crate (unit, integration, CLI and doc tests);
-#   3. the Python tests, in a virtual environment of their own (.venv), against the built
-#      `shieldsim` binary and the reference tools they compare with (RTAMT).
+#   3. the Python tests, in a virtual environment of their own (.venv), against the pyshield
+#      wheel installed there with `pip install ./crates/pyshield`, the built `shieldsim`
+#      binary and the reference tools they compare with (RTAMT, Gymnasium's and
+#      Stable-Baselines3's env checkers, mypy.stubtest).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -26,6 +28,11 @@ step "Python environment (.venv)"
 python3 -m venv .venv
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -r tests/python/requirements.txt
+
+step "pip install ./crates/pyshield (the wheel the Python tests import)"
+# The README's install command (pip rebuilds and reinstalls a local directory every time).
+.venv/bin/python -m pip install --quiet ./crates/pyshield
+.venv/bin/python -c "import pyshield; print('pyshield', pyshield.__version__)"
 
 step "pytest"
 cargo build --locked -p sim --bin shieldsim

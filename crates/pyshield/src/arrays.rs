@@ -3,6 +3,7 @@
 
 use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::{PyMapping, PyString};
 
 use crate::errors::{Failure, Result};
 
@@ -86,4 +87,23 @@ pub(crate) fn points(obj: &Bound<'_, PyAny>, k: usize, what: &str) -> Result<Vec
     let v = values(&a);
     finite(&v, 2, what)?;
     Ok(v.chunks_exact(2).map(|p| shield::Vec2::new(p[0], p[1])).collect())
+}
+
+/// The `(key, value)` items of a mapping whose keys must be strings.
+pub(crate) fn str_items<'py>(
+    map: &Bound<'py, PyMapping>,
+    what: &str,
+) -> Result<Vec<(String, Bound<'py, PyAny>)>> {
+    let items = map.items().map_err(|e| Failure::Input(format!("{what}: {e}")))?;
+    let mut out = Vec::new();
+    for item in items.iter() {
+        let (key, value): (Bound<'py, PyAny>, Bound<'py, PyAny>) =
+            item.extract().map_err(|e| Failure::Input(format!("{what}: {e}")))?;
+        let name = key
+            .cast::<PyString>()
+            .map_err(|_| Failure::Input(format!("{what}: key {key} is not a string")))?
+            .to_string();
+        out.push((name, value));
+    }
+    Ok(out)
 }

@@ -2,9 +2,9 @@
 
 use numpy::{PyArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyMapping, PyString};
+use pyo3::types::PyMapping;
 
-use crate::arrays::{expect_shape, f64_array, finite, values};
+use crate::arrays::{expect_shape, f64_array, finite, str_items, values};
 use crate::errors::{Failure, Result};
 
 /// Parses an STL formula.
@@ -44,15 +44,8 @@ fn read_signals(
                 "names=: only for a 2-D array; a mapping names its signals itself".into(),
             ));
         }
-        let items = map.items().map_err(|e| Failure::Input(format!("signals: {e}")))?;
         let mut out = (Vec::new(), Vec::new());
-        for item in items.iter() {
-            let (key, value): (Bound<'_, PyAny>, Bound<'_, PyAny>) =
-                item.extract().map_err(|e| Failure::Input(format!("signals: {e}")))?;
-            let name = key
-                .cast::<PyString>()
-                .map_err(|_| Failure::Input(format!("signals: key {key} is not a string")))?
-                .to_string();
+        for (name, value) in str_items(map, "signals")? {
             let what = format!("signal '{name}'");
             let a = f64_array(&value, &what)?;
             expect_shape(&a, &[None], &what)?;

@@ -2,7 +2,7 @@
 //! `pyshield` package (which adds the Gymnasium environments and the Stable-Baselines3
 //! adapter in Python).
 //!
-//! Every Rust error becomes an exception of `pyshield._errors` (see [`errors`]); no panic
+//! Every Rust error becomes an exception of `pyshield._errors` (module `errors`); no panic
 //! reaches Python.
 
 mod arrays;

@@ -2,10 +2,10 @@
 
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyMapping, PyString};
+use pyo3::types::{PyDict, PyList, PyMapping};
 use shield::{Config, Engagement, Mode, QpSolver, Region, Shape, TargetState, Vec2};
 
-use crate::arrays::{point, points};
+use crate::arrays::{point, points, str_items};
 use crate::errors::{Failure, Result};
 use crate::formula::Formula;
 
@@ -39,15 +39,8 @@ fn read_regions(regions: &Bound<'_, PyAny>) -> Result<Vec<Region>> {
                 .into(),
         )
     })?;
-    let items = map.items().map_err(|e| Failure::Input(format!("regions: {e}")))?;
     let mut out = Vec::new();
-    for item in items.iter() {
-        let (key, value): (Bound<'_, PyAny>, Bound<'_, PyAny>) =
-            item.extract().map_err(|e| Failure::Input(format!("regions: {e}")))?;
-        let name = key
-            .cast::<PyString>()
-            .map_err(|_| Failure::Input(format!("regions: key {key} is not a string")))?
-            .to_string();
+    for (name, value) in str_items(map, "regions")? {
         let spec = value.cast::<PyMapping>().map_err(|_| {
             Failure::Input(format!("region '{name}': expected a mapping such as {{'radius': 0.5}}"))
         })?;

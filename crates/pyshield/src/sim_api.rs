@@ -194,11 +194,7 @@ impl Env {
     /// One step with the action `u` (m per step). Returns the observation, the reward,
     /// whether the horizon was reached, and an info dict (the shield's report; at the end of
     /// an episode also the STL monitor's verdict).
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        u: &Bound<'py, PyAny>,
-    ) -> PyResult<StepOut<'py>> {
+    fn step<'py>(&mut self, py: Python<'py>, u: &Bound<'py, PyAny>) -> PyResult<StepOut<'py>> {
         if !self.started {
             return Err(Failure::State("step() before reset()".into()).into());
         }

@@ -9,17 +9,15 @@ use std::sync::Arc;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use shield::Mode;
 use sim::Scenario;
-use sim::batch::{Batch, StepBuffers};
+use sim::batch::{Batch, Outputs};
 
 fn bench(c: &mut Criterion) {
     let sc = Arc::new(Scenario::preset("case1").expect("preset"));
     let mut group = c.benchmark_group("batch_step");
     for (n, threads) in [(1usize, 1usize), (4096, 1), (4096, 2)] {
         let mut b = Batch::new(Arc::clone(&sc), n, Mode::Exact, 0, threads).expect("batch");
-        let dim = b.obs_dim();
-        let mut obs = vec![0.0; n * dim];
-        let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
-        b.reset(Some(0), &mut obs).expect("reset");
+        let mut out = Outputs::for_batch(&b);
+        b.reset(Some(0), &mut out.obs).expect("reset");
         // Uniform-in-disc actions, fixed per env (the random policy's cost is not the point).
         let actions: Vec<f64> = (0..n)
             .flat_map(|i| {
@@ -34,18 +32,8 @@ fn bench(c: &mut Criterion) {
             &n,
             |bench, _| {
                 bench.iter(|| {
-                    b.step(
-                        &actions,
-                        StepBuffers {
-                            obs: &mut obs,
-                            rewards: &mut rew,
-                            terminated: &mut term,
-                            truncated: &mut trunc,
-                            info: None,
-                        },
-                    )
-                    .expect("step");
-                    black_box(&obs);
+                    b.step(&actions, out.buffers(false)).expect("step");
+                    black_box(&out.obs);
                 })
             },
         );

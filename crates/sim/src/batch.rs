@@ -104,6 +104,65 @@ pub struct StepBuffers<'a> {
     pub info: Option<InfoBuffers<'a>>,
 }
 
+/// Owned output buffers for a batch of `n` environments: a convenience for Rust callers
+/// that do not bring their own (Python brings numpy arrays).
+#[derive(Debug, Clone, Default)]
+pub struct Outputs {
+    /// Observations, `obs_dim` per environment.
+    pub obs: Vec<f64>,
+    /// Rewards.
+    pub rewards: Vec<f64>,
+    /// Terminated flags (always false).
+    pub terminated: Vec<bool>,
+    /// Truncated flags.
+    pub truncated: Vec<bool>,
+    /// Executed actions, two per environment.
+    pub executed: Vec<f64>,
+    /// Shield corrections, two per environment.
+    pub u_cbf: Vec<f64>,
+    /// Barrier values.
+    pub barrier: Vec<f64>,
+    /// CBF-QP slack.
+    pub slack: Vec<f64>,
+    /// Interventions.
+    pub intervened: Vec<bool>,
+}
+
+impl Outputs {
+    /// Zeroed buffers sized for `batch`.
+    pub fn for_batch(batch: &Batch) -> Outputs {
+        let n = batch.len();
+        Outputs {
+            obs: vec![0.0; n * batch.obs_dim()],
+            rewards: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            executed: vec![0.0; 2 * n],
+            u_cbf: vec![0.0; 2 * n],
+            barrier: vec![0.0; n],
+            slack: vec![0.0; n],
+            intervened: vec![false; n],
+        }
+    }
+
+    /// The buffers of one step, with the info buffers if `info`.
+    pub fn buffers(&mut self, info: bool) -> StepBuffers<'_> {
+        StepBuffers {
+            obs: &mut self.obs,
+            rewards: &mut self.rewards,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            info: info.then_some(InfoBuffers {
+                executed: &mut self.executed,
+                u_cbf: &mut self.u_cbf,
+                barrier: &mut self.barrier,
+                slack: &mut self.slack,
+                intervened: &mut self.intervened,
+            }),
+        }
+    }
+}
+
 /// What the shield did at one batched step, one entry per environment (two for vectors). An
 /// environment that was reset by the step reports zero actions, zero slack and the barrier of
 /// its start state.

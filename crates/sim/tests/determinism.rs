@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use shield::Mode;
-use sim::batch::{Batch, InfoBuffers, StepBuffers};
+use sim::batch::{Batch, Outputs};
 use sim::rollout::{RolloutConfig, run};
 use sim::{Policy, Scenario};
 
@@ -13,38 +13,25 @@ use sim::{Policy, Scenario};
 fn batch_bits(scenario: &str, n: usize, threads: usize, steps: usize) -> Vec<u64> {
     let sc = Arc::new(Scenario::preset(scenario).unwrap());
     let mut b = Batch::new(sc, n, Mode::Exact, 7, threads).unwrap();
-    let dim = b.obs_dim();
-    let mut obs = vec![0.0; n * dim];
-    let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
-    let (mut exe, mut cbf) = (vec![0.0; 2 * n], vec![0.0; 2 * n]);
-    let (mut bar, mut slack, mut inter) = (vec![0.0; n], vec![0.0; n], vec![false; n]);
-    b.reset(Some(7), &mut obs).unwrap();
-    let mut bits: Vec<u64> = obs.iter().map(|v| v.to_bits()).collect();
+    let mut out = Outputs::for_batch(&b);
+    b.reset(Some(7), &mut out.obs).unwrap();
+    let mut bits: Vec<u64> = out.obs.iter().map(|v| v.to_bits()).collect();
     for k in 0..steps {
         // A fixed pseudo-random action per env and step (independent of threads).
         let actions: Vec<f64> =
             (0..2 * n).map(|i| (((i * 31 + k * 17) % 41) as f64 / 20.0 - 1.0) * 0.2).collect();
-        b.step(
-            &actions,
-            StepBuffers {
-                obs: &mut obs,
-                rewards: &mut rew,
-                terminated: &mut term,
-                truncated: &mut trunc,
-                info: Some(InfoBuffers {
-                    executed: &mut exe,
-                    u_cbf: &mut cbf,
-                    barrier: &mut bar,
-                    slack: &mut slack,
-                    intervened: &mut inter,
-                }),
-            },
-        )
-        .unwrap();
-        bits.extend(obs.iter().chain(&rew).map(|v| v.to_bits()));
-        bits.extend(exe.iter().chain(&cbf).chain(&bar).chain(&slack).map(|v| v.to_bits()));
-        bits.extend(inter.iter().map(|&t| u64::from(t)));
-        bits.extend(trunc.iter().map(|&t| u64::from(t)));
+        b.step(&actions, out.buffers(true)).unwrap();
+        let o = &out;
+        bits.extend(o.obs.iter().chain(&o.rewards).map(|v| v.to_bits()));
+        bits.extend(
+            o.executed
+                .iter()
+                .chain(&o.u_cbf)
+                .chain(&o.barrier)
+                .chain(&o.slack)
+                .map(|v| v.to_bits()),
+        );
+        bits.extend(o.truncated.iter().chain(&o.intervened).map(|&t| u64::from(t)));
         for (i, s) in b.take_finished() {
             bits.extend([
                 i as u64,
@@ -127,32 +114,14 @@ fn step_info_reports_the_shield_and_same_step_reset_starts_the_next_episode() {
     let n = 3;
     let mut b = Batch::new(sc, n, Mode::Exact, 5, 1).unwrap();
     let dim = b.obs_dim();
-    let mut obs = vec![0.0; n * dim];
-    let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
-    let (mut exe, mut cbf) = (vec![0.0; 2 * n], vec![0.0; 2 * n]);
-    let (mut bar, mut slack, mut inter) = (vec![0.0; n], vec![0.0; n], vec![false; n]);
-    b.reset(Some(5), &mut obs).unwrap();
+    let mut out = Outputs::for_batch(&b);
+    b.reset(Some(5), &mut out.obs).unwrap();
     // Full speed along +x: the exact shield must bend it at some point of every episode.
     let actions: Vec<f64> = (0..n).flat_map(|_| [u_max, 0.0]).collect();
     let mut intervened = 0;
     for step in 1..=horizon {
-        b.step(
-            &actions,
-            StepBuffers {
-                obs: &mut obs,
-                rewards: &mut rew,
-                terminated: &mut term,
-                truncated: &mut trunc,
-                info: Some(InfoBuffers {
-                    executed: &mut exe,
-                    u_cbf: &mut cbf,
-                    barrier: &mut bar,
-                    slack: &mut slack,
-                    intervened: &mut inter,
-                }),
-            },
-        )
-        .unwrap();
+        b.step(&actions, out.buffers(true)).unwrap();
+        let Outputs { executed: exe, u_cbf: cbf, barrier: bar, intervened: inter, .. } = &out;
         for k in 0..n {
             // executed = u_rl + u_cbf, and the exact shield keeps the barrier non-negative.
             let sum = [actions[2 * k] + cbf[2 * k], actions[2 * k + 1] + cbf[2 * k + 1]];
@@ -161,16 +130,16 @@ fn step_info_reports_the_shield_and_same_step_reset_starts_the_next_episode() {
             assert_eq!(inter[k], cbf[2 * k].hypot(cbf[2 * k + 1]) > 1e-12 * u_max);
             intervened += usize::from(inter[k]);
         }
-        assert_eq!(trunc.iter().all(|&t| t), step == horizon);
+        assert_eq!(out.truncated.iter().all(|&t| t), step == horizon);
     }
     assert!(intervened > 0);
     assert_eq!(b.take_finished().len(), n);
     assert_eq!(b.episode(0), Some(0));
     // Same-step reset: every env starts episode 1 and reports its first observation.
-    assert_eq!(b.reset_finished(&mut obs).unwrap(), n);
+    assert_eq!(b.reset_finished(&mut out.obs).unwrap(), n);
     assert_eq!(b.episode(0), Some(1));
-    assert_eq!(obs[dim - 1], 1.0, "time left of a fresh episode");
-    assert_eq!(b.reset_finished(&mut obs).unwrap(), 0);
+    assert_eq!(out.obs[dim - 1], 1.0, "time left of a fresh episode");
+    assert_eq!(b.reset_finished(&mut out.obs).unwrap(), 0);
     // A wrong buffer is an error, not a panic.
-    assert!(b.reset_finished(&mut obs[1..]).is_err());
+    assert!(b.reset_finished(&mut out.obs[1..]).is_err());
 }

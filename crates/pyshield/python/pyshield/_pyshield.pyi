@@ -8,6 +8,19 @@ import numpy.typing as npt
 
 __version__: str
 
+__all__ = [
+    "BatchCore",
+    "Env",
+    "Formula",
+    "OnlineMonitor",
+    "Scenario",
+    "Shield",
+    "Verdict",
+    "parse",
+    "rollout",
+    "__version__",
+]
+
 _Signals = Mapping[str, npt.ArrayLike] | npt.ArrayLike
 
 def parse(text: str) -> Formula: ...
@@ -20,7 +33,7 @@ class Formula:
     def signals(self) -> list[str]: ...
     @property
     def text(self) -> str: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, value: object, /) -> bool: ...
     def __hash__(self) -> int: ...
     def robustness(
         self, signals: _Signals, *, names: Sequence[str] | None = None, truncate: bool = False

@@ -5,7 +5,27 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from ._pyshield import Scenario
+from ._pyshield import BatchCore, Scenario
+
+
+def load(scenario: str | Scenario) -> Scenario:
+    """A scenario from a preset name or a file path (a :class:`Scenario` is returned as is)."""
+    return scenario if isinstance(scenario, Scenario) else Scenario.load(str(scenario))
+
+
+def batch(
+    scenario: Scenario, num_envs: int, seed: int, shield: str, threads: int | None
+) -> BatchCore:
+    """The Rust batch behind the vector environments; it takes actions in ``[-1, 1]``, as
+    fractions of ``u_max``."""
+    return BatchCore(
+        scenario,
+        int(num_envs),
+        shield=shield,
+        seed=int(seed),
+        threads=threads,
+        action_scale=scenario.u_max,
+    )
 
 
 def observation_bounds(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:

@@ -14,10 +14,6 @@ from ._pyshield import Scenario
 from .render import draw
 
 
-def _scenario(scenario: str | Scenario) -> Scenario:
-    return scenario if isinstance(scenario, Scenario) else Scenario.load(str(scenario))
-
-
 class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
     """One episode after another of a scenario, the shield filtering every action.
 
@@ -48,7 +44,7 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         render_size: int = 512,
     ) -> None:
-        self.scenario = _scenario(scenario)
+        self.scenario = _spaces.load(scenario)
         self.shield = shield
         self._core = _Env(self.scenario, shield)
         self.u_max = self.scenario.u_max

@@ -17,18 +17,23 @@ REGION_COLOURS = [(70, 130, 200), (230, 160, 40), (150, 90, 190), (40, 170, 170)
 class Canvas:
     """An image of ``size x size`` pixels showing the world with a margin around it."""
 
-    def __init__(self, scenario: Scenario, size: int = 512) -> None:
+    def __init__(self, scenario: Scenario, size: int = 512, also: np.ndarray | None = None) -> None:
         (x0, y0), (x1, y1) = scenario.world
-        span = max(x1 - x0, y1 - y0)
+        # The view covers the world and every point of `also` (an agent may leave the world).
+        lo_x, lo_y, hi_x, hi_y = x0, y0, x1, y1
+        if also is not None and len(also):
+            lo_x, lo_y = min(lo_x, float(also[:, 0].min())), min(lo_y, float(also[:, 1].min()))
+            hi_x, hi_y = max(hi_x, float(also[:, 0].max())), max(hi_y, float(also[:, 1].max()))
+        span = max(hi_x - lo_x, hi_y - lo_y)
         pad = 0.05 * span
-        self.origin = (x0 - pad, y0 - pad)
+        self.origin = (lo_x - pad, lo_y - pad)
         self.scale = size / (span + 2 * pad)
         self.size = size
         self.image = np.empty((size, size, 3), dtype=np.uint8)
         self.image[:] = OUTSIDE
         ax, ay = self.pixel(x0, y1)
         bx, by = self.pixel(x1, y0)
-        self.image[max(ay, 0) : by, max(ax, 0) : bx] = BACKGROUND
+        self.image[max(ay, 0) : max(by, 0), max(ax, 0) : max(bx, 0)] = BACKGROUND
 
     def pixel(self, x: float, y: float) -> tuple[int, int]:
         """Column and row of a point (y grows upwards in the world, downwards in the image)."""
@@ -85,7 +90,8 @@ def draw(
 ) -> np.ndarray:
     """The arena: the world, the goal, each target region at ``centres``, the agent's
     ``trail`` (positions so far) and the agent. Returns ``(size, size, 3)`` ``uint8``."""
-    canvas = Canvas(scenario, size)
+    trail = np.asarray(trail, dtype=np.float64).reshape(-1, 2)
+    canvas = Canvas(scenario, size, also=trail)
     goal, goal_r = scenario.goal
     canvas.disc(goal, goal_r, GOAL, alpha=0.6)
     for k, (target, c) in enumerate(zip(scenario.targets, centres)):
@@ -95,7 +101,7 @@ def draw(
             canvas.disc(centre, float(target["radius"]), colour, alpha=0.55)
         else:
             canvas.box(centre, tuple(target["half"]), colour, alpha=0.55)
-    canvas.polyline(np.asarray(trail, dtype=np.float64), TRAIL, width=1.0)
+    canvas.polyline(trail, TRAIL, width=1.0)
     if len(trail):
         last = trail[-1]
         canvas.disc((float(last[0]), float(last[1])), 0.12, AGENT)

@@ -36,17 +36,10 @@ class VecEnvAdapter(VecEnv):
         shield: str = "exact",
         threads: int | None = None,
     ) -> None:
-        self.scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(str(scenario))
+        self.scenario = _spaces.load(scenario)
         self.shield = shield
         self.u_max = self.scenario.u_max
-        self._core = BatchCore(
-            self.scenario,
-            int(num_envs),
-            shield=shield,
-            seed=int(seed),
-            threads=threads,
-            action_scale=self.u_max,
-        )
+        self._core = _spaces.batch(self.scenario, num_envs, seed, shield, threads)
         self._run_seed = int(seed)
         self._actions: np.ndarray | None = None
         self._started = np.full(num_envs, time.monotonic())
@@ -54,6 +47,11 @@ class VecEnvAdapter(VecEnv):
         super().__init__(
             int(num_envs), _spaces.observation_space(self.scenario), _spaces.action_space()
         )
+
+    @property
+    def core(self) -> BatchCore:
+        """The Rust batch (its buffers, ``episode``)."""
+        return self._core
 
     def reset(self) -> np.ndarray:
         seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None

@@ -60,18 +60,11 @@ class VectorEnv(gym.vector.VectorEnv):
         threads: int | None = None,
         copy: bool = True,
     ) -> None:
-        self.scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(str(scenario))
+        self.scenario = _spaces.load(scenario)
         self.shield = shield
         self.copy = copy
         self.u_max = self.scenario.u_max
-        self._core = BatchCore(
-            self.scenario,
-            int(num_envs),
-            shield=shield,
-            seed=int(seed),
-            threads=threads,
-            action_scale=self.u_max,
-        )
+        self._core = _spaces.batch(self.scenario, num_envs, seed, shield, threads)
         self.num_envs = self._core.num_envs
         self.single_observation_space = _spaces.observation_space(self.scenario)
         self.single_action_space = _spaces.action_space()

@@ -60,6 +60,9 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+    /// Step N environments in lockstep with random actions (the loop a vectorised learner
+    /// runs, as pyshield.VectorEnv does) and report env-steps per second.
+    Batch(BatchArgs),
     /// Robustness of a formula over a CSV trace (header: signal names; a `t` column is ignored).
     Robustness {
         /// The STL formula.
@@ -104,6 +107,31 @@ struct RolloutArgs {
     #[arg(long, default_value_t = 1, value_name = "N")]
     mcap_episodes: u64,
     /// Print one JSON object instead of the readable summary.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct BatchArgs {
+    /// A preset (`case1`, `case2`) or a scenario file.
+    #[arg(long, default_value = "case1")]
+    scenario: String,
+    /// Environments stepped together.
+    #[arg(long, default_value_t = 4096)]
+    envs: usize,
+    /// Batched steps to time (after one untimed warm-up step).
+    #[arg(long, default_value_t = 300)]
+    steps: u64,
+    /// The shield.
+    #[arg(long, value_enum, default_value = "exact")]
+    shield: ShieldArg,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Seed of the environments and of the actions.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object.
     #[arg(long)]
     json: bool,
 }
@@ -279,11 +307,66 @@ fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
+    use rand::{RngExt, SeedableRng};
+    use sim::batch::{Batch, Outputs};
+
+    let BatchArgs { scenario: name, envs: n, steps, shield, threads, seed, json } = args;
+    anyhow::ensure!(n > 0, "--envs must be at least 1");
+    let sc = Arc::new(scenario(&name)?);
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let u_max = sc.u_max;
+    let mut b = Batch::new(Arc::clone(&sc), n, shield.into(), seed, threads)?;
+    let mut out = Outputs::for_batch(&b);
+    // A pool of random action batches, drawn before timing (as a learner's actions are given).
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let pool: Vec<Vec<f64>> = (0..16)
+        .map(|_| (0..2 * n).map(|_| u_max * (2.0 * rng.random::<f64>() - 1.0)).collect())
+        .collect();
+    b.reset(Some(seed), &mut out.obs)?;
+    let mut finished = 0;
+    let mut timed = None;
+    for k in 0..=steps {
+        // Step 0 is an untimed warm-up (thread pool start, first allocations).
+        if k == 1 {
+            timed = Some(std::time::Instant::now());
+        }
+        b.step(&pool[k as usize % pool.len()], out.buffers(true))?;
+        finished += b.take_finished().len();
+    }
+    let wall = timed.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    let env_steps = n as u64 * steps;
+    let rate = if wall > 0.0 { env_steps as f64 / wall } else { 0.0 };
+    if json {
+        let v = serde_json::json!({
+            "scenario": sc.name, "shield": rollout_mode_name(shield), "envs": n, "steps": steps,
+            "threads": threads, "env_steps": env_steps, "wall_seconds": wall,
+            "env_steps_per_second": rate, "episodes_finished": finished,
+        });
+        writeln!(w, "{v}")?;
+    } else {
+        writeln!(
+            w,
+            "{} envs x {steps} steps of {} ({} shield, {threads} threads): {rate:.3e} env-steps/s",
+            n,
+            sc.name,
+            rollout_mode_name(shield)
+        )?;
+    }
+    Ok(())
+}
+
+fn rollout_mode_name(s: ShieldArg) -> &'static str {
+    sim::rollout::mode_name(s.into())
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     let stdout = io::stdout();
     let mut out = BufWriter::new(stdout.lock());
     match cli.command {
         Command::Rollout(args) => rollout(&mut out, args)?,
+        Command::Batch(args) => batch(&mut out, args)?,
         Command::Check { formula: Some(formula), .. } => {
             let f = parse(&formula)?;
             writeln!(out, "formula: {f}")?;

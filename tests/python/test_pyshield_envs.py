@@ -1,0 +1,291 @@
+"""The Gymnasium environments, the vector environment and the Stable-Baselines3 adapter."""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import pyshield
+
+PRESETS = ["pyshield/Case1-v0", "pyshield/Case2-v0"]
+MODES = ["exact", "cbf-qp", "none"]
+
+
+@pytest.mark.parametrize("env_id", PRESETS)
+@pytest.mark.parametrize("shield", MODES)
+def test_gymnasium_check_env_passes(env_id: str, shield: str) -> None:
+    env = gym.make(env_id, shield=shield, render_mode="rgb_array")
+    check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", PRESETS)
+def test_stable_baselines3_check_env_passes(env_id: str) -> None:
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    sb3_check_env(gym.make(env_id).unwrapped, warn=True)
+
+
+def run_episode(env: gym.Env, seed: int | None, policy) -> tuple[list, dict]:
+    obs, info = env.reset(seed=seed)
+    trajectory = [obs]
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        trajectory.append(obs)
+        assert not terminated
+        if truncated:
+            return trajectory, info
+
+
+def test_a_greedy_learner_is_kept_on_task_in_every_episode() -> None:
+    env = gym.make("pyshield/Case1-v0", shield="exact")
+    (gx, gy), _ = env.unwrapped.scenario.goal
+
+    def greedy(obs: np.ndarray) -> np.ndarray:
+        d = np.array([gx - obs[0], gy - obs[1]])
+        return (d / max(np.linalg.norm(d), 1e-9)).astype(np.float32)
+
+    for k in range(3):
+        traj, info = run_episode(env, 10 if k == 0 else None, greedy)
+        assert len(traj) == 301
+        assert info["satisfied"] is True and info["robustness"] > 0
+        assert info["episode_stats"]["length"] == 300
+    unshielded = gym.make("pyshield/Case1-v0", shield="none")
+    _, info = run_episode(unshielded, 10, greedy)
+    assert info["satisfied"] is False, "the greedy learner alone must miss the chargers"
+
+
+def test_info_carries_the_shield_report_and_executed_action() -> None:
+    env = gym.make("pyshield/Case2-v0", shield="cbf-qp")
+    env.reset(seed=4)
+    u_max = env.unwrapped.u_max
+    _, _, _, _, info = env.step(np.array([1.0, 1.0], dtype=np.float32))
+    for key in ("u", "u_rl", "u_cbf", "barrier", "slack", "intervened", "event", "deadline"):
+        assert key in info
+    np.testing.assert_allclose(info["u_rl"], [u_max, u_max])
+    assert np.linalg.norm(info["u"]) <= u_max * (1 + 1e-12)
+    np.testing.assert_allclose(info["executed_action"], info["u"] / u_max, rtol=1e-6)
+
+
+def test_seeding_follows_gymnasium_conventions() -> None:
+    env = gym.make("pyshield/Case2-v0")
+    a, _ = env.reset(seed=123)
+    b, _ = env.reset()
+    c, _ = env.reset(seed=123)
+    np.testing.assert_array_equal(a, c)
+    assert not np.array_equal(a, b), "the next episode starts elsewhere"
+    # Unseeded environments differ from each other.
+    starts = {tuple(gym.make("pyshield/Case2-v0").reset()[0][:2]) for _ in range(4)}
+    assert len(starts) > 1
+
+
+def test_bad_actions_raise_value_errors() -> None:
+    env = gym.make("pyshield/Case1-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(pyshield.InputError, match=r"shape \(2,\)"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="non-finite"):
+        env.step(np.array([np.nan, 0.0]))
+    with pytest.raises(pyshield.ParameterError, match="shield mode"):
+        pyshield.make_env("case1", shield="fast")
+    with pytest.raises(pyshield.ScenarioError, match="cannot read"):
+        pyshield.make_env("no/such/file.toml")
+
+
+def test_make_env_reads_a_scenario_file(tmp_path) -> None:
+    from conftest import REPO
+
+    text = (REPO / "scenarios" / "case1.toml").read_text()
+    path = tmp_path / "mine.toml"
+    path.write_text(text)
+    env = pyshield.make_env(str(path))
+    obs, _ = env.reset(seed=1)
+    assert obs.shape == (11,)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + "\nunknown_key = 3\n")
+    with pytest.raises(pyshield.ScenarioError) as info:
+        pyshield.make_env(str(bad))
+    assert info.value.origin == str(bad) and info.value.line > 1
+
+
+def test_rgb_array_render_draws_the_arena_and_the_trail() -> None:
+    env = gym.make("pyshield/Case1-v0", render_mode="rgb_array", render_size=200)
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (200, 200, 3) and first.dtype == np.uint8
+    for _ in range(60):
+        env.step(np.array([1.0, 0.0], dtype=np.float32))
+    later = env.render()
+    assert (later != first).any()
+    # The agent is drawn in red.
+    red = (later[..., 0] > 180) & (later[..., 1] < 80) & (later[..., 2] < 80)
+    assert red.sum() > 10
+
+
+def test_record_video_writes_a_file(tmp_path) -> None:
+    from gymnasium.wrappers import RecordVideo
+
+    env = gym.make("pyshield/Case1-v0", render_mode="rgb_array", render_size=128)
+    folder = tmp_path / "videos"  # a folder that does not exist yet
+    env = RecordVideo(env, str(folder), episode_trigger=lambda k: k == 0, disable_logger=True)
+    run_episode(env, 0, lambda obs: np.array([0.5, 0.5], dtype=np.float32))
+    env.close()
+    videos = list(folder.glob("*.mp4"))
+    assert videos and videos[0].stat().st_size > 1000
+
+
+# -- VectorEnv ------------------------------------------------------------------------------
+
+
+def test_vector_env_is_a_gymnasium_vector_env_with_next_step_autoreset() -> None:
+    venv = pyshield.VectorEnv("case1", num_envs=5, seed=2, shield="exact", threads=2)
+    assert isinstance(venv, gym.vector.VectorEnv)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    obs, _ = venv.reset(seed=2)
+    assert obs.shape == (5, 11) and venv.observation_space.contains(obs)
+    actions = np.tile(np.array([0.3, -0.2], dtype=np.float32), (5, 1))
+    for step in range(1, 301):
+        obs, rew, term, trunc, info = venv.step(actions)
+        assert venv.observation_space.contains(obs)
+        assert not term.any()
+        assert trunc.all() == (step == 300)
+    assert info["_episode_stats"].all() and info["satisfied"].all()
+    assert set(info["episode_stats"]) == set(pyshield.vector.EPISODE_KEYS)
+    np.testing.assert_array_equal(info["episode_stats"]["length"], 300)
+    # The next step starts new episodes: reward 0, full time left, no flags.
+    obs, rew, term, trunc, info = venv.step(actions)
+    np.testing.assert_array_equal(rew, 0.0)
+    np.testing.assert_array_equal(obs[:, -1], 1.0)
+    assert not trunc.any() and "episode_stats" not in info
+
+
+def vector_trace(threads: int, n: int = 70, steps: int = 40) -> bytes:
+    venv = pyshield.VectorEnv("case2", num_envs=n, seed=9, shield="cbf-qp", threads=threads)
+    rng = np.random.default_rng(0)
+    out = [venv.reset(seed=9)[0].tobytes()]
+    for _ in range(steps):
+        obs, rew, _, _, info = venv.step(rng.uniform(-1, 1, size=(n, 2)))
+        out += [obs.tobytes(), rew.tobytes(), info["u"].tobytes(), info["barrier"].tobytes()]
+    return b"".join(out)
+
+
+def test_vector_env_is_bit_identical_for_any_thread_count() -> None:
+    one = vector_trace(1)
+    assert one == vector_trace(2)
+    assert one == vector_trace(3)
+
+
+def test_vector_env_copy_semantics() -> None:
+    copied = pyshield.VectorEnv("case1", num_envs=3, seed=0)
+    a, _ = copied.reset()
+    b = copied.step(np.zeros((3, 2)))[0]
+    assert not np.shares_memory(a, b)
+    shared = pyshield.VectorEnv("case1", num_envs=3, seed=0, copy=False)
+    a, _ = shared.reset()
+    b = shared.step(np.zeros((3, 2)))[0]
+    assert a is b, "copy=False returns the buffer Rust writes in place"
+
+
+def test_vector_env_rejects_bad_actions_with_the_expected_shape() -> None:
+    venv = pyshield.VectorEnv("case1", num_envs=4, seed=0)
+    venv.reset()
+    with pytest.raises(pyshield.InputError, match=r"expected an array of shape \(4, 2\), got shape \(4, 3\)"):
+        venv.step(np.zeros((4, 3)))
+    bad = np.zeros((4, 2))
+    bad[2, 1] = np.inf
+    with pytest.raises(ValueError, match="row 2, column 1"):
+        venv.step(bad)
+    # Nothing was stepped by the failed calls.
+    assert venv.step(np.zeros((4, 2)))[0][0, -1] == pytest.approx(299 / 300)
+    with pytest.raises(pyshield.ParameterError):
+        pyshield.VectorEnv("case1", num_envs=0)
+    with pytest.raises(pyshield.ParameterError):
+        pyshield.VectorEnv("case1", num_envs=2, threads=0)
+
+
+def test_vector_env_step_releases_the_gil() -> None:
+    venv = pyshield.VectorEnv("case2", num_envs=32768, seed=0, shield="exact", threads=1)
+    venv.reset()
+    actions = np.zeros((32768, 2))
+    ticks = 0
+    stop = threading.Event()
+
+    def count() -> None:
+        nonlocal ticks
+        while not stop.is_set():
+            ticks += 1
+            time.sleep(0.0002)  # releases the GIL, so the main thread can always take it back
+
+    old = sys.getswitchinterval()
+    # No forced switches: the counter can only run while the main thread releases the GIL.
+    sys.setswitchinterval(100.0)
+    worker = threading.Thread(target=count)
+    try:
+        worker.start()
+        time.sleep(0.01)
+        before = ticks
+        # The Rust call alone: numpy may release the GIL in the Python wrapper's array copies.
+        venv.core.step(actions)
+        during = ticks - before
+    finally:
+        stop.set()
+        sys.setswitchinterval(old)
+        worker.join()
+    assert during >= 5, f"only {during} ticks of another thread during VectorEnv.step"
+
+
+# -- rollout --------------------------------------------------------------------------------
+
+
+def test_rollout_returns_the_cli_summary(shieldsim) -> None:
+    import json
+    import subprocess
+
+    args = ["--scenario", "case2", "--episodes", "40", "--policy", "goal", "--shield", "cbf-qp", "--seed", "3", "--threads", "2"]
+    cli = json.loads(subprocess.run([str(shieldsim), "rollout", *args, "--json"], capture_output=True, text=True, check=True).stdout)
+    py = pyshield.rollout("case2", episodes=40, policy="goal", shield="cbf-qp", seed=3, threads=2, per_episode=True)
+    timing = {"steps_per_second", "wall_seconds"}
+    assert set(py) - {"episodes_stats"} == set(cli)
+    assert {k: v for k, v in py.items() if k not in timing | {"episodes_stats"}} == {
+        k: v for k, v in cli.items() if k not in timing
+    }
+    assert len(py["episodes_stats"]) == 40
+    assert sum(e["satisfied"] for e in py["episodes_stats"]) == round(py["satisfaction_rate"] * 40)
+    with pytest.raises(pyshield.ParameterError, match="policy"):
+        pyshield.rollout(policy="smart")
+
+
+# -- Stable-Baselines3 ------------------------------------------------------------------------
+
+
+def test_sb3_adapter_follows_vecenv_conventions() -> None:
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from pyshield.sb3 import VecEnvAdapter
+
+    venv = VecEnvAdapter("case1", num_envs=3, seed=5)
+    assert isinstance(venv, VecEnv)
+    venv.seed(5)
+    obs = venv.reset()
+    assert obs.shape == (3, 11) and venv.reset_infos == [{}, {}, {}]
+    actions = np.zeros((3, 2), dtype=np.float32)
+    for step in range(1, 301):
+        venv.step_async(actions)
+        obs, rewards, dones, infos = venv.step_wait()
+        assert rewards.dtype == np.float32 and len(infos) == 3
+        assert dones.all() == (step == 300)
+    for info in infos:
+        assert info["TimeLimit.truncated"] is True
+        assert info["terminal_observation"][-1] == 0.0
+        assert info["episode"]["l"] == 300 and info["satisfied"] in (True, False)
+    # Same-step reset: the returned observations start the next episodes.
+    np.testing.assert_array_equal(obs[:, -1], 1.0)
+    assert venv.core.episode(0) == 1
+    assert venv.env_is_wrapped(object) == [False] * 3
+    assert venv.get_attr("u_max") == [venv.u_max] * 3

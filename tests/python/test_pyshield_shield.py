@@ -1,0 +1,99 @@
+"""`pyshield.Shield` on a user's own loop: it keeps the task, reports, and refuses bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pyshield
+
+SPEC = "G[0,210] F[0,90] (charger1 | charger2)"
+REGIONS = {
+    "charger1": {"radius": 0.5, "v_max": 0.03},
+    "charger2": {"radius": 0.5, "v_max": 0.03},
+}
+
+
+def make(mode: str = "exact") -> pyshield.Shield:
+    return pyshield.Shield(SPEC, REGIONS, u_max=0.2, d_max=0.04, mode=mode)
+
+
+def shuttle(t: int, a: np.ndarray, b: np.ndarray, speed: float) -> np.ndarray:
+    """Position at time t of a point shuttling a -> b -> a at `speed` per step."""
+    length = np.linalg.norm(b - a)
+    s = (t * speed) % (2 * length)
+    s = s if s <= length else 2 * length - s
+    return a + (b - a) * (s / length)
+
+
+@pytest.mark.parametrize("mode", ["exact", "cbf-qp"])
+def test_a_greedy_learner_keeps_the_task_under_the_shield(mode: str) -> None:
+    """Our own loop, not the simulator's: the learner runs at (2, 8), the chargers shuttle, and
+    the STL monitor judges the real trajectory."""
+    rng = np.random.default_rng(3)
+    shield = make(mode)
+    ends = [(np.array([1.0, 1.5]), np.array([9.0, 1.5])), (np.array([8.5, 9.0]), np.array([8.5, 1.0]))]
+    centres = lambda t: np.array([shuttle(t, a, b, 0.03) for a, b in ends])  # noqa: E731
+    x = np.array([2.0, 2.0])
+    assert shield.reset(x, centres(0)) >= 0
+    xs, cs = [x.copy()], [centres(0)]
+    intervened = 0
+    for t in range(300):
+        goal = np.array([2.0, 8.0]) - x
+        u_rl = goal / max(np.linalg.norm(goal), 1e-9) * 0.2
+        vel = centres(t) - centres(max(t - 1, 0))
+        u, info = shield.filter(x, u_rl, centres(t), vel, t)
+        assert u.shape == (2,) and np.linalg.norm(u) <= 0.2 + 1e-9
+        np.testing.assert_allclose(u - u_rl, info["u_cbf"], atol=1e-12)
+        assert set(info) >= {"barrier", "slack", "intervened", "feasible", "event", "deadline"}
+        intervened += info["intervened"]
+        d = rng.normal(size=2)
+        x = x + u + 0.04 * d / np.linalg.norm(d) * rng.uniform()
+        xs.append(x.copy())
+        cs.append(centres(t + 1))
+    assert intervened > 0
+    xs_a, cs_a = np.array(xs), np.array(cs)
+    # Membership signals as the simulator defines them: radius - distance.
+    signals = {
+        name: 0.5 - np.linalg.norm(xs_a - cs_a[:, k], axis=1) for k, name in enumerate(REGIONS)
+    }
+    assert pyshield.parse(SPEC.replace("charger1", "charger1 > 0").replace(
+        "charger2)", "charger2 > 0)")).satisfied_at(signals, 0)
+
+
+def test_info_names_the_current_event() -> None:
+    shield = make()
+    shield.reset([5.0, 5.0], [[1.0, 1.5], [8.5, 9.0]])
+    _, info = shield.filter([5.0, 5.0], [0.0, 0.0], [[1.0, 1.5], [8.5, 9.0]], np.zeros((2, 2)), 0)
+    ev = info["event"]
+    assert ev["region"] in REGIONS and ev["engagement"] == "approach"
+    assert info["deadline"] == ev["deadline"] <= 90
+    assert shield.plan and shield.plan[0]["region"] == ev["region"]
+    assert shield.region_names == list(REGIONS)
+    assert shield.mode == "exact"
+
+
+def test_shield_errors_are_typed() -> None:
+    shield = make()
+    with pytest.raises(pyshield.StateError, match="not been reset"):
+        shield.filter([0, 0], [0, 0], np.zeros((2, 2)), np.zeros((2, 2)), 0)
+    with pytest.raises(pyshield.StateError):
+        shield.barrier([0, 0])
+    shield.reset([5.0, 5.0], [[1.0, 1.5], [8.5, 9.0]])
+    with pytest.raises(pyshield.InputError, match="non-finite"):
+        shield.filter([5, 5], [float("nan"), 0], [[1.0, 1.5], [8.5, 9.0]], np.zeros((2, 2)), 0)
+    with pytest.raises(pyshield.InputError, match=r"expected an array of shape \(2, 2\)"):
+        shield.filter([5, 5], [0, 0], [[1.0, 1.5]], np.zeros((2, 2)), 0)
+    with pytest.raises(pyshield.InputError, match=r"shape \(2,\)"):
+        shield.reset([5.0, 5.0, 1.0], [[1.0, 1.5], [8.5, 9.0]])
+    with pytest.raises(pyshield.SpecError, match="unknown region 'charger3'") as info:
+        pyshield.Shield("F[0,5] charger3", REGIONS, u_max=0.2, d_max=0.04)
+    assert info.value.start == 7 and info.value.end == 15
+    with pytest.raises(pyshield.ParameterError, match="d_max"):
+        pyshield.Shield(SPEC, REGIONS, u_max=0.2, d_max=0.3)
+    with pytest.raises(pyshield.ParameterError, match="mode"):
+        pyshield.Shield(SPEC, REGIONS, u_max=0.2, d_max=0.04, mode="fast")
+    with pytest.raises(pyshield.InputError, match="unknown key 'radus'"):
+        pyshield.Shield(SPEC, {"charger1": {"radus": 1}, "charger2": {"radius": 1}}, u_max=0.2, d_max=0.0)
+    with pytest.raises(pyshield.STLSyntaxError):
+        pyshield.Shield("F[0,5 charger1", REGIONS, u_max=0.2, d_max=0.04)
