@@ -29,6 +29,8 @@ import numpy as np
 
 PAPER = {"case1": 0.9956, "case2": 0.952}
 COLOURS = {"none": "tab:orange", "case1": "tab:blue", "case2": "tab:green"}
+# Regions in the trajectory pictures: none red (the agent) or green (the goal).
+REGION_COLOURS = ["tab:blue", "tab:purple", "tab:brown", "tab:olive", "tab:cyan"]
 
 
 def load(results: Path) -> dict[tuple[str, str], dict[int, dict[str, np.ndarray]]]:
@@ -185,7 +187,7 @@ def plot_trajectories(plt, results: Path, docs: Path, algo: str) -> Path | None:
         (gx, gy), gr = scenario.goal
         ax.add_patch(plt.Circle((gx, gy), gr, color="tab:green", alpha=0.3, label="goal"))
         for k, t in enumerate(scenario.targets):
-            colour = f"C{k + 3}"
+            colour = REGION_COLOURS[k % len(REGION_COLOURS)]
             track = centres[:, k]
             ax.plot(track[:, 0], track[:, 1], color=colour, linewidth=1, alpha=0.7)
             r = t.get("radius", 0.5)

@@ -145,7 +145,7 @@ def run_seed(args: argparse.Namespace, seed: int) -> Path:
     state = json.loads(state_path.read_text()) if state_path.exists() else {
         "env_steps": 0, "episodes": 0, "wall_seconds": 0.0, "resumes": 0, "done": False,
     }
-    if state["done"] and state["env_steps"] >= args.total_steps:
+    if state["env_steps"] >= args.total_steps:
         print(f"{folder}: already done ({state['env_steps']} steps)", file=sys.stderr)
         return folder
     if log_path.exists() and state["episodes"] == 0 and not model_path.exists():
@@ -158,6 +158,9 @@ def run_seed(args: argparse.Namespace, seed: int) -> Path:
         model = SAC.load(model_path, env=env)
         if buffer_path.exists():
             model.load_replay_buffer(buffer_path)
+        else:
+            # No buffer to resume with: collect `learning_starts` fresh steps before updating.
+            model.learning_starts = state["env_steps"] + args.learning_starts
         state["resumes"] += 1
         # Rows written after the checkpoint belong to steps the model no longer has.
         with log_path.open() as f:
@@ -221,7 +224,7 @@ def run_seed(args: argparse.Namespace, seed: int) -> Path:
     callback.checkpoint()
     state["done"] = True
     state_path.write_text(json.dumps(state))
-    buffer_path.unlink(missing_ok=True)  # large, and only needed to resume
+    # The model and replay buffer stay: `--total-steps` larger than before extends the run.
     return folder
 
 
