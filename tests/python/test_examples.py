@@ -57,6 +57,12 @@ def test_a_cut_run_resumes_from_its_checkpoint(tmp_path) -> None:
     episodes = rows(folder / "episodes.csv")
     assert len(episodes) == 4 and episodes[-1]["env_steps"] == "1200"
     assert [int(r["episode"]) for r in episodes] == list(range(4))
+    # Without its replay buffer a run still extends: it refills the buffer before updating.
+    (folder / "replay_buffer.pkl").unlink()
+    again = train(tmp_path, "--algo", "sb3", "--shield", "none", "--total-steps", "1800",
+                  "--checkpoint-every", "300")
+    assert again.returncode == 0, again.stderr
+    assert len(rows(folder / "episodes.csv")) == 6
 
 
 def test_plots_and_table_come_from_the_logs(tmp_path) -> None:
