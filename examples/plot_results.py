@@ -120,7 +120,7 @@ def plot_curves(plt, runs, docs: Path, bins: int) -> Path:
         ax.set_title(f"SAC, shield '{mode}' (band: ±2 std over seeds)")
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right")
+        ax.legend(loc="center right", fontsize=9)
     axes[0][0].set_ylabel("episodic return")
     fig.tight_layout()
     path = docs / "learning_curves.png"
