@@ -129,6 +129,14 @@ impl Scenario {
     }
 }
 
+/// `threads` as given (at least 1), or every core.
+fn thread_count(threads: Option<usize>) -> Result<usize> {
+    match threads {
+        Some(0) => Err(Failure::Parameter("threads: must be at least 1".into())),
+        t => Ok(sim::rollout::threads_or_all(t)),
+    }
+}
+
 /// Episode statistics as a dict.
 fn stats_dict<'py>(py: Python<'py>, s: &EpisodeStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -277,7 +285,7 @@ pub(crate) struct BatchCore {
     buffers: Buffers,
     actions: Vec<f64>,
     scale: f64,
-    names: usize,
+    targets: usize,
 }
 
 fn zeros2<'py>(py: Python<'py>, n: usize, m: usize) -> Py<PyArray2<f64>> {
@@ -313,11 +321,7 @@ impl BatchCore {
                 "action_scale: {action_scale} must be a positive number"
             )));
         }
-        let threads = match threads {
-            Some(0) => return Err(Failure::Parameter("threads: must be at least 1".into())),
-            Some(t) => t,
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        };
+        let threads = thread_count(threads)?;
         let inner =
             Batch::new(Arc::clone(&scenario.inner), num_envs, parse_mode(shield)?, seed, threads)?;
         let dim = inner.obs_dim();
@@ -338,7 +342,7 @@ impl BatchCore {
             buffers,
             actions: vec![0.0; 2 * n],
             scale: action_scale,
-            names: scenario.inner.targets.len(),
+            targets: scenario.inner.targets.len(),
         })
     }
 
@@ -507,7 +511,7 @@ impl BatchCore {
     }
 
     fn __repr__(&self) -> String {
-        format!("BatchCore(num_envs={}, targets={})", self.inner.len(), self.names)
+        format!("BatchCore(num_envs={}, targets={})", self.inner.len(), self.targets)
     }
 }
 
@@ -555,11 +559,7 @@ pub(crate) fn rollout<'py>(
             .into());
         }
     };
-    let threads = match threads {
-        Some(0) => return Err(Failure::Parameter("threads: must be at least 1".into()).into()),
-        Some(t) => t,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
+    let threads = thread_count(threads)?;
     let cfg = RolloutConfig {
         episodes,
         policy,

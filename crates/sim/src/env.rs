@@ -153,12 +153,6 @@ impl Env {
         self.barrier
     }
 
-    /// Statistics of the episode so far (satisfaction and robustness are set by
-    /// [`finish`](Self::finish) only).
-    pub fn stats(&self) -> &EpisodeStats {
-        &self.stats
-    }
-
     /// Current time.
     pub fn t(&self) -> u32 {
         self.t

@@ -63,6 +63,11 @@ pub enum RolloutError {
     Records(anyhow::Error),
 }
 
+/// The worker threads to use: `requested`, or every core the process may use.
+pub fn threads_or_all(requested: Option<usize>) -> usize {
+    requested.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
 /// Short name of a shield mode.
 pub fn mode_name(mode: Mode) -> &'static str {
     match mode {

@@ -212,8 +212,7 @@ fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result<()> {
         json,
     } = args;
     let sc = Arc::new(scenario(&name)?);
-    let threads =
-        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads = sim::rollout::threads_or_all(threads);
     let cfg = RolloutConfig {
         episodes,
         policy,
@@ -314,8 +313,7 @@ fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
     let BatchArgs { scenario: name, envs: n, steps, shield, threads, seed, json } = args;
     anyhow::ensure!(n > 0, "--envs must be at least 1");
     let sc = Arc::new(scenario(&name)?);
-    let threads =
-        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads = sim::rollout::threads_or_all(threads);
     let u_max = sc.u_max;
     let mut b = Batch::new(Arc::clone(&sc), n, shield.into(), seed, threads)?;
     let mut out = Outputs::for_batch(&b);
