@@ -93,6 +93,10 @@ def test_shield_errors_are_typed() -> None:
         pyshield.Shield(SPEC, REGIONS, u_max=0.2, d_max=0.3)
     with pytest.raises(pyshield.ParameterError, match="mode"):
         pyshield.Shield(SPEC, REGIONS, u_max=0.2, d_max=0.04, mode="fast")
+    with pytest.raises(pyshield.ParameterError, match="qp_margin: -0.1 must be non-negative"):
+        pyshield.Shield(SPEC, REGIONS, u_max=0.2, d_max=0.04, qp_margin=-0.1)
+    with pytest.raises(pyshield.ParameterError, match="leaves nothing of region"):
+        pyshield.Shield(SPEC, REGIONS, u_max=0.2, d_max=0.04, qp_margin=5.0)
     with pytest.raises(pyshield.InputError, match="unknown key 'radus'"):
         pyshield.Shield(SPEC, {"charger1": {"radus": 1}, "charger2": {"radius": 1}}, u_max=0.2, d_max=0.0)
     with pytest.raises(pyshield.STLSyntaxError):

@@ -148,7 +148,7 @@ impl Shield {
     #[new]
     #[pyo3(signature = (
         spec, regions, *, u_max, d_max, mode = "exact", gamma = 0.5, k_slack = 1e4,
-        solver = "closed-form", margin = 1e-9
+        solver = "closed-form", margin = 1e-9, qp_margin = 0.0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -161,6 +161,7 @@ impl Shield {
         k_slack: f64,
         solver: &str,
         margin: f64,
+        qp_margin: f64,
     ) -> Result<Shield> {
         let formula = match spec.cast::<Formula>() {
             Ok(f) => f.get().inner.clone(),
@@ -187,6 +188,7 @@ impl Shield {
             k_slack,
             solver,
             margin,
+            qp_margin,
             ..Config::new(u_max, d_max)
         };
         let names = regions.iter().map(|r| r.name.clone()).collect();

@@ -52,6 +52,11 @@ pub struct Config {
     /// Safety margin (m) taken off every disc of the exact shield, against rounding
     /// (default 1e-9).
     pub margin: f64,
+    /// Margin (m) the CBF-QP keeps inside its regions (default 0): it enforces the barrier of
+    /// the regions shrunk by this much. The paper's condition holds in continuous time; applied
+    /// once per step it loses up to a second-order term per step, and a learner that rides the
+    /// barrier's edge can end a visit a millimetre outside. See `docs/RESULTS.md`.
+    pub qp_margin: f64,
 }
 
 impl Config {
@@ -65,6 +70,7 @@ impl Config {
             k_slack: 1e4,
             solver: QpSolver::ClosedForm,
             margin: 1e-9,
+            qp_margin: 0.0,
         }
     }
 
@@ -92,6 +98,9 @@ impl Config {
         }
         if !(self.margin.is_finite() && self.margin >= 0.0) {
             return bad("margin", format!("{} must be non-negative", self.margin));
+        }
+        if !(self.qp_margin.is_finite() && self.qp_margin >= 0.0) {
+            return bad("qp_margin", format!("{} must be non-negative", self.qp_margin));
         }
         Ok(())
     }
@@ -167,6 +176,8 @@ pub struct Report {
 pub struct Shield {
     tasks: Vec<Task>,
     regions: Vec<Region>,
+    /// The regions shrunk by `config.qp_margin`: what the CBF-QP's barrier aims at.
+    qp_regions: Vec<Region>,
     config: Config,
     progress: Vec<Progress>,
     plan: Vec<Event>,
@@ -204,13 +215,29 @@ impl Shield {
                     ),
                 });
             }
+            if config.qp_margin >= r.shape.inner_radius() {
+                return Err(Error::InvalidParameter {
+                    what: "qp_margin".into(),
+                    reason: format!(
+                        "{} m leaves nothing of region '{}' (inner radius {} m)",
+                        config.qp_margin,
+                        r.name,
+                        r.shape.inner_radius()
+                    ),
+                });
+            }
         }
+        let qp_regions = regions
+            .iter()
+            .map(|r| Region { shape: r.shape.shrunk(config.qp_margin), ..r.clone() })
+            .collect();
         let tasks = compile(spec, &regions)?;
         let progress = tasks.iter().map(Progress::start).collect();
         let centres = vec![Vec2::zeros(); regions.len()];
         Ok(Shield {
             tasks,
             regions,
+            qp_regions,
             config,
             progress,
             plan: Vec::new(),
@@ -515,7 +542,7 @@ impl Shield {
         let (action, slack, feasible) = match self.config.mode {
             Mode::None => (u_rl, 0.0, true),
             Mode::Exact => self.exact(agent, u_rl, chain_now.as_ref()),
-            Mode::CbfQp => self.cbf_qp(agent, u_rl, targets, barrier)?,
+            Mode::CbfQp => self.cbf_qp(agent, u_rl, targets)?,
         };
         let u_cbf = action - u_rl;
         let event = self.plan.first().map(|e| EventInfo {
@@ -680,15 +707,9 @@ impl Shield {
     }
 
     /// The paper's CBF-QP, with the worst-case disturbance in each constraint.
-    fn cbf_qp(
-        &self,
-        x: Vec2,
-        u_rl: Vec2,
-        targets: &[TargetState],
-        barrier: f64,
-    ) -> Result<(Vec2, f64, bool)> {
+    fn cbf_qp(&self, x: Vec2, u_rl: Vec2, targets: &[TargetState]) -> Result<(Vec2, f64, bool)> {
         let cfg = &self.config;
-        let world = self.world();
+        let world = World { regions: &self.qp_regions, ..self.world() };
         let mut constraints = Vec::new();
         // A CBF h with gradient a (in x), dh/dc for one region and dh/dt: a.(u + u_rl) +
         // dc.v + dt - |a| d_max + gamma h >= -eps.
@@ -700,13 +721,14 @@ impl Shield {
             let g = barrier_gradient(&self.plan, &world, x, self.t as f64, self.engagement);
             let drift: f64 =
                 g.dc.iter().zip(targets).map(|(d, s)| d.dot(&s.velocity)).sum::<f64>() + g.dt;
-            add(g.dx, drift, barrier);
+            // The barrier of the regions shrunk by the margin (the reported one when it is 0).
+            add(g.dx, drift, g.value);
             if self.engagement != Engagement::Approach {
                 let r = first.region();
                 let shape = &self.regions[r].shape;
                 let n = shape.signed_distance_gradient(self.centres[r], x);
                 let h = shape.membership(self.centres[r], x);
-                add(-n, n.dot(&targets[r].velocity), h);
+                add(-n, n.dot(&targets[r].velocity), h - cfg.qp_margin);
             }
         }
         for (region, inside) in self.keep_constraints(self.t + 1) {
@@ -714,7 +736,7 @@ impl Shield {
             let n = shape.signed_distance_gradient(self.centres[region], x);
             let sd = shape.signed_distance(self.centres[region], x);
             let sign = if inside { -1.0 } else { 1.0 };
-            add(sign * n, -sign * n.dot(&targets[region].velocity), sign * sd);
+            add(sign * n, -sign * n.dot(&targets[region].velocity), sign * sd - cfg.qp_margin);
         }
         // A constraint with no gradient in x (the barrier while holding or waiting) cannot be
         // met by any action: it only sets a floor under the slack, eps >= beta. Folding it in

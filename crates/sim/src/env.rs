@@ -91,7 +91,7 @@ impl Env {
     /// A new environment for `scenario`, enforcing with `mode`. Call [`reset`](Self::reset)
     /// before stepping.
     pub fn new(scenario: Arc<Scenario>, mode: Mode) -> Result<Env, EnvError> {
-        let config = shield::Config::new(scenario.u_max, scenario.d_max).with_mode(mode);
+        let config = scenario.shield.with_mode(mode);
         let shield = Shield::new(&scenario.spec, scenario.regions(), config)?;
         let monitor = stl::Monitor::new(&scenario.spec, &scenario.target_names())?;
         let n = scenario.targets.len();

@@ -68,3 +68,33 @@ fn malformed_files_are_refused_with_file_line_and_reason() {
         assert!(text.contains(reason), "{file}: missing {reason:?} in {text}");
     }
 }
+
+/// `[shield]` sets the shield's parameters; a bad value is refused at its own line.
+#[test]
+fn the_shield_table_sets_parameters_and_refuses_bad_ones() {
+    let preset = Scenario::preset("case1").unwrap();
+    assert_eq!(preset.shield.qp_margin, 0.05);
+    assert_eq!(preset.shield.gamma, shield::Config::new(0.2, 0.04).gamma);
+    let text = include_str!("../../../scenarios/case1.toml");
+    let with = |table: &str| text.replace("[shield]\n", &format!("[shield]\n{table}\n"));
+    let s = Scenario::from_toml(&with("gamma = 0.25\nk_slack = 100.0"), "t.toml", "t").unwrap();
+    assert_eq!((s.shield.gamma, s.shield.k_slack, s.shield.qp_margin), (0.25, 100.0, 0.05));
+    let line_of = |t: &str, key: &str| t.lines().position(|l| l.starts_with(key)).unwrap() + 1;
+    let cases = [
+        ("gamma = -1.0", "invalid gamma: -1 must be positive"),
+        ("margin = -0.5", "invalid margin: -0.5 must be non-negative"),
+        ("gama = 0.3", "unknown field `gama`, expected one of `gamma`, `k_slack`"),
+        ("k_slack = \"big\"", "invalid type: string \"big\", expected f64"),
+    ];
+    for (table, reason) in cases {
+        let t = with(table);
+        let err = Scenario::from_toml(&t, "t.toml", "t").unwrap_err();
+        assert_eq!(err.line, line_of(&t, table.split(' ').next().unwrap()), "{table}: {err}");
+        assert!(err.to_string().contains(reason), "{table}: missing {reason:?} in {err}");
+    }
+    // The preset's own qp_margin line, raised past a region's radius.
+    let t = text.replace("qp_margin = 0.05", "qp_margin = 0.5");
+    let err = Scenario::from_toml(&t, "t.toml", "t").unwrap_err();
+    assert_eq!(err.line, line_of(&t, "qp_margin"), "{err}");
+    assert!(err.to_string().contains("leaves nothing of region 'charger1'"), "{err}");
+}

@@ -89,6 +89,7 @@ class Shield:
         k_slack: float = 1e4,
         solver: str = "closed-form",
         margin: float = 1e-9,
+        qp_margin: float = 0.0,
     ) -> Shield: ...
     @property
     def region_names(self) -> list[str]: ...

@@ -166,6 +166,12 @@ fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> anyhow::Result
         "agent:    u_max {} d_max {} ({:?} disturbance)",
         sc.u_max, sc.d_max, sc.disturbance
     )?;
+    let c = &sc.shield;
+    writeln!(
+        out,
+        "shield:   gamma {} k_slack {} margin {} qp_margin {}",
+        c.gamma, c.k_slack, c.margin, c.qp_margin
+    )?;
     for t in &sc.targets {
         writeln!(
             out,

@@ -27,6 +27,22 @@ pub struct ScenarioFile {
     pub reward: RewardFile,
     /// Regions the spec names, as moving targets.
     pub targets: Spanned<Vec<TargetFile>>,
+    /// Shield parameters (default: the shield's defaults).
+    pub shield: Option<Spanned<ShieldFile>>,
+}
+
+/// `[shield]`: every key optional, each defaulting to `shield::Config::new`'s value.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShieldFile {
+    /// Class-K gain of the CBF-QP's condition (per step).
+    pub gamma: Option<Spanned<f64>>,
+    /// Slack weight `K` of the CBF-QP.
+    pub k_slack: Option<Spanned<f64>>,
+    /// Margin (m) the exact shield takes off every disc.
+    pub margin: Option<Spanned<f64>>,
+    /// Margin (m) the CBF-QP keeps inside its regions.
+    pub qp_margin: Option<Spanned<f64>>,
 }
 
 /// `[world]`.

@@ -105,6 +105,8 @@ pub struct Scenario {
     pub reward: Reward,
     /// The targets, in file order (the shield's region table).
     pub targets: Vec<Target>,
+    /// The shield's parameters (`[shield]`); each run picks its own mode.
+    pub shield: shield::Config,
 }
 
 fn v(p: [f64; 2]) -> Vec2 {
@@ -287,6 +289,33 @@ impl Scenario {
                 message: format!("spec: {e}{detail}"),
             }
         })?;
+        let mut config = shield::Config::new(u_max, d_max);
+        if let Some(table) = &f.shield {
+            let p = table.get_ref();
+            let keys = [
+                ("gamma", &p.gamma, &mut config.gamma),
+                ("k_slack", &p.k_slack, &mut config.k_slack),
+                ("margin", &p.margin, &mut config.margin),
+                ("qp_margin", &p.qp_margin, &mut config.qp_margin),
+            ];
+            let mut spans = Vec::new();
+            for (key, given, slot) in keys {
+                if let Some(value) = given {
+                    *slot = *value.get_ref();
+                    spans.push((key, value.span()));
+                }
+            }
+            // The spec compiled above: what the shield can still refuse is its parameters.
+            shield::Shield::new(&spec, regions.clone(), config).map_err(|e| {
+                let span = match &e {
+                    shield::Error::InvalidParameter { what, .. } => {
+                        spans.iter().find(|(k, _)| k == what).map(|(_, s)| s.clone())
+                    }
+                    _ => None,
+                };
+                ctx.err(span.unwrap_or_else(|| table.span()), format!("shield: {e}"))
+            })?;
+        }
         let horizon = *f.horizon.get_ref();
         if u64::from(horizon) < spec.horizon() {
             return Err(ctx.err(
@@ -343,6 +372,7 @@ impl Scenario {
                 distance_weight: f.reward.distance_weight,
             },
             targets,
+            shield: config,
         })
     }
 
