@@ -77,3 +77,25 @@ def test_plots_and_table_come_from_the_logs(tmp_path) -> None:
     for name in ("learning_curves.png", "satisfaction.png", "trajectories.png"):
         assert (docs / name).stat().st_size > 10_000
     assert "| case1 | exact | 1 |" in out.stdout and "| case1 | none | 1 |" in out.stdout
+
+
+def test_the_margin_study_replays_trained_policies(tmp_path) -> None:
+    run = train(tmp_path, "--algo", "sbx", "--shield", "cbf-qp", "--total-steps", "600")
+    assert run.returncode == 0, run.stderr
+    rows_path = tmp_path / "study.json"
+    out = subprocess.run(
+        [sys.executable, str(REPO / "examples" / "margin_study.py"), "--results", str(tmp_path),
+         "--scenario", "case1", "--margins", "0,0.05", "--episodes", "4", "--num-envs", "2",
+         "--json", str(rows_path)],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert out.returncode == 0, out.stderr
+    study = json.loads(rows_path.read_text())
+    assert [r["qp_margin"] for r in study] == [0.0, 0.05]
+    assert all(r["episodes"] == 4 and r["seeds"] == 1 for r in study)
+    assert all(0.0 <= r["satisfied"] <= 1.0 and r["violated"] <= 4 for r in study)
+    assert "case1 gamma=0.5 qp_margin=0.05:" in out.stdout
+    # Without models it says so, and fails.
+    none = subprocess.run([sys.executable, str(REPO / "examples" / "margin_study.py"),
+                           "--results", str(tmp_path / "empty")], capture_output=True, text=True)
+    assert none.returncode == 2 and "no case1-cbf-qp-s*/model.zip" in none.stderr
