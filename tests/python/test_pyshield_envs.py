@@ -114,6 +114,37 @@ def test_make_env_reads_a_scenario_file(tmp_path) -> None:
     assert info.value.origin == str(bad) and info.value.line > 1
 
 
+def test_shield_params_replace_the_scenario_shield_table() -> None:
+    sc = pyshield.Scenario.load("case1")
+    assert sc.shield_params == {"gamma": 0.5, "k_slack": 1e4, "margin": 1e-9, "qp_margin": 0.05}
+    bare = sc.with_shield(qp_margin=0.0, gamma=0.25)
+    assert bare.shield_params["qp_margin"] == 0.0 and bare.shield_params["gamma"] == 0.25
+    assert sc.shield_params["qp_margin"] == 0.05, "with_shield returns a new scenario"
+    env = gym.make("pyshield/Case1-v0", shield="cbf-qp", shield_params={"qp_margin": 0.0})
+    assert env.unwrapped.scenario.shield_params["qp_margin"] == 0.0
+    vec = pyshield.VectorEnv("case1", num_envs=2, shield="cbf-qp", shield_params={"gamma": 1.0})
+    assert vec.scenario.shield_params["gamma"] == 1.0
+    with pytest.raises(pyshield.ParameterError, match="unknown key 'qp_marign'"):
+        pyshield.make_env("case1", shield_params={"qp_marign": 0.0})
+    with pytest.raises(pyshield.ParameterError, match="gamma"):
+        sc.with_shield(gamma=-1.0)
+    with pytest.raises(pyshield.ParameterError, match="leaves nothing of region 'charger1'"):
+        pyshield.VectorEnv("case1", shield_params={"qp_margin": 0.6})
+
+
+def test_the_qp_margin_changes_what_the_cbf_qp_does() -> None:
+    """Same seed, same actions: only the margin differs, and so do the executed actions."""
+    runs = []
+    for margin in (0.0, 0.05):
+        env = pyshield.VectorEnv("case1", num_envs=4, seed=3, shield="cbf-qp",
+                                 shield_params={"qp_margin": margin})
+        env.reset(seed=3)
+        away = np.tile(np.array([[1.0, 1.0]], dtype=np.float32), (4, 1))
+        executed = [env.step(away)[4]["u"] for _ in range(120)]
+        runs.append(np.array(executed))
+    assert not np.array_equal(runs[0], runs[1])
+
+
 def test_rgb_array_render_draws_the_arena_and_the_trail() -> None:
     env = gym.make("pyshield/Case1-v0", render_mode="rgb_array", render_size=200)
     env.reset(seed=0)

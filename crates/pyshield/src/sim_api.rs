@@ -1,5 +1,6 @@
 //! Scenarios, one environment, a batch of environments stepped in Rust, and rollouts.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -122,6 +123,39 @@ impl Scenario {
     #[getter]
     fn obs_dim(&self) -> usize {
         3 + 4 * self.inner.targets.len()
+    }
+
+    /// The shield's parameters of the `[shield]` table: `gamma`, `k_slack`, `margin`,
+    /// `qp_margin`.
+    #[getter]
+    fn shield_params(&self) -> BTreeMap<&'static str, f64> {
+        let c = &self.inner.shield;
+        BTreeMap::from([
+            ("gamma", c.gamma),
+            ("k_slack", c.k_slack),
+            ("margin", c.margin),
+            ("qp_margin", c.qp_margin),
+        ])
+    }
+
+    /// The same scenario with the given shield parameters replaced (the others kept).
+    #[pyo3(signature = (*, gamma = None, k_slack = None, margin = None, qp_margin = None))]
+    fn with_shield(
+        &self,
+        gamma: Option<f64>,
+        k_slack: Option<f64>,
+        margin: Option<f64>,
+        qp_margin: Option<f64>,
+    ) -> Result<Scenario> {
+        let c = self.inner.shield;
+        let config = shield::Config {
+            gamma: gamma.unwrap_or(c.gamma),
+            k_slack: k_slack.unwrap_or(c.k_slack),
+            margin: margin.unwrap_or(c.margin),
+            qp_margin: qp_margin.unwrap_or(c.qp_margin),
+            ..c
+        };
+        Ok(Scenario { inner: Arc::new(self.inner.with_shield(config)?) })
     }
 
     fn __repr__(&self) -> String {

@@ -140,6 +140,16 @@ class Scenario:
     def targets(self) -> list[dict[str, Any]]: ...
     @property
     def obs_dim(self) -> int: ...
+    @property
+    def shield_params(self) -> dict[str, float]: ...
+    def with_shield(
+        self,
+        *,
+        gamma: float | None = None,
+        k_slack: float | None = None,
+        margin: float | None = None,
+        qp_margin: float | None = None,
+    ) -> Scenario: ...
 
 @final
 class Env:

@@ -2,15 +2,30 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from gymnasium import spaces
 
+from ._errors import ParameterError
 from ._pyshield import BatchCore, Scenario
 
 
-def load(scenario: str | Scenario) -> Scenario:
-    """A scenario from a preset name or a file path (a :class:`Scenario` is returned as is)."""
-    return scenario if isinstance(scenario, Scenario) else Scenario.load(str(scenario))
+SHIELD_PARAMS = ("gamma", "k_slack", "margin", "qp_margin")
+
+
+def load(scenario: str | Scenario, shield_params: Mapping[str, float] | None = None) -> Scenario:
+    """A scenario from a preset name or a file path (a :class:`Scenario` is taken as is), with
+    the ``[shield]`` parameters in ``shield_params`` replaced."""
+    sc = scenario if isinstance(scenario, Scenario) else Scenario.load(str(scenario))
+    if not shield_params:
+        return sc
+    unknown = sorted(set(shield_params) - set(SHIELD_PARAMS))
+    if unknown:
+        raise ParameterError(
+            f"shield_params: unknown key {unknown[0]!r}, expected one of {', '.join(SHIELD_PARAMS)}"
+        )
+    return sc.with_shield(**{k: float(v) for k, v in shield_params.items()})
 
 
 def batch(

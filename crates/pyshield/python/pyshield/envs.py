@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -33,6 +34,10 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ``reset(seed=s)`` starts episode 0 of the run seeded with ``s``; each later ``reset()``
     starts the next episode of that run, so a seed fixes every episode after it.
+
+    ``shield_params`` replaces parameters of the scenario's ``[shield]`` table (``gamma``,
+    ``k_slack``, ``margin``, ``qp_margin``), e.g. ``{"qp_margin": 0.0}`` for the paper's
+    CBF-QP as written.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -43,8 +48,9 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
         shield: str = "exact",
         render_mode: str | None = None,
         render_size: int = 512,
+        shield_params: Mapping[str, float] | None = None,
     ) -> None:
-        self.scenario = _spaces.load(scenario)
+        self.scenario = _spaces.load(scenario, shield_params)
         self.shield = shield
         self._core = _Env(self.scenario, shield)
         self.u_max = self.scenario.u_max

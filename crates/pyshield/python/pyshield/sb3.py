@@ -14,7 +14,7 @@ observation). Each info also holds the shield's report (``u``, ``executed_action
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -35,8 +35,9 @@ class VecEnvAdapter(VecEnv):
         seed: int = 0,
         shield: str = "exact",
         threads: int | None = None,
+        shield_params: Mapping[str, float] | None = None,
     ) -> None:
-        self.scenario = _spaces.load(scenario)
+        self.scenario = _spaces.load(scenario, shield_params)
         self.shield = shield
         self.u_max = self.scenario.u_max
         self._core = _spaces.batch(self.scenario, num_envs, seed, shield, threads)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from typing import Any
 
 import gymnasium as gym
@@ -46,7 +48,8 @@ class VectorEnv(gym.vector.VectorEnv):
 
     Rust writes every result into buffers it owns. With ``copy=True`` (the default) each call
     returns fresh copies; with ``copy=False`` it returns the buffers themselves, which the next
-    call overwrites.
+    call overwrites. ``shield_params`` replaces ``[shield]`` parameters, as for
+    :class:`pyshield.ShieldedEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -59,8 +62,9 @@ class VectorEnv(gym.vector.VectorEnv):
         shield: str = "exact",
         threads: int | None = None,
         copy: bool = True,
+        shield_params: Mapping[str, float] | None = None,
     ) -> None:
-        self.scenario = _spaces.load(scenario)
+        self.scenario = _spaces.load(scenario, shield_params)
         self.shield = shield
         self.copy = copy
         self.u_max = self.scenario.u_max

@@ -376,6 +376,14 @@ impl Scenario {
         })
     }
 
+    /// The same scenario with other shield parameters (`[shield]`); the bounds `u_max` and
+    /// `d_max` stay the scenario's. Refused as the shield would refuse them.
+    pub fn with_shield(&self, config: shield::Config) -> Result<Scenario, shield::Error> {
+        let config = shield::Config { u_max: self.u_max, d_max: self.d_max, ..config };
+        shield::Shield::new(&self.spec, self.regions(), config)?;
+        Ok(Scenario { shield: config, ..self.clone() })
+    }
+
     /// The shield's region table.
     pub fn regions(&self) -> Vec<Region> {
         self.targets.iter().map(|t| t.region.clone()).collect()
