@@ -80,60 +80,55 @@ enum Command {
     },
 }
 
+/// What every simulation run takes.
 #[derive(clap::Args)]
-struct RolloutArgs {
+struct RunArgs {
     /// A preset (`case1`, `case2`) or a scenario file.
     #[arg(long, default_value = "case1")]
     scenario: String,
-    /// Episodes to run.
-    #[arg(long, default_value_t = 100)]
-    episodes: u64,
-    /// The learner.
-    #[arg(long, value_enum, default_value = "random")]
-    policy: Policy,
     /// The shield.
     #[arg(long, value_enum, default_value = "exact")]
     shield: ShieldArg,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    /// Seed; episode k uses the RNG stream (seed, k, 0).
+    /// Seed of the RNG streams: a rollout's episode k uses (seed, k, 0), a batch's
+    /// environment i its episode e (seed, i, e).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Write an MCAP log (Foxglove) of the first episodes to this file.
-    #[arg(long, value_name = "FILE")]
-    mcap: Option<PathBuf>,
-    /// How many episodes the MCAP log holds.
-    #[arg(long, default_value_t = 1, value_name = "N")]
-    mcap_episodes: u64,
     /// Print one JSON object instead of the readable summary.
     #[arg(long)]
     json: bool,
 }
 
 #[derive(clap::Args)]
+struct RolloutArgs {
+    #[command(flatten)]
+    run: RunArgs,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 100)]
+    episodes: u64,
+    /// The learner.
+    #[arg(long, value_enum, default_value = "random")]
+    policy: Policy,
+    /// Write an MCAP log (Foxglove) of the first episodes to this file.
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
+    /// How many episodes the MCAP log holds.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    mcap_episodes: u64,
+}
+
+#[derive(clap::Args)]
 struct BatchArgs {
-    /// A preset (`case1`, `case2`) or a scenario file.
-    #[arg(long, default_value = "case1")]
-    scenario: String,
+    #[command(flatten)]
+    run: RunArgs,
     /// Environments stepped together.
     #[arg(long, default_value_t = 4096)]
     envs: usize,
     /// Batched steps to time (after one untimed warm-up step).
     #[arg(long, default_value_t = 300)]
     steps: u64,
-    /// The shield.
-    #[arg(long, value_enum, default_value = "exact")]
-    shield: ShieldArg,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Seed of the environments and of the actions.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Print one JSON object.
-    #[arg(long)]
-    json: bool,
 }
 
 /// An error whose text is already formatted (a caret diagnostic): printed as it is.
@@ -207,15 +202,11 @@ fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> anyhow::Result
 
 fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result<()> {
     let RolloutArgs {
-        scenario: name,
+        run: RunArgs { scenario: name, shield, threads, seed, json },
         episodes,
         policy,
-        shield,
-        threads,
-        seed,
         mcap,
         mcap_episodes,
-        json,
     } = args;
     let sc = Arc::new(scenario(&name)?);
     let threads = sim::rollout::threads_or_all(threads);
@@ -316,7 +307,8 @@ fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
     use rand::{RngExt, SeedableRng};
     use sim::batch::{Batch, Outputs};
 
-    let BatchArgs { scenario: name, envs: n, steps, shield, threads, seed, json } = args;
+    let BatchArgs { run: RunArgs { scenario: name, shield, threads, seed, json }, envs: n, steps } =
+        args;
     anyhow::ensure!(n > 0, "--envs must be at least 1");
     let sc = Arc::new(scenario(&name)?);
     let threads = sim::rollout::threads_or_all(threads);
