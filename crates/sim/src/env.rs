@@ -51,6 +51,13 @@ pub fn in_disc(rng: &mut Pcg64Mcg, r: f64) -> Vec2 {
     }
 }
 
+/// Appends the membership of the agent at `x` in each target to its signal.
+fn sample(signals: &mut [Vec<f64>], scenario: &Scenario, targets: &[TargetState], x: Vec2) {
+    for ((column, target), state) in signals.iter_mut().zip(&scenario.targets).zip(targets) {
+        column.push(target.region.shape.membership(state.position, x));
+    }
+}
+
 /// What one step of one environment recorded (for logs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepRecord {
@@ -79,7 +86,9 @@ pub struct Env {
     motion: Vec<MotionState>,
     targets: Vec<TargetState>,
     agent_trace: Vec<Vec2>,
-    centre_trace: Vec<Vec2>,
+    /// Each target's membership signal of the agent, one value per sample: the monitor's
+    /// columns, kept as the episode runs.
+    signals: Vec<Vec<f64>>,
     stats: EpisodeStats,
     record: Option<Vec<StepRecord>>,
     last: Option<Report>,
@@ -106,7 +115,7 @@ impl Env {
             motion: Vec::with_capacity(n),
             targets: vec![TargetState::default(); n],
             agent_trace: Vec::with_capacity(h + 1),
-            centre_trace: Vec::with_capacity((h + 1) * n),
+            signals: vec![Vec::with_capacity(h + 1); n],
             stats: EpisodeStats::default(),
             record: None,
             last: None,
@@ -227,9 +236,11 @@ impl Env {
             }
         };
         self.agent_trace.clear();
-        self.centre_trace.clear();
         self.agent_trace.push(self.x);
-        self.centre_trace.extend_from_slice(&centres);
+        for column in &mut self.signals {
+            column.clear();
+        }
+        sample(&mut self.signals, &sc, &self.targets, self.x);
         self.stats = EpisodeStats { start_draws: draws, ..EpisodeStats::default() };
         if let Some(r) = &mut self.record {
             r.clear();
@@ -280,7 +291,7 @@ impl Env {
         self.t += 1;
         let reward = sc.reward.at(self.x);
         self.agent_trace.push(self.x);
-        self.centre_trace.extend(self.targets.iter().map(|s| s.position));
+        sample(&mut self.signals, sc, &self.targets, self.x);
         let s = &mut self.stats;
         s.steps += 1;
         s.ret += reward;
@@ -300,19 +311,7 @@ impl Env {
     /// Judges the episode so far with the STL monitor on the real trajectory and target tracks
     /// (the shield's bookkeeping plays no part), and returns its statistics.
     pub fn finish(&mut self) -> Result<EpisodeStats, EnvError> {
-        let sc = &*self.scenario;
-        let n = sc.targets.len();
-        let columns: Vec<Vec<f64>> = (0..n)
-            .map(|k| {
-                let shape = &sc.targets[k].region.shape;
-                self.agent_trace
-                    .iter()
-                    .enumerate()
-                    .map(|(t, &x)| shape.membership(self.centre_trace[t * n + k], x))
-                    .collect()
-            })
-            .collect();
-        let cols: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+        let cols: Vec<&[f64]> = self.signals.iter().map(Vec::as_slice).collect();
         let mut stats = self.stats.clone();
         (stats.robustness, stats.satisfied) = self.monitor.judge_at(&cols, 0, stl::Mode::Strict)?;
         // Visits the plan still owes past their deadline count as late by the time elapsed.
@@ -335,8 +334,9 @@ impl Env {
         &self.agent_trace
     }
 
-    /// Region centres of the episode so far, `targets` per sample.
-    pub fn centre_trace(&self) -> &[Vec2] {
-        &self.centre_trace
+    /// Each target's membership signal of the agent over the episode so far (positive
+    /// inside): what the STL monitor judges.
+    pub fn signals(&self) -> &[Vec<f64>] {
+        &self.signals
     }
 }
