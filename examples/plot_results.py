@@ -85,8 +85,27 @@ def summary(runs) -> list[dict]:
             "return_last_10pct_std": float(np.std(last)),
             "max_lateness": int(max(s["max_lateness"].max() for s in seeds.values())),
             "wall_seconds": float(wall),
+            # The plateau check: each seed's second-to-last tenth of its episodes.
+            "return_previous_10pct": float(np.mean([
+                s["return"][-2 * max(len(s["return"]) // 10, 1):-max(len(s["return"]) // 10, 1)].mean()
+                for s in seeds.values()
+            ])),
+            "env_steps_total": int(sum(s["env_steps"].max() for s in seeds.values())),
         })
     return rows
+
+
+def plateau_table(rows: list[dict], num_envs: int) -> str:
+    """The last tenth of each run against the tenth before it, and the wall time per SAC
+    update (one update per vector step of `num_envs` environments, environment steps
+    included)."""
+    out = ["| configuration | previous tenth | last tenth | ms per update |",
+           "|---|---:|---:|---:|"]
+    for r in rows:
+        ms = 1000 * r["wall_seconds"] / (r["env_steps_total"] / num_envs)
+        out.append(f"| {r['scenario']}-{r['shield']} | {r['return_previous_10pct']:.1f} | "
+                   f"{r['return_last_10pct']:.1f} | {ms:.0f} |")
+    return "\n".join(out)
 
 
 def table(rows: list[dict]) -> str:
@@ -219,6 +238,8 @@ def main() -> int:
     ap.add_argument("--algo", default="sbx", choices=["sbx", "sb3"])
     ap.add_argument("--table", type=Path, help="also write the Markdown table here")
     ap.add_argument("--json", type=Path, help="also write the numbers here")
+    ap.add_argument("--num-envs", type=int, default=8,
+                    help="environments per SAC update in the runs (for the time per update)")
     args = ap.parse_args()
     runs = load(args.results)
     if not runs:
@@ -235,7 +256,7 @@ def main() -> int:
     traj = plot_trajectories(plt, args.results, args.docs, args.algo)
     if traj:
         written.append(traj)
-    text = table(rows)
+    text = table(rows) + "\n\n" + plateau_table(rows, args.num_envs)
     print(text)
     if args.table:
         args.table.write_text(text + "\n")
