@@ -223,6 +223,19 @@ def test_vector_env_copy_semantics() -> None:
     assert a is b, "copy=False returns the buffer Rust writes in place"
 
 
+def test_a_buffer_rust_cannot_write_is_a_state_error() -> None:
+    venv = pyshield.VectorEnv("case1", num_envs=2, seed=0, copy=False)
+    venv.reset()
+    venv.core.barrier.setflags(write=False)
+    with pytest.raises(pyshield.StateError, match="barrier"):
+        venv.step(np.zeros((2, 2)))
+    venv.core.barrier.setflags(write=True)
+    venv.step(np.zeros((2, 2)))  # and the batch carries on
+    venv.core.obs.setflags(write=False)
+    with pytest.raises(pyshield.StateError, match="obs"):
+        venv.reset()
+
+
 def test_vector_env_rejects_bad_actions_with_the_expected_shape() -> None:
     venv = pyshield.VectorEnv("case1", num_envs=4, seed=0)
     venv.reset()

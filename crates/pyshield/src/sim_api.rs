@@ -5,7 +5,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::ndarray::Dimension;
+use numpy::{Element, PyArray, PyArray1, PyArray2, PyArrayMethods, PyReadwriteArray};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use shield::{Shape, Vec2};
@@ -322,6 +323,24 @@ pub(crate) struct BatchCore {
     targets: usize,
 }
 
+/// Locks one of the batch's own buffers for writing: an error, not a panic, while Python holds
+/// a view of it that numpy's borrow checker sees.
+fn write_lock<'py, T: Element, D: Dimension>(
+    py: Python<'py>,
+    buffer: &Py<PyArray<T, D>>,
+    what: &str,
+) -> Result<PyReadwriteArray<'py, T, D>> {
+    buffer.bind(py).clone().try_readwrite().map_err(|e| Failure::State(format!("{what}: {e}")))
+}
+
+/// The locked buffer as a flat slice (the batch's buffers are contiguous).
+fn flat<'a, T: Element, D: Dimension>(
+    lock: &'a mut PyReadwriteArray<'_, T, D>,
+    what: &str,
+) -> Result<&'a mut [T]> {
+    lock.as_slice_mut().map_err(|e| Failure::State(format!("{what}: {e}")))
+}
+
 fn zeros2<'py>(py: Python<'py>, n: usize, m: usize) -> Py<PyArray2<f64>> {
     PyArray2::zeros(py, [n, m], false).unbind()
 }
@@ -450,9 +469,8 @@ impl BatchCore {
     /// observations into `obs`.
     #[pyo3(signature = (seed = None))]
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
-        let obs = self.buffers.obs.bind(py).clone();
-        let mut obs = obs.try_readwrite().map_err(|e| Failure::State(format!("obs: {e}")))?;
-        let obs = obs.as_slice_mut().map_err(|e| Failure::State(format!("obs: {e}")))?;
+        let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
+        let obs = flat(&mut lock, "obs")?;
         let batch = &mut self.inner;
         py.detach(|| batch.reset(seed, obs)).map_err(Failure::Batch)?;
         Ok(())
@@ -478,40 +496,26 @@ impl BatchCore {
             }
         }
         let b = &self.buffers;
-        let busy = |what: &str, e: &dyn std::fmt::Display| Failure::State(format!("{what}: {e}"));
-        let (obs, rew, term, trunc) = (
-            b.obs.bind(py).clone(),
-            b.rewards.bind(py).clone(),
-            b.terminated.bind(py).clone(),
-            b.truncated.bind(py).clone(),
-        );
-        let (exe, cbf, bar, slack, inter) = (
-            b.executed.bind(py).clone(),
-            b.u_cbf.bind(py).clone(),
-            b.barrier.bind(py).clone(),
-            b.slack.bind(py).clone(),
-            b.intervened.bind(py).clone(),
-        );
-        let mut obs = obs.try_readwrite().map_err(|e| busy("obs", &e))?;
-        let mut rew = rew.try_readwrite().map_err(|e| busy("rewards", &e))?;
-        let mut term = term.try_readwrite().map_err(|e| busy("terminated", &e))?;
-        let mut trunc = trunc.try_readwrite().map_err(|e| busy("truncated", &e))?;
-        let mut exe = exe.try_readwrite().map_err(|e| busy("executed", &e))?;
-        let mut cbf = cbf.try_readwrite().map_err(|e| busy("u_cbf", &e))?;
-        let mut bar = bar.try_readwrite().map_err(|e| busy("barrier", &e))?;
-        let mut slack = slack.try_readwrite().map_err(|e| busy("slack", &e))?;
-        let mut inter = inter.try_readwrite().map_err(|e| busy("intervened", &e))?;
+        let mut obs = write_lock(py, &b.obs, "obs")?;
+        let mut rew = write_lock(py, &b.rewards, "rewards")?;
+        let mut term = write_lock(py, &b.terminated, "terminated")?;
+        let mut trunc = write_lock(py, &b.truncated, "truncated")?;
+        let mut exe = write_lock(py, &b.executed, "executed")?;
+        let mut cbf = write_lock(py, &b.u_cbf, "u_cbf")?;
+        let mut bar = write_lock(py, &b.barrier, "barrier")?;
+        let mut slack = write_lock(py, &b.slack, "slack")?;
+        let mut inter = write_lock(py, &b.intervened, "intervened")?;
         let out = StepBuffers {
-            obs: obs.as_slice_mut().map_err(|e| busy("obs", &e))?,
-            rewards: rew.as_slice_mut().map_err(|e| busy("rewards", &e))?,
-            terminated: term.as_slice_mut().map_err(|e| busy("terminated", &e))?,
-            truncated: trunc.as_slice_mut().map_err(|e| busy("truncated", &e))?,
+            obs: flat(&mut obs, "obs")?,
+            rewards: flat(&mut rew, "rewards")?,
+            terminated: flat(&mut term, "terminated")?,
+            truncated: flat(&mut trunc, "truncated")?,
             info: Some(InfoBuffers {
-                executed: exe.as_slice_mut().map_err(|e| busy("executed", &e))?,
-                u_cbf: cbf.as_slice_mut().map_err(|e| busy("u_cbf", &e))?,
-                barrier: bar.as_slice_mut().map_err(|e| busy("barrier", &e))?,
-                slack: slack.as_slice_mut().map_err(|e| busy("slack", &e))?,
-                intervened: inter.as_slice_mut().map_err(|e| busy("intervened", &e))?,
+                executed: flat(&mut exe, "executed")?,
+                u_cbf: flat(&mut cbf, "u_cbf")?,
+                barrier: flat(&mut bar, "barrier")?,
+                slack: flat(&mut slack, "slack")?,
+                intervened: flat(&mut inter, "intervened")?,
             }),
         };
         let (batch, actions) = (&mut self.inner, &self.actions);
@@ -527,9 +531,8 @@ impl BatchCore {
     /// writes its first observation into `obs` (same-step reset, as Stable-Baselines3 expects).
     /// Returns how many were reset.
     fn reset_finished(&mut self, py: Python<'_>) -> PyResult<usize> {
-        let obs = self.buffers.obs.bind(py).clone();
-        let mut obs = obs.try_readwrite().map_err(|e| Failure::State(format!("obs: {e}")))?;
-        let obs = obs.as_slice_mut().map_err(|e| Failure::State(format!("obs: {e}")))?;
+        let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
+        let obs = flat(&mut lock, "obs")?;
         let batch = &mut self.inner;
         Ok(py.detach(|| batch.reset_finished(obs)).map_err(Failure::Batch)?)
     }
