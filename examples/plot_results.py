@@ -69,11 +69,13 @@ def summary(runs) -> list[dict]:
     rows = []
     for (scenario, shield), seeds in sorted(runs.items()):
         sat = np.concatenate([s["satisfied"] for s in seeds.values()])
-        first, last = [], []
+        first, previous, last = [], [], []
         for s in seeds.values():
             n = len(s["return"])
             k = max(n // 10, 1)
             first.append(s["return"][:k].mean())
+            # The plateau check: the tenth before the last.
+            previous.append(s["return"][-2 * k:-k].mean())
             last.append(s["return"][-k:].mean())
         wall = sum(s["wall_seconds"].max() for s in seeds.values())
         rows.append({
@@ -85,11 +87,7 @@ def summary(runs) -> list[dict]:
             "return_last_10pct_std": float(np.std(last)),
             "max_lateness": int(max(s["max_lateness"].max() for s in seeds.values())),
             "wall_seconds": float(wall),
-            # The plateau check: each seed's second-to-last tenth of its episodes.
-            "return_previous_10pct": float(np.mean([
-                s["return"][-2 * max(len(s["return"]) // 10, 1):-max(len(s["return"]) // 10, 1)].mean()
-                for s in seeds.values()
-            ])),
+            "return_previous_10pct": float(np.mean(previous)),
             "env_steps_total": int(sum(s["env_steps"].max() for s in seeds.values())),
         })
     return rows

@@ -72,14 +72,6 @@ impl Shape {
         -self.signed_distance(centre, x)
     }
 
-    /// The same shape with every side moved in by `by` (m): the points at least `by` inside.
-    pub fn shrunk(&self, by: f64) -> Shape {
-        match *self {
-            Shape::Disc { radius } => Shape::Disc { radius: radius - by },
-            Shape::Box { half } => Shape::Box { half: half.add_scalar(-by) },
-        }
-    }
-
     /// Radius of the largest disc around the centre inside the region.
     pub fn inner_radius(&self) -> f64 {
         match *self {

@@ -298,6 +298,21 @@ pub fn barrier_gradient(
     engagement: Engagement,
 ) -> BarrierGradient {
     let c = chain_at(events, world, t, engagement, Lookahead::default());
+    chain_gradient(&c, events, world, x, engagement, 0.0)
+}
+
+/// [`barrier_gradient`] from the chain `c` of `events` already evaluated at this time, with
+/// the agent's distance to the first region lengthened by `shrink` (m): the barrier that asks
+/// for entries at least `shrink` inside the first region. With `shrink = 0` its value is
+/// exactly [`Chain::barrier`].
+pub fn chain_gradient(
+    c: &Chain,
+    events: &[Event],
+    world: &World<'_>,
+    x: Vec2,
+    engagement: Engagement,
+    shrink: f64,
+) -> BarrierGradient {
     let mut g = BarrierGradient {
         value: c.floor,
         dx: Vec2::zeros(),
@@ -324,10 +339,12 @@ pub fn barrier_gradient(
     };
     let r1 = events[0].region();
     let shape = &world.regions[r1].shape;
-    let distance = shape.signed_distance(world.centres[r1], x);
-    let via_reach = engagement == Engagement::Approach && c.reach - s * distance < c.floor;
+    let distance = shape.signed_distance(world.centres[r1], x) + shrink;
+    // As `Chain::barrier` computes it, so that the two agree to the bit.
+    let reach = c.reach - distance / world.closing;
+    let via_reach = engagement == Engagement::Approach && reach < c.floor;
     if via_reach {
-        g.value = c.reach - s * distance;
+        g.value = reach;
         g.dt = c.dt.1;
         let n = shape.signed_distance_gradient(world.centres[r1], x);
         g.dx = -s * n;

@@ -6,7 +6,7 @@ use smallvec::SmallVec;
 use crate::error::{Error, Result, finite};
 use crate::exact::{Disc, project_two};
 use crate::geometry::{Shape, Vec2};
-use crate::plan::{Chain, Engagement, Event, Lookahead, World, barrier_gradient, chain};
+use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain, chain_gradient};
 use crate::qp::{self, Constraint, HalfPlane};
 use crate::search::{Candidate, Progress, search, task_events, visits_needed};
 use crate::task::{Region, Task, TaskKind, compile};
@@ -52,10 +52,11 @@ pub struct Config {
     /// Safety margin (m) taken off every disc of the exact shield, against rounding
     /// (default 1e-9).
     pub margin: f64,
-    /// Margin (m) the CBF-QP keeps inside its regions (default 0): it enforces the barrier of
-    /// the regions shrunk by this much. The paper's condition holds in continuous time; applied
-    /// once per step it loses up to a second-order term per step, and a learner that rides the
-    /// barrier's edge can end a visit a millimetre outside. See `docs/RESULTS.md`.
+    /// Margin (m) the CBF-QP keeps from region boundaries (default 0): its barrier asks for
+    /// entries this far inside the first region, holds stay this far inside, and invariants
+    /// keep this far from their boundary. The paper's condition holds in continuous time;
+    /// applied once per step it loses up to a second-order term per step, and a learner that
+    /// rides the barrier's edge can end a visit a millimetre outside. See `docs/RESULTS.md`.
     pub qp_margin: f64,
 }
 
@@ -78,6 +79,23 @@ impl Config {
     pub fn with_mode(mut self, mode: Mode) -> Config {
         self.mode = mode;
         self
+    }
+
+    /// Checks every parameter, and that `qp_margin` leaves something of each region.
+    pub fn validate_for(&self, regions: &[Region]) -> Result<()> {
+        self.validate()?;
+        match regions.iter().find(|r| self.qp_margin >= r.shape.inner_radius()) {
+            Some(r) => Err(Error::InvalidParameter {
+                what: "qp_margin".into(),
+                reason: format!(
+                    "{} m leaves nothing of region '{}' (inner radius {} m)",
+                    self.qp_margin,
+                    r.name,
+                    r.shape.inner_radius()
+                ),
+            }),
+            None => Ok(()),
+        }
     }
 
     /// Checks every parameter.
@@ -176,8 +194,6 @@ pub struct Report {
 pub struct Shield {
     tasks: Vec<Task>,
     regions: Vec<Region>,
-    /// The regions shrunk by `config.qp_margin`: what the CBF-QP's barrier aims at.
-    qp_regions: Vec<Region>,
     config: Config,
     progress: Vec<Progress>,
     plan: Vec<Event>,
@@ -196,7 +212,7 @@ fn check_vec(what: &'static str, v: Vec2) -> Result<Vec2> {
 impl Shield {
     /// Compiles `spec` against `regions` and checks `config`.
     pub fn new(spec: &stl::Formula, regions: Vec<Region>, config: Config) -> Result<Shield> {
-        config.validate()?;
+        config.validate_for(&regions)?;
         let closing = config.u_max - config.d_max;
         for r in &regions {
             if !r.shape.is_valid() {
@@ -215,29 +231,13 @@ impl Shield {
                     ),
                 });
             }
-            if config.qp_margin >= r.shape.inner_radius() {
-                return Err(Error::InvalidParameter {
-                    what: "qp_margin".into(),
-                    reason: format!(
-                        "{} m leaves nothing of region '{}' (inner radius {} m)",
-                        config.qp_margin,
-                        r.name,
-                        r.shape.inner_radius()
-                    ),
-                });
-            }
         }
-        let qp_regions = regions
-            .iter()
-            .map(|r| Region { shape: r.shape.shrunk(config.qp_margin), ..r.clone() })
-            .collect();
         let tasks = compile(spec, &regions)?;
         let progress = tasks.iter().map(Progress::start).collect();
         let centres = vec![Vec2::zeros(); regions.len()];
         Ok(Shield {
             tasks,
             regions,
-            qp_regions,
             config,
             progress,
             plan: Vec::new(),
@@ -542,7 +542,7 @@ impl Shield {
         let (action, slack, feasible) = match self.config.mode {
             Mode::None => (u_rl, 0.0, true),
             Mode::Exact => self.exact(agent, u_rl, chain_now.as_ref()),
-            Mode::CbfQp => self.cbf_qp(agent, u_rl, targets)?,
+            Mode::CbfQp => self.cbf_qp(agent, u_rl, targets, chain_now.as_ref())?,
         };
         let u_cbf = action - u_rl;
         let event = self.plan.first().map(|e| EventInfo {
@@ -707,9 +707,16 @@ impl Shield {
     }
 
     /// The paper's CBF-QP, with the worst-case disturbance in each constraint.
-    fn cbf_qp(&self, x: Vec2, u_rl: Vec2, targets: &[TargetState]) -> Result<(Vec2, f64, bool)> {
+    /// `chain_now` is the chain of the plan at this step (`None` when nothing is planned).
+    fn cbf_qp(
+        &self,
+        x: Vec2,
+        u_rl: Vec2,
+        targets: &[TargetState],
+        chain_now: Option<&Chain>,
+    ) -> Result<(Vec2, f64, bool)> {
         let cfg = &self.config;
-        let world = World { regions: &self.qp_regions, ..self.world() };
+        let world = self.world();
         let mut constraints = Vec::new();
         // A CBF h with gradient a (in x), dh/dc for one region and dh/dt: a.(u + u_rl) +
         // dc.v + dt - |a| d_max + gamma h >= -eps.
@@ -717,11 +724,12 @@ impl Shield {
             let beta = -(a.dot(&u_rl) + drift - a.norm() * cfg.d_max + cfg.gamma * h);
             constraints.push(Constraint { a, beta });
         };
-        if let Some(first) = self.plan.first() {
-            let g = barrier_gradient(&self.plan, &world, x, self.t as f64, self.engagement);
+        if let (Some(first), Some(c)) = (self.plan.first(), chain_now) {
+            // The barrier of entries `qp_margin` inside the first region (the reported
+            // barrier itself when the margin is 0).
+            let g = chain_gradient(c, &self.plan, &world, x, self.engagement, cfg.qp_margin);
             let drift: f64 =
                 g.dc.iter().zip(targets).map(|(d, s)| d.dot(&s.velocity)).sum::<f64>() + g.dt;
-            // The barrier of the regions shrunk by the margin (the reported one when it is 0).
             add(g.dx, drift, g.value);
             if self.engagement != Engagement::Approach {
                 let r = first.region();

@@ -32,19 +32,14 @@ fn violations(case: &Case, qp_margin: f64, episodes: usize, seed: u64) -> usize 
         checked += 1;
         let headings: Vec<Vec2> = case.regions.iter().map(|_| rng.disc(1.0)).collect();
         let mut noise = Lcg(seed ^ checked as u64);
-        // The runner calls the policy with (x, t) only: the plan comes from a shadow shield
-        // kept in step by the nature closure below.
-        let shadow = std::cell::RefCell::new(sh.clone());
-        let centres_now = std::cell::RefCell::new(case.starts.clone());
-        let mut policy = |x: Vec2, _t: i64| edge_rider(&shadow.borrow(), x, &centres_now.borrow());
-        let mut nature = |s: &Shield, _x: Vec2, _u: Vec2, centres: &[Vec2], _t: i64| {
-            *shadow.borrow_mut() = s.clone();
+        let mut policy =
+            |sh: &Shield, x: Vec2, centres: &[Vec2], _t: i64| edge_rider(sh, x, centres);
+        let mut nature = |_: &Shield, _x: Vec2, _u: Vec2, _c: &[Vec2], _t: i64| {
             let moves: Vec<Vec2> = headings
                 .iter()
                 .zip(&case.regions)
                 .map(|(h, r)| if h.norm() > 0.0 { h / h.norm() * r.v_max } else { *h })
                 .collect();
-            *centres_now.borrow_mut() = centres.iter().zip(&moves).map(|(c, m)| c + m).collect();
             (noise.disc(0.04), moves)
         };
         let ep = run(case, &mut sh, x0, &mut policy, &mut nature);

@@ -74,7 +74,7 @@ fn check(case: Case, episodes: usize, seed: u64) {
         let mut policy_rng = Lcg(seed ^ ((e as u64 + 1) * 0x9E37));
         let goal = Vec2::new(2.0, 8.0);
         let greedy = e % 2 == 1;
-        let mut policy = |x: Vec2, _: i64| {
+        let mut policy = |_: &Shield, x: Vec2, _: &[Vec2], _: i64| {
             if greedy {
                 let d = goal - x;
                 if d.norm() > 1e-9 { d * (0.2f64.min(d.norm()) / d.norm()) } else { Vec2::zeros() }

@@ -11,19 +11,17 @@ from ._errors import ParameterError
 from ._pyshield import BatchCore, Scenario
 
 
-SHIELD_PARAMS = ("gamma", "k_slack", "margin", "qp_margin")
-
-
 def load(scenario: str | Scenario, shield_params: Mapping[str, float] | None = None) -> Scenario:
     """A scenario from a preset name or a file path (a :class:`Scenario` is taken as is), with
     the ``[shield]`` parameters in ``shield_params`` replaced."""
     sc = scenario if isinstance(scenario, Scenario) else Scenario.load(str(scenario))
     if not shield_params:
         return sc
-    unknown = sorted(set(shield_params) - set(SHIELD_PARAMS))
+    known = sc.shield_params
+    unknown = sorted(set(shield_params) - set(known))
     if unknown:
         raise ParameterError(
-            f"shield_params: unknown key {unknown[0]!r}, expected one of {', '.join(SHIELD_PARAMS)}"
+            f"shield_params: unknown key {unknown[0]!r}, expected one of {', '.join(known)}"
         )
     return sc.with_shield(**{k: float(v) for k, v in shield_params.items()})
 

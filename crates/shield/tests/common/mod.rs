@@ -57,11 +57,15 @@ pub struct Episode {
 /// executed action and the centres, returns the disturbance and each target's displacement.
 pub type Nature<'a> = dyn FnMut(&Shield, Vec2, Vec2, &[Vec2], i64) -> (Vec2, Vec<Vec2>) + 'a;
 
+/// The learner: given the shield (as the last step left it), the agent position, the region
+/// centres and the time, its action.
+pub type Policy<'a> = dyn FnMut(&Shield, Vec2, &[Vec2], i64) -> Vec2 + 'a;
+
 pub fn run(
     case: &Case,
     shield: &mut Shield,
     x0: Vec2,
-    policy: &mut dyn FnMut(Vec2, i64) -> Vec2,
+    policy: &mut Policy<'_>,
     nature: &mut Nature<'_>,
 ) -> Episode {
     let mut x = x0;
@@ -81,7 +85,7 @@ pub fn run(
             .zip(&velocities)
             .map(|(&position, &velocity)| TargetState { position, velocity })
             .collect();
-        let u_rl = policy(x, t);
+        let u_rl = policy(shield, x, &centres, t);
         let report = shield.filter(x, u_rl, &targets, t).unwrap();
         ep.barrier.push(report.barrier);
         ep.feasible.push(report.feasible);

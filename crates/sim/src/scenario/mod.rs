@@ -305,8 +305,7 @@ impl Scenario {
                     spans.push((key, value.span()));
                 }
             }
-            // The spec compiled above: what the shield can still refuse is its parameters.
-            shield::Shield::new(&spec, regions.clone(), config).map_err(|e| {
+            config.validate_for(&regions).map_err(|e| {
                 let span = match &e {
                     shield::Error::InvalidParameter { what, .. } => {
                         spans.iter().find(|(k, _)| k == what).map(|(_, s)| s.clone())
@@ -380,7 +379,7 @@ impl Scenario {
     /// `d_max` stay the scenario's. Refused as the shield would refuse them.
     pub fn with_shield(&self, config: shield::Config) -> Result<Scenario, shield::Error> {
         let config = shield::Config { u_max: self.u_max, d_max: self.d_max, ..config };
-        shield::Shield::new(&self.spec, self.regions(), config)?;
+        config.validate_for(&self.regions())?;
         Ok(Scenario { shield: config, ..self.clone() })
     }
 
