@@ -529,12 +529,35 @@ impl Shield {
         if !self.ready {
             return Err(Error::NotReset);
         }
-        check_vec("agent position", agent)?;
-        check_vec("action", u_rl)?;
-        for s in targets {
-            check_vec("target velocity", s.velocity)?;
+        // Every input finite is the rule: one branch-free pass decides it, and only otherwise
+        // do the checks below look for the first bad value, to name it.
+        let finite = targets.iter().fold(
+            agent.x.is_finite() & agent.y.is_finite() & u_rl.x.is_finite() & u_rl.y.is_finite(),
+            |ok, s| {
+                ok & s.position.x.is_finite()
+                    & s.position.y.is_finite()
+                    & s.velocity.x.is_finite()
+                    & s.velocity.y.is_finite()
+            },
+        );
+        if finite {
+            if targets.len() != self.regions.len() {
+                return Err(Error::TargetCount {
+                    expected: self.regions.len(),
+                    got: targets.len(),
+                });
+            }
+            for (c, s) in self.centres.iter_mut().zip(targets) {
+                *c = s.position;
+            }
+        } else {
+            check_vec("agent position", agent)?;
+            check_vec("action", u_rl)?;
+            for s in targets {
+                check_vec("target velocity", s.velocity)?;
+            }
+            self.set_centres(targets.iter().map(|s| s.position))?;
         }
-        self.set_centres(targets.iter().map(|s| s.position))?;
         self.t = t;
         let mut hits = Vec::new();
         self.register(agent, t, &mut hits);
@@ -583,10 +606,8 @@ impl Shield {
         let cfg = &self.config;
         let world = self.world();
         let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
-        // Most steps have two discs and no half-plane: keep them off the heap.
-        let mut discs: SmallVec<[Disc; 4]> = SmallVec::new();
-        discs.push(input);
-        let mut planes: SmallVec<[HalfPlane; 4]> = SmallVec::new();
+        // The first event's disc in action space.
+        let mut first_disc = None;
         let mut feasible = true;
         let next = self.t + 1;
         let look = Lookahead { inflate: true, later_deadline: None };
@@ -611,15 +632,19 @@ impl Shield {
                 // target may flee by v_1: so reach(t+1) = reach(t) - 1 + v_1 / (u_max - d_max)
                 // exactly, and floor(t+1) lies in [floor(t) - 1, floor(t)]. Only that band
                 // needs the chain evaluated again.
+                let computed;
                 let now = match chain_now {
-                    Some(c) if self.engagement == Engagement::Approach => c.clone(),
-                    _ => chain(
-                        &self.plan,
-                        &world,
-                        self.t,
-                        Engagement::Approach,
-                        Lookahead::default(),
-                    ),
+                    Some(c) if self.engagement == Engagement::Approach => c,
+                    _ => {
+                        computed = chain(
+                            &self.plan,
+                            &world,
+                            self.t,
+                            Engagement::Approach,
+                            Lookahead::default(),
+                        );
+                        &computed
+                    }
                 };
                 let (floor_ok, reach) = if now.floor >= 1.0 {
                     (true, now.reach - 1.0 + region.v_max / world.closing)
@@ -661,9 +686,22 @@ impl Shield {
                 (None, Engagement::Approach) => radius,
                 (None, _) => stay,
             };
-            discs.push(Disc { centre: c - x, radius: rho });
+            first_disc = Some(Disc { centre: c - x, radius: rho });
         }
-        for (region, inside) in self.keep_constraints(next) {
+        let mut keep = self.keep_constraints(next).peekable();
+        if keep.peek().is_none() {
+            // The common case: the input disc and at most the first event's, in closed form.
+            return match project_two(u_rl, &input, &first_disc.unwrap_or(input)) {
+                Some(u) => (u, 0.0, feasible),
+                None => (Self::fallback(first_disc.as_ref(), cfg.u_max), 0.0, false),
+            };
+        }
+        // Holds and invariants add discs and half-planes: keep a few off the heap.
+        let mut discs: SmallVec<[Disc; 4]> = SmallVec::new();
+        discs.push(input);
+        discs.extend(first_disc);
+        let mut planes: SmallVec<[HalfPlane; 4]> = SmallVec::new();
+        for (region, inside) in keep {
             let reg = &self.regions[region];
             let c = self.centres[region];
             let grow = cfg.d_max + reg.v_max + cfg.margin;
@@ -695,15 +733,17 @@ impl Shield {
         };
         match solved {
             Some(u) => (u, 0.0, feasible),
-            None => {
-                // No action meets every constraint: close in on the first target at full speed.
-                let u = discs.get(1).map_or(Vec2::zeros(), |d| {
-                    let n = d.centre.norm();
-                    if n > 0.0 { d.centre * (cfg.u_max.min(n) / n) } else { Vec2::zeros() }
-                });
-                (u, 0.0, false)
-            }
+            None => (Self::fallback(discs.get(1), cfg.u_max), 0.0, false),
         }
+    }
+
+    /// The exact shield's action when no action meets every constraint: close in on the first
+    /// target at full speed (`first` is its disc in action space).
+    fn fallback(first: Option<&Disc>, u_max: f64) -> Vec2 {
+        first.map_or(Vec2::zeros(), |d| {
+            let n = d.centre.norm();
+            if n > 0.0 { d.centre * (u_max.min(n) / n) } else { Vec2::zeros() }
+        })
     }
 
     /// The paper's CBF-QP, with the worst-case disturbance in each constraint.

@@ -8,7 +8,7 @@ use rand_pcg::Pcg64Mcg;
 use shield::{Mode, Report, Shield, TargetState, Vec2};
 
 use crate::metrics::EpisodeStats;
-use crate::scenario::{Disturbance, MotionState, Scenario, Start};
+use crate::scenario::{Disturbance, Motion, MotionState, Scenario, Start};
 
 /// Errors while running an environment.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -84,6 +84,9 @@ pub struct Env {
     t: u32,
     x: Vec2,
     motion: Vec<MotionState>,
+    /// Each deterministic target's centre at every step of the horizon, computed once and
+    /// shared by clones: the positions its motion model gives, without the arithmetic.
+    tracks: Arc<[Option<Vec<Vec2>>]>,
     targets: Vec<TargetState>,
     agent_trace: Vec<Vec2>,
     /// Each target's membership signal of the agent, one value per sample: the monitor's
@@ -105,6 +108,14 @@ impl Env {
         let monitor = stl::Monitor::new(&scenario.spec, &scenario.target_names())?;
         let n = scenario.targets.len();
         let h = scenario.horizon as usize;
+        let tracks = scenario
+            .targets
+            .iter()
+            .map(|target| match target.motion {
+                Motion::RandomWalk { .. } => None,
+                m => Some((0..=scenario.horizon).map(|t| m.position(t)).collect()),
+            })
+            .collect();
         Ok(Env {
             shield,
             monitor,
@@ -113,6 +124,7 @@ impl Env {
             t: 0,
             x: Vec2::zeros(),
             motion: Vec::with_capacity(n),
+            tracks,
             targets: vec![TargetState::default(); n],
             agent_trace: Vec::with_capacity(h + 1),
             signals: vec![Vec::with_capacity(h + 1); n],
@@ -282,10 +294,15 @@ impl Env {
             });
         }
         self.x += u + d;
-        for ((target, state), ts) in sc.targets.iter().zip(&mut self.motion).zip(&mut self.targets)
+        let next = self.t as usize + 1;
+        for (((target, state), ts), track) in
+            sc.targets.iter().zip(&mut self.motion).zip(&mut self.targets).zip(&*self.tracks)
         {
             let before = state.position;
-            target.motion.step(state, self.t, sc.world_min, sc.world_max, &mut self.rng);
+            match track.as_deref().and_then(|tr| tr.get(next)) {
+                Some(&p) => state.position = p,
+                None => target.motion.step(state, self.t, sc.world_min, sc.world_max, &mut self.rng),
+            }
             *ts = TargetState { position: state.position, velocity: state.position - before };
         }
         self.t += 1;
