@@ -147,13 +147,18 @@ impl Monitor {
     fn signal<V: Value>(&self, columns: &[&[f64]], mode: Mode) -> Result<Vec<V>> {
         let n = self.check(columns)?;
         let keep = self.defined(n, mode)?;
-        // Take the buffers out of the lock for the evaluation, so concurrent calls never wait.
-        let mut pools = std::mem::take(&mut *self.pools.lock().unwrap_or_else(|e| e.into_inner()));
-        let out = offline::eval::<V>(&self.root, columns, n, &mut pools);
-        self.pools.lock().unwrap_or_else(|e| e.into_inner()).merge(pools);
-        let mut out = out?;
+        let mut out = self.with_pools(|pools| offline::eval::<V>(&self.root, columns, n, pools))?;
         out.truncate(keep);
         Ok(out)
+    }
+
+    /// Runs `f` with the monitor's work buffers, taken out of the lock for the evaluation so
+    /// that concurrent calls never wait.
+    fn with_pools<T>(&self, f: impl FnOnce(&mut Pools) -> T) -> T {
+        let mut pools = std::mem::take(&mut *self.pools.lock().unwrap_or_else(|e| e.into_inner()));
+        let out = f(&mut pools);
+        self.pools.lock().unwrap_or_else(|e| e.into_inner()).merge(pools);
+        out
     }
 
     fn value_at<V: Value>(&self, columns: &[&[f64]], t: u64, mode: Mode) -> Result<V> {
@@ -173,8 +178,7 @@ impl Monitor {
         // Only samples t..=t+horizon can matter: evaluate on that slice alone.
         let (from, to) = (t as usize, (last.min(n as u64 - 1) + 1) as usize);
         let window: Vec<&[f64]> = columns.iter().map(|c| &c[from..to]).collect();
-        let out = offline::eval::<V>(&self.root, &window, to - from, &mut Pools::default())?;
-        Ok(out[0])
+        self.with_pools(|pools| offline::eval_first::<V>(&self.root, &window, to - from, pools))
     }
 
     /// Robustness at every time `mode` defines (`N - horizon` values in strict mode, `N` in

@@ -9,7 +9,7 @@ use super::plan::{Lin, LinAtom, Node};
 
 /// An empty column, for constant sides of a predicate.
 const ZEROS: [f64; 0] = [];
-use super::value::{Max, Min, Value, vmax, vmin};
+use super::value::{Direction, Max, Min, Value, vmax, vmin};
 use crate::error::{Error, Result};
 
 /// Work buffers kept between evaluations: a first touch of fresh memory costs more than the
@@ -40,6 +40,20 @@ pub(crate) fn eval<V: Value>(
 ) -> Result<Vec<V>> {
     let mut ev = Evaluator { columns, n, pools };
     ev.eval(root)
+}
+
+/// The value of `root` at sample 0 of `columns` alone (windows cut at `n - 1`, `n >= 1`).
+///
+/// Windows, `&`, `|` and `!` at the top fold their operands' samples directly: a window at
+/// the root needs its child's values, not a slide over every start.
+pub(crate) fn eval_first<V: Value>(
+    root: &Node,
+    columns: &[&[f64]],
+    n: usize,
+    pools: &mut Pools,
+) -> Result<V> {
+    let mut ev = Evaluator { columns, n, pools };
+    ev.first(root)
 }
 
 struct Evaluator<'c, 'p> {
@@ -164,6 +178,49 @@ impl Evaluator<'_, '_> {
                 p
             }
         })
+    }
+
+    /// The value of `node` at sample 0 (see [`eval_first`]).
+    fn first<V: Value>(&mut self, node: &Node) -> Result<V> {
+        Ok(match node {
+            Node::Not(a) => self.first::<V>(a)?.negate(),
+            Node::And(cs) => self.first_fold(cs, vmin, true)?,
+            Node::Or(cs) => self.first_fold(cs, vmax, false)?,
+            Node::Always { lo, hi, child } => self.first_window::<V, Min>(child, *lo, *hi)?,
+            Node::Eventually { lo, hi, child } => self.first_window::<V, Max>(child, *lo, *hi)?,
+            _ => {
+                let v = self.eval::<V>(node)?;
+                let first = v[0];
+                self.give(v);
+                first
+            }
+        })
+    }
+
+    /// `op` over the children's values at sample 0, in order (as [`fold`](Self::fold)).
+    fn first_fold<V: Value>(
+        &mut self,
+        children: &[Node],
+        op: fn(V, V) -> V,
+        identity: bool,
+    ) -> Result<V> {
+        let mut iter = children.iter();
+        let Some(first) = iter.next() else { return Ok(V::constant(identity)) };
+        let mut acc = self.first::<V>(first)?;
+        for c in iter {
+            acc = op(acc, self.first::<V>(c)?);
+        }
+        Ok(acc)
+    }
+
+    /// The extremum `D` of `child` over samples `lo ..= min(hi, n - 1)`.
+    fn first_window<V: Value, D: Direction>(&mut self, child: &Node, lo: u64, hi: u64) -> Result<V> {
+        let v = self.eval::<V>(child)?;
+        let last = usize::try_from(hi).unwrap_or(usize::MAX).min(v.len().saturating_sub(1));
+        let lo = usize::try_from(lo).unwrap_or(usize::MAX);
+        let out = v.get(lo..=last).unwrap_or(&[]).iter().fold(D::empty(), |m, &x| D::pick(m, x));
+        self.give(v);
+        Ok(out)
     }
 
     fn fold<V: Value>(
