@@ -164,7 +164,8 @@ pub struct EventInfo {
     pub engagement: Engagement,
 }
 
-/// What one call to [`Shield::filter`] did (DESIGN §4.5).
+/// What one call to [`Shield::filter`] did (DESIGN §4.5). The default is the report of a
+/// step that did nothing: zero actions, no barrier, no event, no hits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Report {
     /// The action to execute.
@@ -183,6 +184,21 @@ pub struct Report {
     pub event: Option<EventInfo>,
     /// Visits registered at this step.
     pub hits: Vec<Hit>,
+}
+
+impl Default for Report {
+    fn default() -> Report {
+        Report {
+            action: Vec2::zeros(),
+            u_cbf: Vec2::zeros(),
+            barrier: f64::INFINITY,
+            slack: 0.0,
+            intervened: false,
+            feasible: true,
+            event: None,
+            hits: Vec::new(),
+        }
+    }
 }
 
 /// The shield: tasks compiled from a specification, the current plan, and the filter.
@@ -526,6 +542,22 @@ impl Shield {
         targets: &[TargetState],
         t: i64,
     ) -> Result<Report> {
+        let mut report = Report::default();
+        self.filter_into(agent, u_rl, targets, t, &mut report)?;
+        Ok(report)
+    }
+
+    /// [`filter`](Self::filter), writing the report into `out` and reusing its storage: the
+    /// call for a simulator that steps millions of times. After an error `out` holds no
+    /// meaningful report.
+    pub fn filter_into(
+        &mut self,
+        agent: Vec2,
+        u_rl: Vec2,
+        targets: &[TargetState],
+        t: i64,
+        out: &mut Report,
+    ) -> Result<()> {
         if !self.ready {
             return Err(Error::NotReset);
         }
@@ -559,8 +591,8 @@ impl Shield {
             self.set_centres(targets.iter().map(|s| s.position))?;
         }
         self.t = t;
-        let mut hits = Vec::new();
-        self.register(agent, t, &mut hits);
+        out.hits.clear();
+        self.register(agent, t, &mut out.hits);
         let (barrier, chain_now) = self.choose_alternative(agent);
         let (action, slack, feasible) = match self.config.mode {
             Mode::None => (u_rl, 0.0, true),
@@ -575,16 +607,14 @@ impl Shield {
             deadline: e.deadline,
             engagement: self.engagement,
         });
-        Ok(Report {
-            action,
-            u_cbf,
-            barrier,
-            slack,
-            intervened: u_cbf.norm() > 1e-12 * self.config.u_max,
-            feasible,
-            event,
-            hits,
-        })
+        out.action = action;
+        out.u_cbf = u_cbf;
+        out.barrier = barrier;
+        out.slack = slack;
+        out.intervened = u_cbf.norm() > 1e-12 * self.config.u_max;
+        out.feasible = feasible;
+        out.event = event;
+        Ok(())
     }
 
     /// Regions the agent must be in (`true`) or out of (`false`) at time `t`.

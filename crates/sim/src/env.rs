@@ -94,7 +94,10 @@ pub struct Env {
     signals: Vec<Vec<f64>>,
     stats: EpisodeStats,
     record: Option<Vec<StepRecord>>,
-    last: Option<Report>,
+    /// The shield's report of the last step, its storage reused from step to step.
+    report: Report,
+    /// Whether `report` belongs to a step of this episode.
+    stepped: bool,
     executed: Vec2,
     barrier: f64,
 }
@@ -130,7 +133,8 @@ impl Env {
             signals: vec![Vec::with_capacity(h + 1); n],
             stats: EpisodeStats::default(),
             record: None,
-            last: None,
+            report: Report::default(),
+            stepped: false,
             executed: Vec2::zeros(),
             barrier: f64::NAN,
             scenario,
@@ -159,7 +163,7 @@ impl Env {
 
     /// The shield's report of the last step (`None` right after a reset).
     pub fn last_report(&self) -> Option<&Report> {
-        self.last.as_ref()
+        self.stepped.then_some(&self.report)
     }
 
     /// The action the agent really executed at the last step, before the disturbance: the
@@ -257,7 +261,7 @@ impl Env {
         if let Some(r) = &mut self.record {
             r.clear();
         }
-        self.last = None;
+        self.stepped = false;
         self.executed = Vec2::zeros();
         Ok(())
     }
@@ -266,7 +270,9 @@ impl Env {
     /// Returns the reward and whether the episode has reached its horizon.
     pub fn step(&mut self, u_rl: Vec2) -> Result<(f64, bool), EnvError> {
         let sc = &*self.scenario;
-        let report = self.shield.filter(self.x, u_rl, &self.targets, i64::from(self.t))?;
+        self.stepped = false;
+        self.shield.filter_into(self.x, u_rl, &self.targets, i64::from(self.t), &mut self.report)?;
+        let report = &self.report;
         let mut u = match self.mode {
             Mode::None => u_rl,
             _ => report.action,
@@ -321,7 +327,7 @@ impl Env {
         }
         self.executed = u;
         self.barrier = report.barrier;
-        self.last = Some(report);
+        self.stepped = true;
         Ok((reward, self.t >= sc.horizon))
     }
 
