@@ -271,7 +271,13 @@ impl Env {
     pub fn step(&mut self, u_rl: Vec2) -> Result<(f64, bool), EnvError> {
         let sc = &*self.scenario;
         self.stepped = false;
-        self.shield.filter_into(self.x, u_rl, &self.targets, i64::from(self.t), &mut self.report)?;
+        self.shield.filter_into(
+            self.x,
+            u_rl,
+            &self.targets,
+            i64::from(self.t),
+            &mut self.report,
+        )?;
         let report = &self.report;
         let mut u = match self.mode {
             Mode::None => u_rl,
@@ -307,7 +313,9 @@ impl Env {
             let before = state.position;
             match track.as_deref().and_then(|tr| tr.get(next)) {
                 Some(&p) => state.position = p,
-                None => target.motion.step(state, self.t, sc.world_min, sc.world_max, &mut self.rng),
+                None => {
+                    target.motion.step(state, self.t, sc.world_min, sc.world_max, &mut self.rng)
+                }
             }
             *ts = TargetState { position: state.position, velocity: state.position - before };
         }

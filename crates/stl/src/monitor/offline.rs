@@ -214,7 +214,12 @@ impl Evaluator<'_, '_> {
     }
 
     /// The extremum `D` of `child` over samples `lo ..= min(hi, n - 1)`.
-    fn first_window<V: Value, D: Direction>(&mut self, child: &Node, lo: u64, hi: u64) -> Result<V> {
+    fn first_window<V: Value, D: Direction>(
+        &mut self,
+        child: &Node,
+        lo: u64,
+        hi: u64,
+    ) -> Result<V> {
         let v = self.eval::<V>(child)?;
         let last = usize::try_from(hi).unwrap_or(usize::MAX).min(v.len().saturating_sub(1));
         let lo = usize::try_from(lo).unwrap_or(usize::MAX);
