@@ -46,15 +46,14 @@ fn scan<V: Value, D: Direction>(x: &mut [V], suffix: &mut [V], w: usize) {
             }
         }
     }
-    for start in (full..n).step_by(w) {
-        let end = (start + w).min(n);
+    for (xs, sufs) in x[full..].chunks_mut(w).zip(suffix[full..].chunks_mut(w)) {
         let mut m = D::empty();
-        for i in (start..end).rev() {
-            m = pick::<V, D>(m, x[i]);
-            suffix[i] = m;
+        for (v, s) in xs.iter().zip(sufs.iter_mut()).rev() {
+            m = pick::<V, D>(m, *v);
+            *s = m;
         }
         let mut m = D::empty();
-        for v in &mut x[start..end] {
+        for v in xs {
             m = pick::<V, D>(m, *v);
             *v = m;
         }
