@@ -98,3 +98,33 @@ fn the_shield_table_sets_parameters_and_refuses_bad_ones() {
     assert_eq!(err.line, line_of(&t, "qp_margin"), "{err}");
     assert!(err.to_string().contains("leaves nothing of region 'charger1'"), "{err}");
 }
+
+#[test]
+fn targets_follow_their_motion_models_within_and_past_the_horizon() {
+    use std::sync::Arc;
+    for name in ["case1", "case2"] {
+        let sc = Arc::new(Scenario::preset(name).unwrap());
+        let mut env = sim::Env::new(Arc::clone(&sc), shield::Mode::Exact).unwrap();
+        env.reset(5, 1, 2).unwrap();
+        let mut before: Vec<Vec2> = env.targets().iter().map(|s| s.position).collect();
+        // Past the horizon the environment keeps stepping; the precomputed tracks end there.
+        for t in 1..=sc.horizon + 5 {
+            env.step(Vec2::new(0.05, -0.02)).unwrap();
+            for (k, (target, state)) in sc.targets.iter().zip(env.targets()).enumerate() {
+                let p = state.position;
+                match target.motion {
+                    // A random walk moves at most its speed and stays in the world.
+                    Motion::RandomWalk { speed, .. } => {
+                        assert!((p - before[k]).norm() <= speed + 1e-12);
+                        assert!(p.x >= sc.world_min.x && p.x <= sc.world_max.x);
+                        assert!(p.y >= sc.world_min.y && p.y <= sc.world_max.y);
+                    }
+                    // Deterministic models: the model's position, bit for bit.
+                    m => assert_eq!(p, m.position(t), "{name}: target {k} at t = {t}"),
+                }
+                assert_eq!(state.velocity, p - before[k], "{name}: target {k} at t = {t}");
+                before[k] = p;
+            }
+        }
+    }
+}
