@@ -39,7 +39,9 @@ fn steps(c: &mut Criterion) {
         .iter()
         .map(|&position| TargetState { position, velocity: Vec2::new(0.03, 0.0) })
         .collect();
-    let x = Vec2::new(4.0, 4.0);
+    // At t = 60 the barrier is on its reach branch, so the CBF-QP has a constraint in the action
+    // and solves a QP (earlier, at t = 5, the floor decides and there is nothing to solve).
+    let (x, t) = (Vec2::new(4.0, 4.0), 60);
     let modes = [
         ("exact", Mode::Exact, QpSolver::ClosedForm),
         ("cbf_qp_closed_form", Mode::CbfQp, QpSolver::ClosedForm),
@@ -54,7 +56,7 @@ fn steps(c: &mut Criterion) {
         group.bench_function(name, |b| {
             b.iter(|| {
                 black_box(
-                    sh.filter(black_box(x), Vec2::new(-0.1, 0.15), &targets, 5).expect("step"),
+                    sh.filter(black_box(x), Vec2::new(-0.1, 0.15), &targets, t).expect("step"),
                 )
             })
         });
