@@ -9,7 +9,7 @@ use super::plan::{Lin, LinAtom, Node};
 
 /// An empty column, for constant sides of a predicate.
 const ZEROS: [f64; 0] = [];
-use super::value::{Direction, Max, Min, Value, vmax, vmin};
+use super::value::{Direction, Max, Min, Value};
 use crate::error::{Error, Result};
 
 /// Work buffers kept between evaluations: a first touch of fresh memory costs more than the
@@ -151,8 +151,8 @@ impl Evaluator<'_, '_> {
                 v.iter_mut().for_each(|x| *x = x.negate());
                 v
             }
-            Node::And(cs) => self.fold(cs, vmin, true)?,
-            Node::Or(cs) => self.fold(cs, vmax, false)?,
+            Node::And(cs) => self.fold::<V, Min>(cs)?,
+            Node::Or(cs) => self.fold::<V, Max>(cs)?,
             Node::Always { lo, hi, child } => {
                 let mut v = self.eval::<V>(child)?;
                 let mut scratch = self.take::<V>();
@@ -184,8 +184,8 @@ impl Evaluator<'_, '_> {
     fn first<V: Value>(&mut self, node: &Node) -> Result<V> {
         Ok(match node {
             Node::Not(a) => self.first::<V>(a)?.negate(),
-            Node::And(cs) => self.first_fold(cs, vmin, true)?,
-            Node::Or(cs) => self.first_fold(cs, vmax, false)?,
+            Node::And(cs) => self.first_fold::<V, Min>(cs)?,
+            Node::Or(cs) => self.first_fold::<V, Max>(cs)?,
             Node::Always { lo, hi, child } => self.first_window::<V, Min>(child, *lo, *hi)?,
             Node::Eventually { lo, hi, child } => self.first_window::<V, Max>(child, *lo, *hi)?,
             _ => {
@@ -197,18 +197,14 @@ impl Evaluator<'_, '_> {
         })
     }
 
-    /// `op` over the children's values at sample 0, in order (as [`fold`](Self::fold)).
-    fn first_fold<V: Value>(
-        &mut self,
-        children: &[Node],
-        op: fn(V, V) -> V,
-        identity: bool,
-    ) -> Result<V> {
+    /// The extremum `D` of the children's values at sample 0, in order (as
+    /// [`fold`](Self::fold)).
+    fn first_fold<V: Value, D: Direction>(&mut self, children: &[Node]) -> Result<V> {
         let mut iter = children.iter();
-        let Some(first) = iter.next() else { return Ok(V::constant(identity)) };
+        let Some(first) = iter.next() else { return Ok(D::empty()) };
         let mut acc = self.first::<V>(first)?;
         for c in iter {
-            acc = op(acc, self.first::<V>(c)?);
+            acc = D::pick(acc, self.first::<V>(c)?);
         }
         Ok(acc)
     }
@@ -228,22 +224,19 @@ impl Evaluator<'_, '_> {
         Ok(out)
     }
 
-    fn fold<V: Value>(
-        &mut self,
-        children: &[Node],
-        op: fn(V, V) -> V,
-        identity: bool,
-    ) -> Result<Vec<V>> {
+    /// The extremum `D` of the children, sample by sample (`&` keeps the minimum, `|` the
+    /// maximum; no children give `D`'s empty value, `true` and `false`).
+    fn fold<V: Value, D: Direction>(&mut self, children: &[Node]) -> Result<Vec<V>> {
         let mut iter = children.iter();
         let Some(first) = iter.next() else {
             let mut out = self.buffer::<V>();
-            out.fill(V::constant(identity));
+            out.fill(D::empty());
             return Ok(out);
         };
         let mut acc = self.eval::<V>(first)?;
         for c in iter {
             let v = self.eval::<V>(c)?;
-            acc.iter_mut().zip(&v).for_each(|(a, &b)| *a = op(*a, b));
+            acc.iter_mut().zip(&v).for_each(|(a, &b)| *a = D::pick(*a, b));
             self.give(v);
         }
         Ok(acc)
