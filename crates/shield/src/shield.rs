@@ -307,10 +307,17 @@ impl Shield {
         }
     }
 
-    fn set_centres(&mut self, targets: impl ExactSizeIterator<Item = Vec2>) -> Result<()> {
-        if targets.len() != self.regions.len() {
-            return Err(Error::TargetCount { expected: self.regions.len(), got: targets.len() });
+    /// One measured state per region, or an error naming both counts.
+    fn check_count(&self, got: usize) -> Result<()> {
+        if got == self.regions.len() {
+            Ok(())
+        } else {
+            Err(Error::TargetCount { expected: self.regions.len(), got })
         }
+    }
+
+    fn set_centres(&mut self, targets: impl ExactSizeIterator<Item = Vec2>) -> Result<()> {
+        self.check_count(targets.len())?;
         for (c, p) in self.centres.iter_mut().zip(targets) {
             *c = check_vec("target position", p)?;
         }
@@ -352,9 +359,7 @@ impl Shield {
     /// `b(x, t)` of the current plan and engagement with the region centres at `centres`,
     /// without registering anything: what the barrier would be if the world were so.
     pub fn barrier_at(&self, x: Vec2, t: i64, centres: &[Vec2]) -> Result<f64> {
-        if centres.len() != self.regions.len() {
-            return Err(Error::TargetCount { expected: self.regions.len(), got: centres.len() });
-        }
+        self.check_count(centres.len())?;
         let Some(first) = self.plan.first() else { return Ok(f64::INFINITY) };
         let world = World { centres, ..self.world() };
         let c = chain(&self.plan, &world, t, self.engagement, Lookahead::default());
@@ -573,12 +578,7 @@ impl Shield {
             },
         );
         if finite {
-            if targets.len() != self.regions.len() {
-                return Err(Error::TargetCount {
-                    expected: self.regions.len(),
-                    got: targets.len(),
-                });
-            }
+            self.check_count(targets.len())?;
             for (c, s) in self.centres.iter_mut().zip(targets) {
                 *c = s.position;
             }
@@ -718,17 +718,40 @@ impl Shield {
             };
             first_disc = Some(Disc { centre: c - x, radius: rho });
         }
-        let mut keep = self.keep_constraints(next).peekable();
+        // The solution, and the disc to close in on when there is none.
+        let (solved, toward) = self.project(x, u_rl, &input, first_disc);
+        match solved {
+            Some(u) => (u, 0.0, feasible),
+            None => {
+                // No action meets every constraint: close in on the first target at full speed.
+                let u = toward.map_or(Vec2::zeros(), |d| {
+                    let n = d.centre.norm();
+                    if n > 0.0 { d.centre * (cfg.u_max.min(n) / n) } else { Vec2::zeros() }
+                });
+                (u, 0.0, false)
+            }
+        }
+    }
+
+    /// The closest action to `u_rl` in the input disc, the first event's disc and the discs and
+    /// half-planes of the holds and invariants at `t + 1`; with it, the second disc (the first
+    /// after the input disc), which the exact shield closes in on when there is no solution.
+    fn project(
+        &self,
+        x: Vec2,
+        u_rl: Vec2,
+        input: &Disc,
+        first_disc: Option<Disc>,
+    ) -> (Option<Vec2>, Option<Disc>) {
+        let cfg = &self.config;
+        let mut keep = self.keep_constraints(self.t + 1).peekable();
         if keep.peek().is_none() {
             // The common case: the input disc and at most the first event's, in closed form.
-            return match project_two(u_rl, &input, &first_disc.unwrap_or(input)) {
-                Some(u) => (u, 0.0, feasible),
-                None => (Self::fallback(first_disc.as_ref(), cfg.u_max), 0.0, false),
-            };
+            return (project_two(u_rl, input, &first_disc.unwrap_or(*input)), first_disc);
         }
         // Holds and invariants add discs and half-planes: keep a few off the heap.
         let mut discs: SmallVec<[Disc; 4]> = SmallVec::new();
-        discs.push(input);
+        discs.push(*input);
         discs.extend(first_disc);
         let mut planes: SmallVec<[HalfPlane; 4]> = SmallVec::new();
         for (region, inside) in keep {
@@ -755,25 +778,13 @@ impl Shield {
                 }
             }
         }
+        let second = discs.get(1).copied();
         let solved = if planes.is_empty() && discs.len() <= 2 {
-            let second = discs.get(1).copied().unwrap_or(input);
-            project_two(u_rl, &input, &second)
+            project_two(u_rl, input, &second.unwrap_or(*input))
         } else {
             qp::project(u_rl, &discs, &planes).ok().flatten()
         };
-        match solved {
-            Some(u) => (u, 0.0, feasible),
-            None => (Self::fallback(discs.get(1), cfg.u_max), 0.0, false),
-        }
-    }
-
-    /// The exact shield's action when no action meets every constraint: close in on the first
-    /// target at full speed (`first` is its disc in action space).
-    fn fallback(first: Option<&Disc>, u_max: f64) -> Vec2 {
-        first.map_or(Vec2::zeros(), |d| {
-            let n = d.centre.norm();
-            if n > 0.0 { d.centre * (u_max.min(n) / n) } else { Vec2::zeros() }
-        })
+        (solved, second)
     }
 
     /// The paper's CBF-QP, with the worst-case disturbance in each constraint.
