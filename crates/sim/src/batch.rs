@@ -15,6 +15,7 @@
 
 use std::sync::Arc;
 
+use rayon::iter::Either;
 use rayon::prelude::*;
 use shield::{Mode, Vec2};
 
@@ -181,23 +182,27 @@ pub struct InfoBuffers<'a> {
 }
 
 impl<'a> InfoBuffers<'a> {
-    /// Splits into pieces of `n` environments (the last may be shorter).
-    fn split(self, n: usize) -> Vec<InfoBuffers<'a>> {
-        let InfoBuffers { executed, u_cbf, barrier, slack, intervened } = self;
-        executed
-            .chunks_mut(2 * n)
-            .zip(u_cbf.chunks_mut(2 * n))
-            .zip(barrier.chunks_mut(n))
-            .zip(slack.chunks_mut(n))
-            .zip(intervened.chunks_mut(n))
-            .map(|((((executed, u_cbf), barrier), slack), intervened)| InfoBuffers {
-                executed,
-                u_cbf,
-                barrier,
-                slack,
-                intervened,
-            })
-            .collect()
+    /// The pieces of `n` environments each (the last may be shorter) of `info`, as parallel
+    /// items: one `None` per piece of `pieces` when there are no info buffers. No allocation.
+    fn par_pieces(
+        info: Option<InfoBuffers<'a>>,
+        n: usize,
+        pieces: usize,
+    ) -> impl IndexedParallelIterator<Item = Option<InfoBuffers<'a>>> {
+        match info {
+            Some(InfoBuffers { executed, u_cbf, barrier, slack, intervened }) => Either::Left(
+                executed
+                    .par_chunks_mut(2 * n)
+                    .zip(u_cbf.par_chunks_mut(2 * n))
+                    .zip(barrier.par_chunks_mut(n))
+                    .zip(slack.par_chunks_mut(n))
+                    .zip(intervened.par_chunks_mut(n))
+                    .map(|((((executed, u_cbf), barrier), slack), intervened)| {
+                        Some(InfoBuffers { executed, u_cbf, barrier, slack, intervened })
+                    }),
+            ),
+            None => Either::Right((0..pieces).into_par_iter().map(|_| None)),
+        }
     }
 
     /// Writes environment `k`'s entry.
@@ -347,10 +352,7 @@ impl Batch {
         if slots.len() <= CHUNK {
             return body(slots, actions, obs, rewards, terminated, truncated, info);
         }
-        let infos: Vec<Option<InfoBuffers<'_>>> = match info {
-            Some(info) => info.split(CHUNK).into_iter().map(Some).collect(),
-            None => (0..slots.len().div_ceil(CHUNK)).map(|_| None).collect(),
-        };
+        let infos = InfoBuffers::par_pieces(info, CHUNK, slots.len().div_ceil(CHUNK));
         self.pool.install(|| {
             slots
                 .par_chunks_mut(CHUNK)
@@ -359,7 +361,7 @@ impl Batch {
                 .zip(rewards.par_chunks_mut(CHUNK))
                 .zip(terminated.par_chunks_mut(CHUNK))
                 .zip(truncated.par_chunks_mut(CHUNK))
-                .zip(infos.into_par_iter())
+                .zip(infos)
                 .try_for_each(|((((((s, a), o), r), te), tr), i)| body(s, a, o, r, te, tr, i))
         })
     }

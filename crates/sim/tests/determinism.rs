@@ -143,3 +143,46 @@ fn step_info_reports_the_shield_and_same_step_reset_starts_the_next_episode() {
     // A wrong buffer is an error, not a panic.
     assert!(b.reset_finished(&mut out.obs[1..]).is_err());
 }
+
+/// Environment `i`'s outputs over `steps` steps of a batch of `n` (threads 2), as bits:
+/// observation, reward, executed action, `u_cbf`, barrier, slack, flags.
+fn env_bits(n: usize, i: usize, steps: usize) -> Vec<u64> {
+    let sc = Arc::new(Scenario::preset("case1").unwrap());
+    let mut b = Batch::new(sc, n, Mode::Exact, 11, 2).unwrap();
+    let dim = b.obs_dim();
+    let mut out = Outputs::for_batch(&b);
+    b.reset(Some(11), &mut out.obs).unwrap();
+    let mut bits = Vec::new();
+    for k in 0..steps {
+        // Each env's action depends on its index and the step only, not on the batch size.
+        let actions: Vec<f64> = (0..n)
+            .flat_map(|e| {
+                let a = (e * 7 + k) as f64 * 0.37;
+                [0.2 * a.cos(), 0.2 * a.sin()]
+            })
+            .collect();
+        b.step(&actions, out.buffers(true)).unwrap();
+        let o = &out;
+        bits.extend(o.obs[i * dim..(i + 1) * dim].iter().map(|v| v.to_bits()));
+        bits.extend(
+            [&o.executed[2 * i..2 * i + 2], &o.u_cbf[2 * i..2 * i + 2]]
+                .concat()
+                .iter()
+                .chain([o.rewards[i], o.barrier[i], o.slack[i]].iter())
+                .map(|v| v.to_bits()),
+        );
+        bits.extend([o.truncated[i], o.intervened[i]].map(u64::from));
+    }
+    bits
+}
+
+#[test]
+fn every_piece_of_a_parallel_step_writes_its_own_environments() {
+    // A batch of 6 steps on the calling thread; one of 130 in pieces of 64 on the pool. An
+    // environment's outputs, info included, are the same wherever its piece lies.
+    for i in [0, 5, 63, 64, 70, 129] {
+        let alone = env_bits(i + 1, i, 40);
+        let big = env_bits(130, i, 40);
+        assert_eq!(alone, big, "environment {i}");
+    }
+}

@@ -26,19 +26,41 @@ def load(scenario: str | Scenario, shield_params: Mapping[str, float] | None = N
     return sc.with_shield(**{k: float(v) for k, v in shield_params.items()})
 
 
-def batch(
-    scenario: Scenario, num_envs: int, seed: int, shield: str, threads: int | None
-) -> BatchCore:
-    """The Rust batch behind the vector environments; it takes actions in ``[-1, 1]``, as
+class BatchBacked:
+    """What the Gymnasium and the Stable-Baselines3 vector environments share: the scenario,
+    the shield mode and the Rust batch behind them, which takes actions in ``[-1, 1]`` as
     fractions of ``u_max``."""
-    return BatchCore(
-        scenario,
-        int(num_envs),
-        shield=shield,
-        seed=int(seed),
-        threads=threads,
-        action_scale=scenario.u_max,
-    )
+
+    scenario: Scenario
+    shield: str
+    u_max: float
+    _core: BatchCore
+
+    def _open_batch(
+        self,
+        scenario: str | Scenario,
+        num_envs: int,
+        seed: int,
+        shield: str,
+        threads: int | None,
+        shield_params: Mapping[str, float] | None,
+    ) -> None:
+        self.scenario = load(scenario, shield_params)
+        self.shield = shield
+        self.u_max = self.scenario.u_max
+        self._core = BatchCore(
+            self.scenario,
+            int(num_envs),
+            shield=shield,
+            seed=int(seed),
+            threads=threads,
+            action_scale=self.u_max,
+        )
+
+    @property
+    def core(self) -> BatchCore:
+        """The Rust batch (its buffers, ``reset_finished``, ``episode``)."""
+        return self._core
 
 
 def observation_bounds(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:

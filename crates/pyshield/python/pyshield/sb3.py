@@ -22,10 +22,10 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from . import _spaces
 from ._errors import InputError
-from ._pyshield import BatchCore, Scenario
+from ._pyshield import Scenario
 
 
-class VecEnvAdapter(VecEnv):
+class VecEnvAdapter(_spaces.BatchBacked, VecEnv):
     """``num_envs`` environments of a scenario as one Stable-Baselines3 ``VecEnv``."""
 
     def __init__(
@@ -37,10 +37,7 @@ class VecEnvAdapter(VecEnv):
         threads: int | None = None,
         shield_params: Mapping[str, float] | None = None,
     ) -> None:
-        self.scenario = _spaces.load(scenario, shield_params)
-        self.shield = shield
-        self.u_max = self.scenario.u_max
-        self._core = _spaces.batch(self.scenario, num_envs, seed, shield, threads)
+        self._open_batch(scenario, num_envs, seed, shield, threads, shield_params)
         self._run_seed = int(seed)
         self._actions: np.ndarray | None = None
         self._started = np.full(num_envs, time.monotonic())
@@ -48,11 +45,6 @@ class VecEnvAdapter(VecEnv):
         super().__init__(
             int(num_envs), _spaces.observation_space(self.scenario), _spaces.action_space()
         )
-
-    @property
-    def core(self) -> BatchCore:
-        """The Rust batch (its buffers, ``episode``)."""
-        return self._core
 
     def reset(self) -> np.ndarray:
         seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None

@@ -13,7 +13,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import _spaces
 from ._errors import InputError
-from ._pyshield import BatchCore, Scenario
+from ._pyshield import Scenario
 
 #: Per-episode statistics reported when an episode ends (keys of ``info["episode_stats"]``).
 EPISODE_KEYS = (
@@ -28,7 +28,7 @@ EPISODE_KEYS = (
 )
 
 
-class VectorEnv(gym.vector.VectorEnv):
+class VectorEnv(_spaces.BatchBacked, gym.vector.VectorEnv):
     """``num_envs`` environments of a scenario, stepped in Rust on ``threads`` threads with the
     GIL released.
 
@@ -64,11 +64,8 @@ class VectorEnv(gym.vector.VectorEnv):
         copy: bool = True,
         shield_params: Mapping[str, float] | None = None,
     ) -> None:
-        self.scenario = _spaces.load(scenario, shield_params)
-        self.shield = shield
+        self._open_batch(scenario, num_envs, seed, shield, threads, shield_params)
         self.copy = copy
-        self.u_max = self.scenario.u_max
-        self._core = _spaces.batch(self.scenario, num_envs, seed, shield, threads)
         self.num_envs = self._core.num_envs
         self.single_observation_space = _spaces.observation_space(self.scenario)
         self.single_action_space = _spaces.action_space()
@@ -76,11 +73,6 @@ class VectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
         self._all = np.ones(self.num_envs, dtype=bool)
-
-    @property
-    def core(self) -> BatchCore:
-        """The Rust batch (its buffers, ``reset_finished``, ``episode``)."""
-        return self._core
 
     def _out(self, a: np.ndarray) -> np.ndarray:
         return a.copy() if self.copy else a
