@@ -10,7 +10,19 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-step() { printf '\n==> %s\n' "$*"; }
+# One optimised build serves the Rust tests, the wheel (pip runs cargo in this tree with the
+# release profile) and the CLI the Python tests call, instead of a debug build beside a release
+# one, so that the whole run fits CI's 30 minutes on 2 cores; the QP property tests also run
+# much faster optimised. Debug assertions and overflow checks stay on, as in a debug build.
+# Only this script's builds are affected: a user's `pip install` builds the plain release
+# profile.
+export CARGO_PROFILE_RELEASE_DEBUG_ASSERTIONS=true
+export CARGO_PROFILE_RELEASE_OVERFLOW_CHECKS=true
+export CARGO_PROFILE_RELEASE_DEBUG=false
+
+started=$SECONDS
+
+step() { printf '\n==> [%dm%02ds] %s\n' $(((SECONDS - started) / 60)) $(((SECONDS - started) % 60)) "$*"; }
 
 step "cargo fmt --check"
 cargo fmt --all -- --check
@@ -21,8 +33,8 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 
-step "cargo test"
-cargo test --locked
+step "cargo test (release profile, assertions on)"
+cargo test --release --locked
 
 step "Python environment (.venv)"
 python3 -m venv .venv
@@ -35,5 +47,7 @@ step "pip install ./crates/pyshield (the wheel the Python tests import)"
 .venv/bin/python -c "import pyshield; print('pyshield', pyshield.__version__)"
 
 step "pytest"
-cargo build --locked -p sim --bin shieldsim
-SHIELDSIM="$PWD/target/debug/shieldsim" .venv/bin/python -m pytest tests/python -q
+cargo build --release --locked -p sim --bin shieldsim
+SHIELDSIM="$PWD/target/release/shieldsim" .venv/bin/python -m pytest tests/python -q --durations=8
+
+step "all tests passed"
