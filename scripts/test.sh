@@ -27,11 +27,13 @@ step() { printf '\n==> [%dm%02ds] %s\n' $(((SECONDS - started) / 60)) $(((SECOND
 step "cargo fmt --check"
 cargo fmt --all -- --check
 
+# Clippy and rustdoc with the same profile too: the build scripts and proc-macros they compile
+# (syn, serde_derive, pyo3's macros, zstd's C library, ...) are then the ones the build reuses.
 step "cargo clippy (all targets, warnings are errors)"
-cargo clippy --workspace --all-targets --locked -- -D warnings
+cargo clippy --release --workspace --all-targets --locked -- -D warnings
 
 step "cargo doc (warnings are errors)"
-RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+RUSTDOCFLAGS="-D warnings" cargo doc --release --workspace --no-deps --locked
 
 step "cargo test (release profile, assertions on)"
 cargo test --release --locked
