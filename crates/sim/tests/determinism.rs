@@ -178,8 +178,9 @@ fn env_bits(n: usize, i: usize, steps: usize) -> Vec<u64> {
 
 #[test]
 fn every_piece_of_a_parallel_step_writes_its_own_environments() {
-    // A batch of 6 steps on the calling thread; one of 130 in pieces of 64 on the pool. An
-    // environment's outputs, info included, are the same wherever its piece lies.
+    // Environment i of a batch of i + 1 (on the calling thread up to 64 environments, else in
+    // pieces of 64 on the pool) and of a batch of 130 (three pieces on the pool): its outputs,
+    // info included, are the same wherever its piece lies.
     for i in [0, 5, 63, 64, 70, 129] {
         let alone = env_bits(i + 1, i, 40);
         let big = env_bits(130, i, 40);
