@@ -39,3 +39,11 @@ def shieldsim() -> Path:
             pytrace=False,
         )
     return p
+
+
+@pytest.fixture(autouse=True)
+def sb3_logs_in_tmp_path(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Stable-Baselines3 makes a log folder `SB3-<date>` in the system's temporary folder at
+    every `learn` without a log folder, and leaves it there. Point it (and the training
+    examples, which inherit the environment) at the test's own temporary folder."""
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))
