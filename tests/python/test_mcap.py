@@ -81,3 +81,34 @@ def test_an_interrupted_log_is_readable_up_to_its_last_chunk(shieldsim: Path, tm
             print(f"stream ends: {type(e).__name__}: {e}")
     # 8 episodes x 300 steps x 4 channels, two thirds of the bytes: most chunks are whole.
     assert messages > 1000, messages
+
+
+def test_the_scene_track_holds_the_last_300_steps(shieldsim: Path, tmp_path: Path) -> None:
+    """Every /scene message carries the agent's track; past 300 steps it is the last 300, so a
+    log grows linearly with the episode's length."""
+    case1 = (Path(__file__).resolve().parents[2] / "scenarios" / "case1.toml").read_text()
+    assert "horizon = 300" in case1
+    scenario = tmp_path / "long.toml"
+    scenario.write_text(case1.replace("horizon = 300", "horizon = 450"))
+    out = tmp_path / "long.mcap"
+    subprocess.run(
+        [str(shieldsim), "rollout", "--scenario", str(scenario), "--episodes", "1", "--mcap", str(out)],
+        check=True,
+        capture_output=True,
+    )
+    with out.open("rb") as f:
+        tracks = []
+        agents = []
+        for _, channel, message in make_reader(f).iter_messages(topics=["/scene", "/agent"]):
+            data = json.loads(message.data)
+            if channel.topic == "/agent":
+                agents.append((data["x"], data["y"]))
+                continue
+            agent = next(e for e in data["entities"] if e["id"] == "agent")
+            tracks.append([(p["x"], p["y"]) for p in agent["lines"][0]["points"]])
+    assert len(tracks) == len(agents) == 450
+    assert [len(t) for t in tracks[:3]] == [1, 2, 3]
+    assert len(tracks[299]) == 300 and len(tracks[300]) == 300 and len(tracks[-1]) == 300
+    # The track ends at the agent, and is its positions of the last 300 steps.
+    assert tracks[-1] == agents[-300:]
+    assert tracks[120] == agents[:121]

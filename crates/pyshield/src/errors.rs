@@ -195,13 +195,17 @@ impl Failure {
                     context(env_error(source), format!("environment {index}"))
                 }
                 BatchError::Shape { .. } => Raise::new("InputError", e.to_string()),
-                BatchError::Pool(_) => Raise::new("ParameterError", e.to_string()),
+                BatchError::Pool(_) | BatchError::Config(_) => {
+                    Raise::new("ParameterError", e.to_string())
+                }
             },
             Failure::Rollout(e) => match e {
                 RolloutError::Env { episode, source } => {
                     context(env_error(source), format!("episode {episode}"))
                 }
-                RolloutError::Pool(_) => Raise::new("ParameterError", e.to_string()),
+                RolloutError::Pool(_) | RolloutError::Config(_) => {
+                    Raise::new("ParameterError", e.to_string())
+                }
                 RolloutError::Records(_) => Raise::new("PyShieldError", e.to_string()),
             },
             Failure::Input(m) => Raise::new("InputError", m),

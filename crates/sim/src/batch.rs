@@ -87,6 +87,9 @@ pub enum BatchError {
     /// The thread pool could not start.
     #[error("thread pool: {0}")]
     Pool(#[from] rayon::ThreadPoolBuildError),
+    /// A count out of range (environments, threads).
+    #[error("{0}")]
+    Config(String),
 }
 
 /// Output buffers of one batched step (one entry per environment; `obs` holds `obs_dim` values
@@ -228,7 +231,10 @@ impl Batch {
         seed: u64,
         threads: usize,
     ) -> Result<Batch, BatchError> {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
+        crate::check_count("environments", n as u64, crate::MAX_ENVS as u64)
+            .and_then(|()| crate::check_count("threads", threads as u64, crate::MAX_THREADS as u64))
+            .map_err(BatchError::Config)?;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
         let env = Env::new(Arc::clone(&scenario), mode)
             .map_err(|source| BatchError::Env { index: 0, source })?;
         let slots = (0..n)

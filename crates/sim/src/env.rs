@@ -247,7 +247,12 @@ impl Env {
                 }
                 found.ok_or(shield::Error::InfeasibleStart {
                     draws,
-                    hint: format!("no feasible start for scenario '{}'", sc.name),
+                    hint: format!(
+                        "none of them lets the shield enforce the task of scenario '{}' in the \
+                         worst case; raise agent.start.max_draws, sample nearer the first \
+                         region, or loosen the deadlines",
+                        sc.name
+                    ),
                 })?
             }
         };

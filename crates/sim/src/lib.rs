@@ -11,6 +11,24 @@ pub mod scenario;
 pub mod trace_csv;
 
 pub use env::{Env, EnvError};
+
+/// The most worker threads a rollout or a batch may ask for: far more than any machine this
+/// runs on has cores, and few enough that starting them cannot bring a machine down.
+pub const MAX_THREADS: usize = 256;
+/// The most episodes one rollout may run: it keeps every episode's statistics (about a
+/// hundred bytes each). Split a larger study into rollouts with different seeds.
+pub const MAX_EPISODES: u64 = 100_000_000;
+/// The most environments one batch may hold.
+pub const MAX_ENVS: usize = 1 << 20;
+
+/// `Ok` when `value` is in `1..=max`, else the message that says so.
+pub(crate) fn check_count(what: &str, value: u64, max: u64) -> Result<(), String> {
+    if (1..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(format!("{what} = {value} must be in [1, {max}]"))
+    }
+}
 pub use metrics::{EpisodeStats, Summary};
 pub use policy::Policy;
 pub use rollout::{Rollout, RolloutConfig, RolloutError};

@@ -7,10 +7,11 @@
 //! up to its last finished chunk by a streaming MCAP reader; an interrupted `shieldsim rollout`
 //! (Ctrl-C) finishes the file properly.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde_json::{Value, json};
 use shield::{Engagement, Shape, Vec2};
@@ -20,6 +21,11 @@ use crate::scenario::Scenario;
 
 /// Log time of one step.
 pub const STEP_NS: u64 = 100_000_000;
+
+/// Points of the agent's track in each `/scene` message: its last this many steps (the whole
+/// episode for the presets). Every message carries its track, so a bound keeps a log of long
+/// episodes linear in their length.
+pub const TRACK_POINTS: usize = 300;
 
 /// The channels and their schemas.
 pub const TOPICS: [(&str, &str); 4] = [
@@ -188,20 +194,28 @@ impl McapLog {
         Ok(())
     }
 
-    /// Logs one episode: `records` (one per step) and the final agent position.
+    /// Logs one episode: `records` (one per step) and the final agent position. Returns early,
+    /// with the steps so far written, once `stop` is set (Ctrl-C).
     pub fn episode(
         &mut self,
         scenario: &Scenario,
         episode: u64,
         records: &[StepRecord],
+        stop: &AtomicBool,
     ) -> anyhow::Result<()> {
         let base = self.episodes * (u64::from(scenario.horizon) + 10) * STEP_NS;
         self.episodes += 1;
         let goal = &scenario.reward;
-        let mut track: Vec<Value> = Vec::with_capacity(records.len());
+        let mut track: VecDeque<Value> = VecDeque::with_capacity(TRACK_POINTS.min(records.len()));
         for r in records {
+            if stop.load(Ordering::Relaxed) {
+                break;
+            }
             let ns = base + u64::from(r.t) * STEP_NS;
-            track.push(json!({ "x": r.agent.x, "y": r.agent.y, "z": 0.05 }));
+            if track.len() == TRACK_POINTS {
+                track.pop_front();
+            }
+            track.push_back(json!({ "x": r.agent.x, "y": r.agent.y, "z": 0.05 }));
             let mut entities = vec![region_entity(
                 "goal",
                 &Shape::Disc { radius: goal.radius },

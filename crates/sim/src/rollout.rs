@@ -58,14 +58,20 @@ pub enum RolloutError {
     /// The thread pool could not start.
     #[error("thread pool: {0}")]
     Pool(#[from] rayon::ThreadPoolBuildError),
+    /// A count out of range (episodes, threads).
+    #[error("{0}")]
+    Config(String),
     /// The records callback failed (writing a log).
     #[error("writing records: {0:#}")]
     Records(anyhow::Error),
 }
 
-/// The worker threads to use: `requested`, or every core the process may use.
+/// The worker threads to use: `requested`, or every core the process may use (at most
+/// [`MAX_THREADS`](crate::MAX_THREADS)).
 pub fn threads_or_all(requested: Option<usize>) -> usize {
-    requested.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    requested.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, |n| n.get().min(crate::MAX_THREADS))
+    })
 }
 
 /// Short name of a shield mode.
@@ -101,12 +107,15 @@ pub fn run(
     on_records: &mut dyn FnMut(u64, &[StepRecord]) -> anyhow::Result<()>,
     stop: &AtomicBool,
 ) -> Result<Rollout, RolloutError> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads.max(1)).build()?;
+    crate::check_count("episodes", cfg.episodes, crate::MAX_EPISODES)
+        .and_then(|()| crate::check_count("threads", cfg.threads as u64, crate::MAX_THREADS as u64))
+        .map_err(RolloutError::Config)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build()?;
     let template = Env::new(Arc::clone(&scenario), cfg.mode)
         .map_err(|source| RolloutError::Env { episode: 0, source })?;
     let done = AtomicU64::new(0);
     let start = Instant::now();
-    let mut episodes: Vec<EpisodeStats> = Vec::with_capacity(cfg.episodes as usize);
+    let mut episodes: Vec<EpisodeStats> = Vec::with_capacity(cfg.episodes.min(WAVE) as usize);
     let mut interrupted = false;
     let mut wave_start = 0;
     while wave_start < cfg.episodes {
@@ -162,7 +171,7 @@ pub fn run(
     let mut summary = Summary::from_episodes(&episodes);
     summary.wall_seconds = wall;
     summary.steps_per_second = if wall > 0.0 { summary.steps as f64 / wall } else { 0.0 };
-    summary.threads = cfg.threads.max(1);
+    summary.threads = cfg.threads;
     summary.seed = cfg.seed;
     summary.scenario = scenario.name.clone();
     summary.shield = mode_name(cfg.mode).to_owned();

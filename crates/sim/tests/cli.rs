@@ -236,7 +236,10 @@ fn malformed_scenarios_exit_2_with_file_line_and_reason() {
         fails_with(&shieldsim(&["rollout", "--scenario", &path, "--episodes", "1"]), &[needle]);
         fails_with(&shieldsim(&["check", "--scenario", &path]), &[needle]);
     }
-    fails_with(&shieldsim(&["rollout", "--scenario", "case9"]), &["case9", "cannot read the file"]);
+    fails_with(
+        &shieldsim(&["rollout", "--scenario", "case9"]),
+        &["case9: no such file, and not a built-in preset (case1, case2)"],
+    );
 }
 
 #[cfg(unix)]
@@ -274,4 +277,48 @@ fn ctrl_c_stops_a_rollout_with_a_summary_and_a_complete_mcap_file() {
     // The file was finished: it ends with the MCAP magic after a footer.
     let bytes = std::fs::read(&mcap).unwrap();
     assert!(bytes.len() > 1000 && bytes.ends_with(b"\x89MCAP0\r\n"), "{} bytes", bytes.len());
+}
+
+/// Counts out of range are usage errors, before anything starts (a hundred thousand threads
+/// would bring the machine down, a trillion episodes would exhaust its memory).
+#[test]
+fn counts_out_of_range_exit_2() {
+    fails_with(
+        &shieldsim(&["rollout", "--threads", "0"]),
+        &["invalid value '0' for '--threads <THREADS>': 0 is not in 1..=256"],
+    );
+    fails_with(&shieldsim(&["rollout", "--threads", "100000", "--episodes", "2"]), &["1..=256"]);
+    fails_with(&shieldsim(&["rollout", "--episodes", "0"]), &["0 is not in 1..=100000000"]);
+    fails_with(
+        &shieldsim(&["rollout", "--episodes", "18446744073709551615"]),
+        &["is not in 1..=100000000"],
+    );
+    fails_with(&shieldsim(&["batch", "--envs", "1000000000000"]), &["is not in 1..=1048576"]);
+    fails_with(
+        &shieldsim(&["rollout", "--mcap-episodes", "3"]),
+        &["the following required arguments were not provided", "--mcap <FILE>"],
+    );
+}
+
+/// An error's cause is printed once, even when the error's own text already includes it.
+#[test]
+fn error_messages_say_each_cause_once() {
+    let o = shieldsim(&["robustness", "x > 0", "--trace", "no-such-trace.csv"]);
+    fails_with(&o, &["error: no-such-trace.csv: "]);
+    let err = stderr(&o);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    // A start that no draw makes feasible: the rollout's error, said once, with what to change.
+    let path = temp_csv(
+        "hopeless.toml",
+        &include_str!("../../../scenarios/case1.toml")
+            .replacen("G[0,210] F[0,90] (charger1 | charger2)", "F[0,3] charger2", 1)
+            .replacen("max_draws = 1000", "max_draws = 3", 1),
+    );
+    let o = shieldsim(&["rollout", "--scenario", &path.display().to_string(), "--episodes", "1"]);
+    fails_with(
+        &o,
+        &["episode 0: no feasible start found in 3 draws", "raise agent.start.max_draws"],
+    );
+    let err = stderr(&o);
+    assert_eq!(err.matches("no feasible start").count(), 1, "{err}");
 }

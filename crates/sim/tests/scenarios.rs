@@ -99,6 +99,103 @@ fn the_shield_table_sets_parameters_and_refuses_bad_ones() {
     assert!(err.to_string().contains("leaves nothing of region 'charger1'"), "{err}");
 }
 
+/// Mistakes that serde alone would let through, or that would only fail (or abort) later:
+/// each is refused at its own line with the reason.
+#[test]
+fn scenarios_that_cannot_work_are_refused_at_their_line() {
+    let text = include_str!("../../../scenarios/case1.toml");
+    let cases = [
+        // A third coordinate, in a plain table and in a tagged one.
+        (
+            "max = [10.0, 10.0]",
+            "max = [10.0, 10.0, 1.0]",
+            "invalid length 3, expected two coordinates",
+        ),
+        (
+            "goal = { centre = [2.0, 8.0]",
+            "goal = { centre = [2.0, 8.0, 9.0]",
+            "invalid length 3, expected two coordinates",
+        ),
+        ("from = [1.0, 1.5]", "from = [1.0]", "invalid length 1, expected two coordinates"),
+        // A key `[disturbance]` does not have.
+        (
+            "type = \"uniform_disc\"",
+            "type = \"uniform_disc\"\nd_max = 0.5",
+            "unknown field `d_max`, expected `type`",
+        ),
+        ("horizon = 300", "horizon = 0", "horizon = 0 steps must be in [1, 1000000]"),
+        ("horizon = 300", "horizon = 4294967295", "must be in [1, 1000000]"),
+        (
+            "start = { type = \"sample\"",
+            "start = { type = \"fixed\", position = [50.0, 5.0] }\n#",
+            "start: position (50, 5) is not inside the world",
+        ),
+        (
+            "to = [9.0, 1.5]",
+            "to = [19.0, 1.5]",
+            "target 'charger1' would be at (19, 1.5), outside the world",
+        ),
+        ("inside = 1.0", "inside = nan", "reward.inside = NaN must be a finite number"),
+    ];
+    for (from, to, reason) in cases {
+        assert!(text.contains(from), "{from}");
+        let t = text.replacen(from, to, 1);
+        let err = Scenario::from_toml(&t, "t.toml", "t").unwrap_err();
+        // The line the error is at: the key that is wrong (the last one `to` adds, but for
+        // the commented-out rest of a replaced line).
+        let key = to.lines().rfind(|l| !l.starts_with('#')).unwrap();
+        let line = t.lines().position(|l| l.contains(key)).unwrap() + 1;
+        assert_eq!(err.line, line, "{to}: {err}");
+        assert!(err.to_string().contains(reason), "{to}: missing {reason:?} in {err}");
+    }
+    // A fixed start too far from the one region to reach it by its deadline.
+    let t =
+        text.replacen("G[0,210] F[0,90] (charger1 | charger2)", "F[0,10] charger1", 1).replacen(
+            "start = { type = \"sample\"",
+            "start = { type = \"fixed\", position = [9.0, 9.0] }\n#",
+            1,
+        );
+    let err = Scenario::from_toml(&t, "t.toml", "t").unwrap_err();
+    assert_eq!(err.line, t.lines().position(|l| l.starts_with("start")).unwrap() + 1, "{err}");
+    assert!(err.message.contains("the task cannot be enforced"), "{err}");
+    // A fixed start from which the task can be enforced is accepted.
+    let t = text.replacen(
+        "start = { type = \"sample\"",
+        "start = { type = \"fixed\", position = [1.5, 1.5] }\n#",
+        1,
+    );
+    assert!(Scenario::from_toml(&t, "t.toml", "t").is_ok());
+}
+
+/// A name that is neither a preset nor a file says so, without a made-up line.
+#[test]
+fn an_unknown_scenario_name_lists_the_presets() {
+    let err = Scenario::load("case9").unwrap_err();
+    assert_eq!((err.line, err.column), (0, 0));
+    assert_eq!(err.to_string(), "case9: no such file, and not a built-in preset (case1, case2)");
+}
+
+/// Spec errors point into the file for every string form whose text maps onto it.
+#[test]
+fn spec_errors_point_at_the_formula_in_every_string_form() {
+    let text = include_str!("../../../scenarios/case1.toml");
+    let spec = "spec = \"G[0,210] F[0,90] (charger1 | charger2)\"";
+    assert!(text.contains(spec));
+    let line = text.lines().position(|l| l.starts_with("spec")).unwrap() + 1;
+    for (form, line, column) in [
+        ("spec = \"G[0,210] F[0,90] (charger1 | chargr2)\"", line, 38),
+        ("spec = 'G[0,210] F[0,90] (charger1 | chargr2)'", line, 38),
+        ("spec = \"\"\"\nG[0,210] F[0,90] (charger1 | chargr2)\"\"\"", line + 1, 30),
+        // An escape: the error points at the value.
+        ("spec = \"\\u0047[0,210] F[0,90] (charger1 | chargr2)\"", line, 8),
+    ] {
+        let t = text.replacen(spec, form, 1);
+        let err = Scenario::from_toml(&t, "t.toml", "t").unwrap_err();
+        assert_eq!((err.line, err.column), (line, column), "{form}: {err}");
+        assert!(err.message.contains("unknown region 'chargr2'"), "{form}: {err}");
+    }
+}
+
 #[test]
 fn targets_follow_their_motion_models_within_and_past_the_horizon() {
     use std::sync::Arc;
@@ -127,4 +224,21 @@ fn targets_follow_their_motion_models_within_and_past_the_horizon() {
             }
         }
     }
+}
+
+/// The annotated example of the README is a scenario that loads, and is the preset `case1`.
+#[test]
+fn the_readme_example_is_a_valid_scenario() {
+    let readme = include_str!("../../../README.md");
+    let start = readme.find("```toml\n").expect("a TOML block in the README") + "```toml\n".len();
+    let text = &readme[start..start + readme[start..].find("```").unwrap()];
+    let s = Scenario::from_toml(text, "README.md", "readme").unwrap();
+    let preset = Scenario::preset("case1").unwrap();
+    assert_eq!(s.name, "case1");
+    assert_eq!(
+        (s.horizon, &s.spec_text, s.start.clone()),
+        (preset.horizon, &preset.spec_text, preset.start)
+    );
+    assert_eq!(s.targets, preset.targets);
+    assert_eq!(s.shield, preset.shield);
 }

@@ -89,11 +89,10 @@ struct RunArgs {
     /// The shield.
     #[arg(long, value_enum, default_value = "exact")]
     shield: ShieldArg,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Seed of the RNG streams: a rollout's episode k uses (seed, k, 0), a batch's
-    /// environment i its episode e (seed, i, e).
+    /// Worker threads, 1 to 256 (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_THREADS as u64))]
+    threads: Option<u64>,
+    /// Seed of the RNG streams (episode k of a rollout uses the stream (seed, k, 0)).
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Print one JSON object instead of the readable summary.
@@ -105,8 +104,8 @@ struct RunArgs {
 struct RolloutArgs {
     #[command(flatten)]
     run: RunArgs,
-    /// Episodes to run.
-    #[arg(long, default_value_t = 100)]
+    /// Episodes to run, 1 to 100,000,000.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_EPISODES))]
     episodes: u64,
     /// The learner.
     #[arg(long, value_enum, default_value = "random")]
@@ -114,8 +113,8 @@ struct RolloutArgs {
     /// Write an MCAP log (Foxglove) of the first episodes to this file.
     #[arg(long, value_name = "FILE")]
     mcap: Option<PathBuf>,
-    /// How many episodes the MCAP log holds.
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    /// How many episodes the MCAP log holds (with --mcap).
+    #[arg(long, default_value_t = 1, value_name = "N", requires = "mcap")]
     mcap_episodes: u64,
 }
 
@@ -123,9 +122,9 @@ struct RolloutArgs {
 struct BatchArgs {
     #[command(flatten)]
     run: RunArgs,
-    /// Environments stepped together.
-    #[arg(long, default_value_t = 4096)]
-    envs: usize,
+    /// Environments stepped together, 1 to 1,048,576.
+    #[arg(long, default_value_t = 4096, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_ENVS as u64))]
+    envs: u64,
     /// Batched steps to time (after one untimed warm-up step).
     #[arg(long, default_value_t = 300)]
     steps: u64,
@@ -209,7 +208,7 @@ fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result<()> {
         mcap_episodes,
     } = args;
     let sc = Arc::new(scenario(&name)?);
-    let threads = sim::rollout::threads_or_all(threads);
+    let threads = sim::rollout::threads_or_all(threads.map(|t| t as usize));
     let cfg = RolloutConfig {
         episodes,
         policy,
@@ -249,7 +248,7 @@ fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result<()> {
     let sc2 = Arc::clone(&sc);
     let mut on_records = |k: u64, records: &[sim::env::StepRecord]| -> anyhow::Result<()> {
         if let Some(log) = &mut log {
-            log.episode(&sc2, k, records)?;
+            log.episode(&sc2, k, records, &stop)?;
         }
         Ok(())
     };
@@ -311,9 +310,9 @@ fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
         args;
     anyhow::ensure!(n > 0, "--envs must be at least 1");
     let sc = Arc::new(scenario(&name)?);
-    let threads = sim::rollout::threads_or_all(threads);
+    let threads = sim::rollout::threads_or_all(threads.map(|t| t as usize));
     let u_max = sc.u_max;
-    let mut b = Batch::new(Arc::clone(&sc), n, shield.into(), seed, threads)?;
+    let mut b = Batch::new(Arc::clone(&sc), n as usize, shield.into(), seed, threads)?;
     let mut out = Outputs::for_batch(&b);
     // A pool of random action batches, drawn before timing (as a learner's actions are given).
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
@@ -332,7 +331,7 @@ fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
         finished += b.take_finished().len();
     }
     let wall = timed.map_or(0.0, |t| t.elapsed().as_secs_f64());
-    let env_steps = n as u64 * steps;
+    let env_steps = n * steps;
     let rate = if wall > 0.0 { env_steps as f64 / wall } else { 0.0 };
     if json {
         let v = serde_json::json!({
@@ -392,6 +391,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The error and its causes, `: `-separated, each cause left out when the text so far already
+/// says it (many errors print their source themselves).
+fn describe(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let part = cause.to_string();
+        if !text.contains(&part) {
+            if !text.is_empty() {
+                text.push_str(": ");
+            }
+            text.push_str(&part);
+        }
+    }
+    text
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
@@ -406,7 +421,7 @@ fn main() -> ExitCode {
             }
             match e.downcast_ref::<Rendered>() {
                 Some(r) => eprintln!("{r}"),
-                None => eprintln!("error: {e:#}"),
+                None => eprintln!("error: {}", describe(&e)),
             }
             ExitCode::from(2)
         }

@@ -1,10 +1,22 @@
 //! The scenario file format: TOML, every key known (unknown keys are errors).
 
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer, de::Error as _};
 use toml::Spanned;
 
-/// `[x, y]`.
-pub type Point = [f64; 2];
+/// `[x, y]`: exactly two numbers. (serde's fixed-size arrays would silently drop a third
+/// coordinate in some tables and refuse it in others.)
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point(pub [f64; 2]);
+
+impl<'de> Deserialize<'de> for Point {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Point, D::Error> {
+        let v = Vec::<f64>::deserialize(d)?;
+        match v[..] {
+            [x, y] => Ok(Point([x, y])),
+            _ => Err(D::Error::invalid_length(v.len(), &"two coordinates [x, y]")),
+        }
+    }
+}
 
 /// The whole file.
 #[derive(Debug, Clone, Deserialize)]
@@ -22,7 +34,7 @@ pub struct ScenarioFile {
     pub agent: AgentFile,
     /// The disturbance model (default: uniform in the disc `|d| <= d_max`).
     #[serde(default)]
-    pub disturbance: DisturbanceFile,
+    pub disturbance: DisturbanceTable,
     /// The learner's reward.
     pub reward: RewardFile,
     /// Regions the spec names, as moving targets.
@@ -97,9 +109,19 @@ fn default_draws() -> usize {
     1000
 }
 
-/// `[disturbance]`.
+/// `[disturbance]`: a table with its `type` and nothing else. (A table tagged by `type` onto
+/// an enum of unit variants would ignore unknown keys, so the table is a struct of its own.)
 #[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceTable {
+    /// The model.
+    #[serde(rename = "type")]
+    pub kind: DisturbanceFile,
+}
+
+/// The disturbance model, `[disturbance] type`.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
 pub enum DisturbanceFile {
     /// Uniform in the disc `|d| <= d_max`.
     #[default]
@@ -115,21 +137,21 @@ pub enum DisturbanceFile {
 #[serde(deny_unknown_fields)]
 pub struct RewardFile {
     /// The goal region.
-    pub goal: GoalFile,
+    pub goal: Spanned<GoalFile>,
     /// Reward per step inside the goal (default 1).
     #[serde(default = "one")]
-    pub inside: f64,
+    pub inside: Spanned<f64>,
     /// Penalty per metre from the goal's edge, per step outside (default 0.01).
     #[serde(default = "hundredth")]
-    pub distance_weight: f64,
+    pub distance_weight: Spanned<f64>,
 }
 
-fn one() -> f64 {
-    1.0
+fn one() -> Spanned<f64> {
+    Spanned::new(0..0, 1.0)
 }
 
-fn hundredth() -> f64 {
-    0.01
+fn hundredth() -> Spanned<f64> {
+    Spanned::new(0..0, 0.01)
 }
 
 /// `reward.goal`.

@@ -20,17 +20,29 @@ pub const PRESETS: [(&str, &str); 2] = [
 
 /// A scenario that could not be read: where and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{origin}:{line}:{column}: {message}")]
 pub struct ScenarioError {
     /// The file (or `<preset NAME>`).
     pub origin: String,
-    /// 1-based line.
+    /// 1-based line; 0 when the error concerns the whole file (it could not be read).
     pub line: usize,
-    /// 1-based column.
+    /// 1-based column; 0 with `line`.
     pub column: usize,
     /// What is wrong.
     pub message: String,
 }
+
+impl std::fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.line {
+            0 => write!(f, "{}: {}", self.origin, self.message),
+            line => write!(f, "{}:{line}:{}: {}", self.origin, self.column, self.message),
+        }
+    }
+}
+
+/// The longest episode a scenario may ask for, in steps. Every environment keeps its episode's
+/// trajectory and the deterministic targets' tracks, a few dozen bytes per step.
+pub const MAX_HORIZON: u32 = 1_000_000;
 
 /// Where an episode starts.
 #[derive(Debug, Clone, PartialEq)]
@@ -109,8 +121,8 @@ pub struct Scenario {
     pub shield: shield::Config,
 }
 
-fn v(p: [f64; 2]) -> Vec2 {
-    Vec2::new(p[0], p[1])
+fn v(p: file::Point) -> Vec2 {
+    Vec2::new(p.0[0], p.0[1])
 }
 
 /// 1-based line and column of byte `offset` in `text`.
@@ -119,6 +131,21 @@ fn position(text: &str, offset: usize) -> (usize, usize) {
     let line = before.matches('\n').count() + 1;
     let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     (line, column)
+}
+
+/// Where the spec's text starts in the file, given the span of its TOML string: after the
+/// opening quote (three for a multi-line string, with the newline right after them). `None`
+/// for a string with escapes, which does not map onto the file character by character: its
+/// errors point at the value's start.
+fn spec_offset(text: &str, span: Range<usize>, value: &str) -> Option<usize> {
+    let raw = text.get(span.clone()).unwrap_or("");
+    let open = if raw.starts_with("\"\"\"") || raw.starts_with("'''") {
+        let rest = &raw[3..];
+        3 + if rest.starts_with("\r\n") { 2 } else { usize::from(rest.starts_with('\n')) }
+    } else {
+        1
+    };
+    (raw.get(open..open + value.len()) == Some(value)).then_some(span.start + open)
 }
 
 struct Ctx<'a> {
@@ -141,8 +168,22 @@ impl Scenario {
 
     /// A preset name or a file path.
     pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
-        Scenario::from_preset(name_or_path)
-            .unwrap_or_else(|| Scenario::from_file(Path::new(name_or_path)))
+        Scenario::from_preset(name_or_path).unwrap_or_else(|| {
+            let path = Path::new(name_or_path);
+            if path.exists() {
+                return Scenario::from_file(path);
+            }
+            let presets: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+            Err(ScenarioError {
+                origin: name_or_path.to_owned(),
+                line: 0,
+                column: 0,
+                message: format!(
+                    "no such file, and not a built-in preset ({})",
+                    presets.join(", ")
+                ),
+            })
+        })
     }
 
     fn from_preset(name: &str) -> Option<Result<Scenario, ScenarioError>> {
@@ -155,8 +196,8 @@ impl Scenario {
         let origin = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
             origin: origin.clone(),
-            line: 1,
-            column: 1,
+            line: 0,
+            column: 0,
             message: format!("cannot read the file: {e}"),
         })?;
         let stem =
@@ -196,7 +237,7 @@ impl Scenario {
                 f.world.span(),
                 format!(
                     "empty world: min {:?} must be below max {:?} on both axes",
-                    world.min, world.max
+                    world.min.0, world.max.0
                 ),
             ));
         }
@@ -211,6 +252,16 @@ impl Scenario {
             ));
         }
         let closing = u_max - d_max;
+        let horizon = *f.horizon.get_ref();
+        if !(1..=MAX_HORIZON).contains(&horizon) {
+            return Err(ctx.err(
+                f.horizon.span(),
+                format!("horizon = {horizon} steps must be in [1, {MAX_HORIZON}]"),
+            ));
+        }
+        let inside_world = |p: Vec2| {
+            p.x >= world_min.x && p.x <= world_max.x && p.y >= world_min.y && p.y <= world_max.y
+        };
         if f.targets.get_ref().is_empty() {
             return Err(ctx.err(f.targets.span(), "no targets: the spec needs regions to name"));
         }
@@ -246,6 +297,15 @@ impl Scenario {
             }
             let motion = Motion::from_file(t.motion.get_ref())
                 .map_err(|m| ctx.err(t.motion.span(), format!("target '{name}': {m}")))?;
+            if let Some(p) = motion.extremes().into_iter().find(|&p| !inside_world(p)) {
+                return Err(ctx.err(
+                    t.motion.span(),
+                    format!(
+                        "target '{name}' would be at ({}, {}), outside the world [{}, {}] x [{}, {}]",
+                        p.x, p.y, world_min.x, world_max.x, world_min.y, world_max.y
+                    ),
+                ));
+            }
             if motion.speed() > v_max * (1.0 + 1e-12) {
                 return Err(ctx.err(
                     t.motion.span(),
@@ -258,10 +318,11 @@ impl Scenario {
             targets.push(Target { region: Region { name: name.clone(), shape, v_max }, motion });
         }
         let spec_text = f.spec.get_ref().clone();
-        // The spec's text starts one byte after the opening quote of the value.
-        let spec_at = f.spec.span().start + 1;
+        // Byte `i` of the spec's text, in the file.
+        let spec_start = spec_offset(ctx.text, f.spec.span(), &spec_text);
+        let spec_at = |i: usize| spec_start.map_or(f.spec.span().start, |s| s + i);
         let spec = stl::parse(&spec_text).map_err(|e| {
-            let (line, column) = position(ctx.text, spec_at + e.span.start);
+            let (line, column) = position(ctx.text, spec_at(e.span.start));
             ScenarioError {
                 origin: ctx.origin.to_owned(),
                 line,
@@ -271,7 +332,7 @@ impl Scenario {
         })?;
         let regions: Vec<Region> = targets.iter().map(|t| t.region.clone()).collect();
         shield::compile(&spec, &regions).map_err(|e| {
-            let at = e.span().map_or(f.spec.span().start, |s| spec_at + s.start);
+            let at = e.span().map_or(f.spec.span().start, |s| spec_at(s.start));
             let (line, column) = position(ctx.text, at);
             let detail = e
                 .span()
@@ -315,7 +376,6 @@ impl Scenario {
                 ctx.err(span.unwrap_or_else(|| table.span()), format!("shield: {e}"))
             })?;
         }
-        let horizon = *f.horizon.get_ref();
         if u64::from(horizon) < spec.horizon() {
             return Err(ctx.err(
                 f.horizon.span(),
@@ -323,7 +383,36 @@ impl Scenario {
             ));
         }
         let start = match f.agent.start.get_ref() {
-            file::StartFile::Fixed { position } => Start::Fixed(v(*position)),
+            file::StartFile::Fixed { position } => {
+                let p = v(*position);
+                if !(finite(p) && inside_world(p)) {
+                    return Err(ctx.err(
+                        f.agent.start.span(),
+                        format!(
+                            "start: position ({}, {}) is not inside the world [{}, {}] x [{}, {}]",
+                            p.x, p.y, world_min.x, world_max.x, world_min.y, world_max.y
+                        ),
+                    ));
+                }
+                // Paper Def. 2: the task must be enforceable from the start, in the worst case.
+                let centres: Vec<Vec2> = targets.iter().map(|t| t.motion.position(0)).collect();
+                let b = shield::Shield::new(&spec, regions.clone(), config)
+                    .and_then(|mut s| s.reset(p, &centres, 0))
+                    .map_err(|e| ctx.err(f.agent.start.span(), format!("start: {e}")))?;
+                if b < 0.0 {
+                    return Err(ctx.err(
+                        f.agent.start.span(),
+                        format!(
+                            "start: from ({}, {}) the task cannot be enforced: the shield's \
+                             barrier there is {b:.3} < 0, so some deadline is missed in the worst \
+                             case (paper Def. 2). Move the start closer to the first region, or \
+                             use a sampled start",
+                            p.x, p.y
+                        ),
+                    ));
+                }
+                Start::Fixed(p)
+            }
             file::StartFile::Sample { around, radius, max_draws } => {
                 if *max_draws == 0 || !(radius.is_finite() && *radius > 0.0) {
                     return Err(ctx.err(
@@ -347,11 +436,22 @@ impl Scenario {
                 Start::Sample { around, max_draws: *max_draws }
             }
         };
-        let g = &f.reward.goal;
+        let g = f.reward.goal.get_ref();
         if !(g.radius.is_finite() && g.radius > 0.0 && finite(v(g.centre))) {
-            return Err(
-                ctx.err(0..0, "reward.goal: the radius must be positive and the centre finite")
-            );
+            return Err(ctx.err(
+                f.reward.goal.span(),
+                "reward.goal: the radius must be positive and the centre finite",
+            ));
+        }
+        for (key, value) in
+            [("inside", &f.reward.inside), ("distance_weight", &f.reward.distance_weight)]
+        {
+            if !value.get_ref().is_finite() {
+                return Err(ctx.err(
+                    value.span(),
+                    format!("reward.{key} = {} must be a finite number", value.get_ref()),
+                ));
+            }
         }
         Ok(Scenario {
             name: f.name.clone().unwrap_or_else(|| default_name.to_owned()),
@@ -362,13 +462,13 @@ impl Scenario {
             world_max,
             u_max,
             d_max,
-            disturbance: f.disturbance,
+            disturbance: f.disturbance.kind,
             start,
             reward: Reward {
                 centre: v(g.centre),
                 radius: g.radius,
-                inside: f.reward.inside,
-                distance_weight: f.reward.distance_weight,
+                inside: *f.reward.inside.get_ref(),
+                distance_weight: *f.reward.distance_weight.get_ref(),
             },
             targets,
             shield: config,

@@ -54,7 +54,7 @@ pub struct MotionState {
 
 impl Motion {
     pub(crate) fn from_file(m: &MotionFile) -> Result<Motion, String> {
-        let p = |a: [f64; 2]| Vec2::new(a[0], a[1]);
+        let p = |a: super::file::Point| Vec2::new(a.0[0], a.0[1]);
         let ok = |x: f64| x.is_finite() && x >= 0.0;
         let m = match *m {
             MotionFile::Static { position } => Motion::Static(p(position)),
@@ -91,6 +91,22 @@ impl Motion {
             return Err("positions must be finite".into());
         }
         Ok(m)
+    }
+
+    /// Points whose bounding box holds every position the motion can reach (the start of a
+    /// random walk, which reflects at the world's bounds).
+    pub fn extremes(&self) -> Vec<Vec2> {
+        match *self {
+            Motion::Static(p) => vec![p],
+            Motion::Shuttle { from, to, .. } => vec![from, to],
+            Motion::Circle { centre, radius, .. } => {
+                [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)]
+                    .into_iter()
+                    .map(|(a, b)| centre + Vec2::new(a * radius, b * radius))
+                    .collect()
+            }
+            Motion::RandomWalk { start, .. } => vec![start],
+        }
     }
 
     /// The largest distance it covers in one step.
