@@ -94,8 +94,47 @@ def test_bad_actions_raise_value_errors() -> None:
         env.step(np.array([np.nan, 0.0]))
     with pytest.raises(pyshield.ParameterError, match="shield mode"):
         pyshield.make_env("case1", shield="fast")
-    with pytest.raises(pyshield.ScenarioError, match="cannot read"):
+    with pytest.raises(pyshield.ScenarioError, match="no such file, and not a built-in preset"):
         pyshield.make_env("no/such/file.toml")
+    with pytest.raises(pyshield.InputError, match="expected two numbers"):
+        env.step(np.array(["a", "b"]))
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: pyshield.VectorEnv("case1", num_envs=2, threads=100_000), r"threads = 100000 must be in \[1, 256\]"),
+        (lambda: pyshield.VectorEnv("case1", num_envs=2, threads=0), r"threads = 0 must be in \[1, 256\]"),
+        (lambda: pyshield.VectorEnv("case1", num_envs=10**12), r"num_envs = 1000000000000 must be in \[1, 1048576\]"),
+        (lambda: pyshield.VectorEnv("case1", num_envs=2, seed=-1), r"seed = -1 must be in \[0, "),
+        (lambda: pyshield.VectorEnv("case1", num_envs=2, seed=1.5), "seed: expected an integer, got float"),
+        (lambda: pyshield.rollout("case1", episodes=0), r"episodes = 0 must be in \[1, 100000000\]"),
+        (lambda: pyshield.rollout("case1", episodes=2**64 - 1), "episodes = 18446744073709551615 must be in"),
+        (lambda: pyshield.rollout("case1", episodes=2, threads=10**6), "threads = 1000000 must be in"),
+        (lambda: gym.make("pyshield/Case1-v0").reset(seed=2**64), r"seed = 18446744073709551616 must be in \[0, "),
+        (lambda: pyshield.make_env("case1", render_size=0), r"render_size = 0 must be in \[16, 16384\]"),
+        (lambda: pyshield.sb3.VecEnvAdapter("case1", num_envs=-1), r"num_envs = -1 must be in \[1, "),
+    ],
+)
+def test_counts_and_seeds_out_of_range_are_parameter_errors(make, message: str) -> None:
+    """Not an OverflowError from the conversion to Rust, a hang on 100,000 threads or an
+    abort on a trillion environments: a ParameterError that names the value."""
+    import pyshield.sb3  # noqa: F401  (the adapter case)
+
+    with pytest.raises(pyshield.ParameterError, match=message):
+        make()
+
+
+def test_a_failed_sb3_step_does_not_keep_its_actions() -> None:
+    from pyshield.sb3 import VecEnvAdapter
+
+    venv = VecEnvAdapter("case1", num_envs=4)
+    venv.reset()
+    venv.step_async(np.zeros((3, 2)))
+    with pytest.raises(pyshield.InputError, match="shape"):
+        venv.step_wait()
+    with pytest.raises(pyshield.InputError, match=r"step_wait\(\) without step_async"):
+        venv.step_wait()
 
 
 def test_make_env_reads_a_scenario_file(tmp_path) -> None:

@@ -130,6 +130,14 @@ def test_too_short_trace_strict_versus_truncated() -> None:
         phi.robustness_at({"x": [1.0] * 5}, 9, truncate=True)
 
 
+def test_a_signal_name_given_twice_is_refused() -> None:
+    phi = pyshield.parse("x > 0")
+    with pytest.raises(pyshield.STLError, match="signal 'x' is given twice"):
+        pyshield.OnlineMonitor(phi, ["x", "x"])
+    with pytest.raises(pyshield.STLError, match="signal 'x' is given twice"):
+        phi.robustness(np.zeros((5, 2)), names=["x", "x"])
+
+
 def test_online_monitor_gives_the_offline_verdicts(trace: dict[str, np.ndarray]) -> None:
     text = "G[0,20] F[0,5] (x >= -1)"
     phi = pyshield.parse(text)

@@ -17,6 +17,10 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _pyshield(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The simulator's bounds on counts, for the Python side to check against.
+    m.add("MAX_THREADS", sim::MAX_THREADS)?;
+    m.add("MAX_EPISODES", sim::MAX_EPISODES)?;
+    m.add("MAX_ENVS", sim::MAX_ENVS)?;
     m.add_function(wrap_pyfunction!(formula::parse, m)?)?;
     m.add_class::<formula::Formula>()?;
     m.add_class::<formula::Verdict>()?;

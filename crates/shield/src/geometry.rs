@@ -5,6 +5,21 @@ use nalgebra::Vector2;
 /// A point or vector in the plane (metres).
 pub type Vec2 = Vector2<f64>;
 
+/// `|v|` without overflow: `v.norm()` (to the bit) where that is finite, and finite for every
+/// finite `v`, where `v.norm()` is `inf` once a component passes about `1.3e154`.
+#[inline]
+pub fn robust_norm(v: Vec2) -> f64 {
+    let n = v.norm();
+    if n.is_finite() { n } else { scaled_norm(v) }
+}
+
+#[cold]
+#[inline(never)]
+fn scaled_norm(v: Vec2) -> f64 {
+    let m = v.x.abs().max(v.y.abs());
+    if m.is_finite() { m * (v / m).norm() } else { m }
+}
+
 /// The shape of a region, centred on the region's (moving) centre.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Shape {

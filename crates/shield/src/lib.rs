@@ -13,7 +13,7 @@ mod task;
 
 pub use error::{Error, Result};
 pub use feasible::{Start, StartRegion, sample_start};
-pub use geometry::{Shape, Vec2};
+pub use geometry::{Shape, Vec2, robust_norm};
 pub use plan::{Engagement, Event};
 pub use shield::{Config, EventInfo, Hit, Mode, QpSolver, Report, Shield, TargetState};
 pub use smallvec;

@@ -5,7 +5,7 @@ use smallvec::SmallVec;
 
 use crate::error::{Error, Result, finite};
 use crate::exact::{Disc, project_two};
-use crate::geometry::{Shape, Vec2};
+use crate::geometry::{Shape, Vec2, robust_norm};
 use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain, chain_gradient};
 use crate::qp::{self, Constraint, HalfPlane};
 use crate::search::{Candidate, Progress, search, task_events, visits_needed};
@@ -219,6 +219,27 @@ pub struct Shield {
     ready: bool,
 }
 
+/// How far past `u_max` a learner's action is taken as it is. Farther actions are scaled back
+/// to this length along their direction: the CBF-QP solves for the correction `u - u_rl`,
+/// which loses every digit of the answer to cancellation once `|u_rl|` is some 1e16 times
+/// `u_max` (and `|u_rl|^2` overflows past 1e154). The corrected action moves by about
+/// `u_max / TAME` relative to the limit of ever longer actions in that direction.
+const TAME: f64 = 1e6;
+
+/// `u`, or for an action longer than `TAME * u_max`, the action of that length in its
+/// direction.
+#[inline]
+fn tame(u: Vec2, u_max: f64) -> Vec2 {
+    let limit = TAME * u_max;
+    if u.norm_squared() <= limit * limit { u } else { shorten(u, limit) }
+}
+
+#[cold]
+#[inline(never)]
+fn shorten(u: Vec2, limit: f64) -> Vec2 {
+    u * (limit / robust_norm(u))
+}
+
 fn check_vec(what: &'static str, v: Vec2) -> Result<Vec2> {
     finite(what, v.x)?;
     finite(what, v.y)?;
@@ -228,7 +249,7 @@ fn check_vec(what: &'static str, v: Vec2) -> Result<Vec2> {
 impl Shield {
     /// Compiles `spec` against `regions` and checks `config`.
     pub fn new(spec: &stl::Formula, regions: Vec<Region>, config: Config) -> Result<Shield> {
-        config.validate_for(&regions)?;
+        config.validate()?;
         let closing = config.u_max - config.d_max;
         for r in &regions {
             if !r.shape.is_valid() {
@@ -237,7 +258,13 @@ impl Shield {
                     reason: "shape sizes must be positive and finite".into(),
                 });
             }
-            if !(r.v_max.is_finite() && r.v_max >= 0.0 && r.v_max < closing) {
+            if !(r.v_max.is_finite() && r.v_max >= 0.0) {
+                return Err(Error::InvalidParameter {
+                    what: format!("region '{}'", r.name),
+                    reason: format!("v_max = {} must be a non-negative speed (m/step)", r.v_max),
+                });
+            }
+            if r.v_max >= closing {
                 return Err(Error::InvalidParameter {
                     what: format!("region '{}'", r.name),
                     reason: format!(
@@ -248,6 +275,8 @@ impl Shield {
                 });
             }
         }
+        // With every shape valid, qp_margin against their sizes.
+        config.validate_for(&regions)?;
         let tasks = compile(spec, &regions)?;
         let progress = tasks.iter().map(Progress::start).collect();
         let centres = vec![Vec2::zeros(); regions.len()];
@@ -596,8 +625,10 @@ impl Shield {
         let (barrier, chain_now) = self.choose_alternative(agent);
         let (action, slack, feasible) = match self.config.mode {
             Mode::None => (u_rl, 0.0, true),
-            Mode::Exact => self.exact(agent, u_rl, chain_now.as_ref()),
-            Mode::CbfQp => self.cbf_qp(agent, u_rl, targets, chain_now.as_ref())?,
+            Mode::Exact => self.exact(agent, tame(u_rl, self.config.u_max), chain_now.as_ref()),
+            Mode::CbfQp => {
+                self.cbf_qp(agent, tame(u_rl, self.config.u_max), targets, chain_now.as_ref())?
+            }
         };
         let u_cbf = action - u_rl;
         let event = self.plan.first().map(|e| EventInfo {

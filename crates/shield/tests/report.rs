@@ -35,3 +35,45 @@ fn filter_into_a_used_report_equals_filter() {
         assert!(steps_with_hits > 0 && steps_with_hits < case.horizon as usize, "{mode:?}");
     }
 }
+
+/// A region's own defects are named before anything that depends on its size.
+#[test]
+fn region_errors_name_the_region_and_what_is_wrong() {
+    let spec = stl::parse("F[0,50] charger1").unwrap();
+    let with = |shape, v_max| {
+        let regions = vec![shield::Region { name: "charger1".into(), shape, v_max }];
+        let mut config = shield::Config::new(0.2, 0.04);
+        config.qp_margin = 0.05;
+        shield::Shield::new(&spec, regions, config).unwrap_err().to_string()
+    };
+    let e = with(shield::Shape::Disc { radius: -0.5 }, 0.03);
+    assert!(e.contains("region 'charger1'") && e.contains("shape sizes must be positive"), "{e}");
+    let e = with(shield::Shape::Disc { radius: 0.5 }, -1.0);
+    assert!(e.contains("v_max = -1 must be a non-negative speed"), "{e}");
+    let e = with(shield::Shape::Disc { radius: 0.5 }, 0.5);
+    assert!(e.contains("could never be caught or held"), "{e}");
+    let e = with(shield::Shape::Disc { radius: 0.04 }, 0.03);
+    assert!(e.contains("qp_margin") && e.contains("leaves nothing of region 'charger1'"), "{e}");
+}
+
+/// An action too large to square is corrected like any other far outside the input disc: to
+/// the boundary in its direction, not to zero.
+#[test]
+fn a_huge_action_is_corrected_along_its_direction() {
+    let c = common::case1();
+    for mode in [Mode::Exact, Mode::CbfQp] {
+        let mut s = common::shield(&c, mode);
+        let x = Vec2::new(1.2, 1.5);
+        s.reset(x, &c.starts, 0).unwrap();
+        let targets: Vec<TargetState> = c
+            .starts
+            .iter()
+            .map(|&p| TargetState { position: p, velocity: Vec2::zeros() })
+            .collect();
+        let mut twin = s.clone();
+        let far = s.filter(x, Vec2::new(1e4, 1e4), &targets, 0).unwrap().action;
+        let huge = twin.filter(x, Vec2::new(1e154, 1e154), &targets, 0).unwrap().action;
+        assert!((far - huge).norm() < 1e-5, "{mode:?}: {far} vs {huge}");
+        assert!(huge.norm() > 0.1, "{mode:?}: {huge}");
+    }
+}

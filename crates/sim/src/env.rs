@@ -289,7 +289,7 @@ impl Env {
             _ => report.action,
         };
         // The input bound holds whatever the mode (the QP meets it only to solver accuracy).
-        let n = u.norm();
+        let n = shield::robust_norm(u);
         if n > sc.u_max {
             u *= sc.u_max / n;
         }

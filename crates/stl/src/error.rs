@@ -53,7 +53,7 @@ pub enum Error {
     #[error(
         "trace too short: evaluating at t = {t} needs samples up to {needed_last} \
          (horizon {horizon}), but the trace has {len}; use truncated mode to cut windows at \
-         the last sample"
+         the last sample (`--truncate` of shieldsim, `truncate=True` in pyshield)"
     )]
     TraceTooShort {
         /// The time asked for.

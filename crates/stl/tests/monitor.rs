@@ -260,3 +260,13 @@ fn a_monitor_reused_on_traces_of_other_lengths_gives_fresh_results() {
         assert_eq!(clone, m.satisfied(&columns(&tr), Mode::Truncated).unwrap());
     }
 }
+
+/// A monitor over two columns of the same name would read whichever comes first: refused.
+#[test]
+fn a_name_given_twice_is_refused() {
+    let f = stl::parse("x > 0").unwrap();
+    let err = stl::Monitor::new(&f, &["x", "y", "x"]).unwrap_err();
+    assert_eq!(err, stl::Error::DuplicateSignal { name: "x".into() });
+    assert_eq!(err.to_string(), "signal 'x' is given twice");
+    assert!(stl::Monitor::new(&f, &["x", "y"]).is_ok());
+}

@@ -26,8 +26,11 @@ from ._errors import (
     StateError,
     STLError,
     STLSyntaxError,
+    integer,
 )
 from ._pyshield import (
+    MAX_EPISODES,
+    MAX_THREADS,
     Formula,
     OnlineMonitor,
     Scenario,
@@ -59,11 +62,11 @@ def rollout(
     """
     return _rollout(
         scenario,
-        episodes=episodes,
+        episodes=integer("episodes", episodes, 1, MAX_EPISODES),
         policy=policy,
         shield=shield,
-        threads=threads,
-        seed=seed,
+        threads=None if threads is None else integer("threads", threads, 1, MAX_THREADS),
+        seed=integer("seed", seed),
         per_episode=per_episode,
     )
 

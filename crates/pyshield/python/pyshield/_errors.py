@@ -6,6 +6,8 @@ already catches ``ValueError`` keeps working; errors of a run subclass :class:`R
 
 from __future__ import annotations
 
+import operator
+
 
 class PyShieldError(Exception):
     """Base class of every error raised by pyshield."""
@@ -92,3 +94,23 @@ __all__ = [
     "SpecError",
     "StateError",
 ]
+
+
+#: The largest value of a seed (they are 64-bit).
+SEED_MAX = 2**64 - 1
+
+
+def integer(name: str, value: object, lo: int = 0, hi: int = SEED_MAX) -> int:
+    """``value`` as an ``int`` in ``[lo, hi]``; else a :class:`ParameterError` that names it
+    (not the ``OverflowError`` or ``TypeError`` the conversion to Rust would raise)."""
+    if isinstance(value, bool):
+        raise ParameterError(f"{name}: expected an integer, got a bool")
+    try:
+        v = operator.index(value)  # type: ignore[arg-type]
+    except TypeError:
+        raise ParameterError(
+            f"{name}: expected an integer, got {type(value).__name__} {value!r}"
+        ) from None
+    if not lo <= v <= hi:
+        raise ParameterError(f"{name} = {v} must be in [{lo}, {hi}]")
+    return v

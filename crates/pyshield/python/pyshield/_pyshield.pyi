@@ -7,8 +7,14 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+MAX_THREADS: int
+MAX_EPISODES: int
+MAX_ENVS: int
 
 __all__ = [
+    "MAX_ENVS",
+    "MAX_EPISODES",
+    "MAX_THREADS",
     "BatchCore",
     "Env",
     "Formula",

@@ -7,8 +7,8 @@ from collections.abc import Mapping
 import numpy as np
 from gymnasium import spaces
 
-from ._errors import ParameterError
-from ._pyshield import BatchCore, Scenario
+from ._errors import ParameterError, integer
+from ._pyshield import MAX_ENVS, MAX_THREADS, BatchCore, Scenario
 
 
 def load(scenario: str | Scenario, shield_params: Mapping[str, float] | None = None) -> Scenario:
@@ -50,10 +50,10 @@ class BatchBacked:
         self.u_max = self.scenario.u_max
         self._core = BatchCore(
             self.scenario,
-            int(num_envs),
+            integer("num_envs", num_envs, 1, MAX_ENVS),
             shield=shield,
-            seed=int(seed),
-            threads=threads,
+            seed=integer("seed", seed),
+            threads=None if threads is None else integer("threads", threads, 1, MAX_THREADS),
             action_scale=self.u_max,
         )
 

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from . import _spaces
-from ._errors import InputError
+from ._errors import InputError, integer
 from ._pyshield import Env as _Env
 from ._pyshield import Scenario
 from .render import draw
@@ -61,16 +61,19 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']} or None"
             )
         self.render_mode = render_mode
-        self.render_size = int(render_size)
+        # An image of a few pixels already shows nothing; 16384 is far past any video size.
+        self.render_size = integer("render_size", render_size, 16, 16384)
         self._seed: int | None = None
         self._episode = 0
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is not None:
+            seed = integer("seed", seed)
         super().reset(seed=seed)
         if seed is not None:
-            self._seed, self._episode = int(seed), 0
+            self._seed, self._episode = seed, 0
         elif self._seed is None:
             # Unseeded: draw the run's seed from the (entropy-seeded) generator.
             self._seed, self._episode = int(self.np_random.integers(0, 2**63)), 0
@@ -82,7 +85,10 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(
         self, action: np.ndarray
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64)
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise InputError(f"action: expected two numbers, got {action!r} ({e})") from None
         if a.shape != (2,):
             raise InputError(f"action: expected an array of shape (2,), got shape {a.shape}")
         obs, reward, truncated, info = self._core.step(a * self.u_max)

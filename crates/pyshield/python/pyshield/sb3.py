@@ -21,7 +21,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from . import _spaces
-from ._errors import InputError
+from ._errors import InputError, integer
 from ._pyshield import Scenario
 
 
@@ -49,7 +49,7 @@ class VecEnvAdapter(_spaces.BatchBacked, VecEnv):
     def reset(self) -> np.ndarray:
         seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None
         if seed is not None:
-            self._run_seed = int(seed)
+            seed = self._run_seed = integer("seed", seed)
         self._core.reset(seed)
         self._reset_seeds()
         self._reset_options()
@@ -63,8 +63,9 @@ class VecEnvAdapter(_spaces.BatchBacked, VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise InputError("step_wait() without step_async(actions)")
-        finished = dict(self._core.step(self._actions))
-        self._actions = None
+        # The actions are used once, whether the step succeeds or not.
+        actions, self._actions = self._actions, None
+        finished = dict(self._core.step(actions))
         core = self._core
         obs = core.obs.copy()
         rewards = core.rewards.astype(np.float32)

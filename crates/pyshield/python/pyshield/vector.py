@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _spaces
-from ._errors import InputError
+from ._errors import InputError, integer
 from ._pyshield import Scenario
 
 #: Per-episode statistics reported when an episode ends (keys of ``info["episode_stats"]``).
@@ -89,8 +89,9 @@ class VectorEnv(_spaces.BatchBacked, gym.vector.VectorEnv):
                 "or None, not a list"
             )
         if seed is not None:
+            seed = integer("seed", seed)
             super().reset(seed=seed)
-        self._core.reset(None if seed is None else int(seed))
+        self._core.reset(None if seed is None else integer("seed", seed))
         return self._out(self._core.obs), {}
 
     def step(

@@ -73,7 +73,7 @@ impl Clone for Monitor {
 impl Monitor {
     /// Binds `formula` to traces whose columns are named `names`, in that order.
     pub fn new<S: AsRef<str>>(formula: &Formula, names: &[S]) -> Result<Self> {
-        let root = Binder { names }.bind(formula)?;
+        let root = Binder::new(names)?.bind(formula)?;
         let mut used = Vec::new();
         formula.visit_signals(&mut |name, _| {
             if let Some(k) = names.iter().position(|n| n.as_ref() == name) {

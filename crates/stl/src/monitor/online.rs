@@ -200,7 +200,7 @@ pub struct OnlineMonitor {
 impl OnlineMonitor {
     /// A monitor for `formula` over samples whose values come in the order of `names`.
     pub fn new<S: AsRef<str>>(formula: &Formula, names: &[S]) -> Result<Self> {
-        let node = Binder { names }.bind(formula)?;
+        let node = Binder::new(names)?.bind(formula)?;
         Ok(OnlineMonitor {
             names: names.iter().map(|n| n.as_ref().to_owned()).collect(),
             robustness: Stream::new(&node),

@@ -63,7 +63,18 @@ pub(crate) struct Binder<'n, S> {
     pub(crate) names: &'n [S],
 }
 
-impl<S: AsRef<str>> Binder<'_, S> {
+impl<'n, S: AsRef<str>> Binder<'n, S> {
+    /// A binder to the columns `names`, which must be distinct: with a name given twice, the
+    /// column a formula reads would be a matter of order.
+    pub(crate) fn new(names: &'n [S]) -> Result<Self> {
+        for (k, n) in names.iter().enumerate() {
+            if names[..k].iter().any(|m| m.as_ref() == n.as_ref()) {
+                return Err(Error::DuplicateSignal { name: n.as_ref().to_owned() });
+            }
+        }
+        Ok(Binder { names })
+    }
+
     fn column(&self, name: &str, span: Span) -> Result<usize> {
         self.names.iter().position(|n| n.as_ref() == name).ok_or_else(|| Error::UnknownSignal {
             name: name.to_owned(),
