@@ -114,6 +114,7 @@ def test_bad_actions_raise_value_errors() -> None:
         (lambda: gym.make("pyshield/Case1-v0").reset(seed=2**64), r"seed = 18446744073709551616 must be in \[0, "),
         (lambda: pyshield.make_env("case1", render_size=0), r"render_size = 0 must be in \[16, 16384\]"),
         (lambda: pyshield.sb3.VecEnvAdapter("case1", num_envs=-1), r"num_envs = -1 must be in \[1, "),
+        (lambda: pyshield.make_env("case1", shield_params={"gamma": "x"}), r"shield_params\['gamma'\]: expected a number"),
     ],
 )
 def test_counts_and_seeds_out_of_range_are_parameter_errors(make, message: str) -> None:

@@ -101,3 +101,20 @@ def test_shield_errors_are_typed() -> None:
         pyshield.Shield(SPEC, {"charger1": {"radus": 1}, "charger2": {"radius": 1}}, u_max=0.2, d_max=0.0)
     with pytest.raises(pyshield.STLSyntaxError):
         pyshield.Shield("F[0,5 charger1", REGIONS, u_max=0.2, d_max=0.04)
+
+
+def test_a_step_back_in_time_is_a_state_error() -> None:
+    s = pyshield.Shield(
+        "F[0,50] charger1", regions={"charger1": {"radius": 0.5, "v_max": 0.03}}, u_max=0.2, d_max=0.04
+    )
+    s.reset([1.2, 1.5], [[1.0, 1.5]])
+    s.filter([1.2, 1.5], [0.0, 0.0], [[1.0, 1.5]], [[0.0, 0.0]], 3)
+    with pytest.raises(pyshield.StateError, match="t = 2 is before the last step's t = 3"):
+        s.filter([1.2, 1.5], [0.0, 0.0], [[1.0, 1.5]], [[0.0, 0.0]], 2)
+
+
+def test_region_errors_say_what_is_wrong_with_the_region() -> None:
+    with pytest.raises(pyshield.ParameterError, match="shape sizes must be positive"):
+        pyshield.Shield("F[0,50] charger1", regions={"charger1": {"radius": -0.5, "v_max": 0.03}}, u_max=0.2, d_max=0.04)
+    with pytest.raises(pyshield.ParameterError, match="v_max = -1 must be a non-negative speed"):
+        pyshield.Shield("F[0,50] charger1", regions={"charger1": {"radius": 0.5, "v_max": -1.0}}, u_max=0.2, d_max=0.04)

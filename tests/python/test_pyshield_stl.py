@@ -128,6 +128,10 @@ def test_too_short_trace_strict_versus_truncated() -> None:
     assert phi.robustness_at({"x": [1.0] * 5}, 0, truncate=True) == 1.0
     with pytest.raises(pyshield.STLError, match="outside the trace"):
         phi.robustness_at({"x": [1.0] * 5}, 9, truncate=True)
+    with pytest.raises(pyshield.InputError, match="t = -1: a time is a sample index"):
+        phi.robustness_at({"x": [1.0] * 5}, -1, truncate=True)
+    with pytest.raises(pyshield.STLError, match="truncate=True"):
+        phi.satisfied_at({"x": [1.0] * 5}, 0)
 
 
 def test_a_signal_name_given_twice_is_refused() -> None:

@@ -125,7 +125,9 @@ fn shield_error(e: ShieldError) -> Raise {
         }
         ShieldError::InfeasibleStart { .. } => Raise::new("InfeasibleStartError", message),
         ShieldError::Solver { .. } => Raise::new("SolverError", message),
-        ShieldError::NotReset => Raise::new("StateError", message),
+        ShieldError::NotReset | ShieldError::TimeWentBack { .. } => {
+            Raise::new("StateError", message)
+        }
     }
 }
 

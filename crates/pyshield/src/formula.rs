@@ -80,6 +80,13 @@ impl Formula {
     }
 }
 
+/// A time given from Python as a sample index: negative ones are refused by name (as a `u64`
+/// argument they would be an `OverflowError` of the conversion).
+fn sample_index(t: i64) -> Result<u64> {
+    u64::try_from(t)
+        .map_err(|_| Failure::Input(format!("t = {t}: a time is a sample index, at least 0")))
+}
+
 fn slices(columns: &[Vec<f64>]) -> Vec<&[f64]> {
     columns.iter().map(Vec::as_slice).collect()
 }
@@ -164,10 +171,11 @@ impl Formula {
     fn robustness_at(
         &self,
         signals: &Bound<'_, PyAny>,
-        t: u64,
+        t: i64,
         names: Option<Vec<String>>,
         truncate: bool,
     ) -> Result<f64> {
+        let t = sample_index(t)?;
         let (m, cols) = self.monitor(signals, names)?;
         Ok(m.robustness_at(&slices(&cols), t, mode(truncate))?)
     }
@@ -177,10 +185,11 @@ impl Formula {
     fn satisfied_at(
         &self,
         signals: &Bound<'_, PyAny>,
-        t: u64,
+        t: i64,
         names: Option<Vec<String>>,
         truncate: bool,
     ) -> Result<bool> {
+        let t = sample_index(t)?;
         let (m, cols) = self.monitor(signals, names)?;
         Ok(m.satisfied_at(&slices(&cols), t, mode(truncate))?)
     }

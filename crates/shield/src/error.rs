@@ -66,6 +66,17 @@ pub enum Error {
     /// A method that needs a reset was called before one.
     #[error("the shield has not been reset")]
     NotReset,
+    /// A step at a time before the last one the shield saw.
+    #[error(
+        "t = {t} is before the last step's t = {last}: the shield steps forward in time \
+         (reset it to start over)"
+    )]
+    TimeWentBack {
+        /// The time given.
+        t: i64,
+        /// The last time the shield saw.
+        last: i64,
+    },
 }
 
 impl Error {

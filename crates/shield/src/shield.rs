@@ -595,6 +595,9 @@ impl Shield {
         if !self.ready {
             return Err(Error::NotReset);
         }
+        if t < self.t {
+            return Err(Error::TimeWentBack { t, last: self.t });
+        }
         // Every input finite is the rule: one branch-free pass decides it, and only otherwise
         // do the checks below look for the first bad value, to name it.
         let finite = targets.iter().fold(

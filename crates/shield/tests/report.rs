@@ -77,3 +77,21 @@ fn a_huge_action_is_corrected_along_its_direction() {
         assert!(huge.norm() > 0.1, "{mode:?}: {huge}");
     }
 }
+
+/// The shield's plan is of the future: a step at an earlier time than the last is refused.
+#[test]
+fn a_step_back_in_time_is_refused() {
+    let c = common::case1();
+    let mut s = common::shield(&c, Mode::Exact);
+    let x = Vec2::new(1.2, 1.5);
+    s.reset(x, &c.starts, 0).unwrap();
+    let targets: Vec<TargetState> =
+        c.starts.iter().map(|&p| TargetState { position: p, velocity: Vec2::zeros() }).collect();
+    s.filter(x, Vec2::zeros(), &targets, 3).unwrap();
+    s.filter(x, Vec2::zeros(), &targets, 3).unwrap();
+    let err = s.filter(x, Vec2::zeros(), &targets, 2).unwrap_err();
+    assert_eq!(err, shield::Error::TimeWentBack { t: 2, last: 3 });
+    assert!(err.to_string().contains("t = 2 is before the last step's t = 3"), "{err}");
+    s.reset(x, &c.starts, 0).unwrap();
+    assert!(s.filter(x, Vec2::zeros(), &targets, 0).is_ok());
+}

@@ -221,6 +221,20 @@ fn check_scenario_prints_tasks_and_plan() {
     let text = stdout(&o);
     assert!(text.contains("task 0:   F[0,60] G[0,10] target1"), "{text}");
     assert!(text.contains("visit target2    window [150, 180], hold 10"), "{text}");
+    let o = shieldsim(&["check", "--scenario", "case1"]);
+    let text = stdout(&o);
+    assert!(text.contains("agent:    u_max 0.2 d_max 0.04 (uniform_disc disturbance)"), "{text}");
+    assert!(text.contains("margin 1e-9 qp_margin 0.05"), "{text}");
+    assert!(
+        text.contains(
+            "target:   charger1 disc of radius 0.5, v_max 0.03, shuttle (1, 1.5) <-> (9, 1.5) at 0.03 m/step"
+        ),
+        "{text}"
+    );
+    // A formula that starts with a minus sign is a formula, not an option.
+    let o = shieldsim(&["check", "-x > -1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).starts_with("formula: -x > -1"), "{}", stdout(&o));
 }
 
 #[test]

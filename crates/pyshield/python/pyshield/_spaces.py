@@ -23,7 +23,13 @@ def load(scenario: str | Scenario, shield_params: Mapping[str, float] | None = N
         raise ParameterError(
             f"shield_params: unknown key {unknown[0]!r}, expected one of {', '.join(known)}"
         )
-    return sc.with_shield(**{k: float(v) for k, v in shield_params.items()})
+    values = {}
+    for k, v in shield_params.items():
+        try:
+            values[k] = float(v)
+        except (TypeError, ValueError):
+            raise ParameterError(f"shield_params[{k!r}]: expected a number, got {v!r}") from None
+    return sc.with_shield(**values)
 
 
 class BatchBacked:

@@ -51,7 +51,11 @@ enum Command {
     /// tasks and the plan from a sampled start.
     Check {
         /// The STL formula, e.g. `G[0,210] F[0,90] (charger1 | charger2)`.
-        #[arg(required_unless_present = "scenario", conflicts_with = "scenario")]
+        #[arg(
+            required_unless_present = "scenario",
+            conflicts_with = "scenario",
+            allow_hyphen_values = true
+        )]
         formula: Option<String>,
         /// A preset (`case1`, `case2`) or a scenario file.
         #[arg(long)]
@@ -66,6 +70,7 @@ enum Command {
     /// Robustness of a formula over a CSV trace (header: signal names; a `t` column is ignored).
     Robustness {
         /// The STL formula.
+        #[arg(allow_hyphen_values = true)]
         formula: String,
         /// The CSV trace file.
         #[arg(long, value_name = "FILE.csv")]
@@ -155,23 +160,39 @@ fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> anyhow::Result
     writeln!(out, "scenario: {}", sc.name)?;
     writeln!(out, "spec:     {}", sc.spec)?;
     writeln!(out, "horizon:  {} steps (spec horizon {})", sc.horizon, sc.spec.horizon())?;
-    writeln!(
-        out,
-        "agent:    u_max {} d_max {} ({:?} disturbance)",
-        sc.u_max, sc.d_max, sc.disturbance
-    )?;
+    let disturbance = match sc.disturbance {
+        sim::scenario::Disturbance::UniformDisc => "uniform_disc",
+        sim::scenario::Disturbance::Boundary => "boundary",
+        sim::scenario::Disturbance::None => "none",
+    };
+    writeln!(out, "agent:    u_max {} d_max {} ({disturbance} disturbance)", sc.u_max, sc.d_max)?;
     let c = &sc.shield;
     writeln!(
         out,
-        "shield:   gamma {} k_slack {} margin {} qp_margin {}",
+        "shield:   gamma {:?} k_slack {:?} margin {:?} qp_margin {:?}",
         c.gamma, c.k_slack, c.margin, c.qp_margin
     )?;
+    let at = |p: shield::Vec2| format!("({}, {})", p.x, p.y);
     for t in &sc.targets {
-        writeln!(
-            out,
-            "target:   {} {:?} v_max {} moving {:?}",
-            t.region.name, t.region.shape, t.region.v_max, t.motion
-        )?;
+        let shape = match t.region.shape {
+            shield::Shape::Disc { radius } => format!("disc of radius {radius}"),
+            shield::Shape::Box { half } => format!("box of half sizes {} x {}", half.x, half.y),
+        };
+        let motion = match t.motion {
+            sim::scenario::Motion::Static(p) => format!("static at {}", at(p)),
+            sim::scenario::Motion::Shuttle { from, to, speed, .. } => {
+                format!("shuttle {} <-> {} at {speed} m/step", at(from), at(to))
+            }
+            sim::scenario::Motion::Circle { centre, radius, speed, phase } => format!(
+                "circle around {} of radius {radius} at {speed} m/step from angle {phase}",
+                at(centre)
+            ),
+            sim::scenario::Motion::RandomWalk { start, speed, turn } => format!(
+                "random walk from {} at {speed} m/step turning up to {turn} rad/step",
+                at(start)
+            ),
+        };
+        writeln!(out, "target:   {} {shape}, v_max {}, {motion}", t.region.name, t.region.v_max)?;
     }
     let mut env = sim::Env::new(Arc::clone(&sc), shield::Mode::Exact)?;
     for (k, task) in env.shield().tasks().iter().enumerate() {
