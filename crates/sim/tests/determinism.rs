@@ -187,3 +187,36 @@ fn every_piece_of_a_parallel_step_writes_its_own_environments() {
         assert_eq!(alone, big, "environment {i}");
     }
 }
+
+/// The library itself refuses counts out of range, whoever calls it (the CLI and Python check
+/// them first, with their own messages).
+#[test]
+fn counts_out_of_range_are_refused_by_the_library() {
+    let sc = Arc::new(Scenario::preset("case1").unwrap());
+    let batch_err = |n, threads| {
+        Batch::new(Arc::clone(&sc), n, Mode::Exact, 0, threads).unwrap_err().to_string()
+    };
+    assert_eq!(batch_err(0, 1), "environments = 0 must be in [1, 1048576]");
+    assert_eq!(batch_err(sim::MAX_ENVS + 1, 1), "environments = 1048577 must be in [1, 1048576]");
+    assert_eq!(batch_err(2, 0), "threads = 0 must be in [1, 256]");
+    assert_eq!(batch_err(2, sim::MAX_THREADS + 1), "threads = 257 must be in [1, 256]");
+    let rollout_err = |episodes, threads| {
+        let cfg = RolloutConfig {
+            episodes,
+            policy: Policy::Zero,
+            mode: Mode::Exact,
+            threads,
+            seed: 0,
+            record_episodes: 0,
+        };
+        run(Arc::clone(&sc), &cfg, &|_| {}, &mut |_, _| Ok(()), &AtomicBool::new(false))
+            .unwrap_err()
+            .to_string()
+    };
+    assert_eq!(rollout_err(0, 1), "episodes = 0 must be in [1, 100000000]");
+    assert_eq!(
+        rollout_err(u64::MAX, 1),
+        "episodes = 18446744073709551615 must be in [1, 100000000]"
+    );
+    assert_eq!(rollout_err(1, 1000), "threads = 1000 must be in [1, 256]");
+}

@@ -60,8 +60,11 @@ class ScenarioError(PyShieldError, ValueError):
     :attr:`column`) and why."""
 
     origin: str
+    """The file, or ``<preset NAME>``."""
     line: int
+    """1-based line; 0 when the error is about the whole file (it cannot be read)."""
     column: int
+    """1-based column; 0 with :attr:`line`."""
 
 
 class InputError(PyShieldError, ValueError):
