@@ -193,8 +193,8 @@ impl Failure {
             }
             Failure::Env(e) => env_error(e),
             Failure::Batch(e) => match e {
-                BatchError::Env { index, source } => {
-                    context(env_error(source), format!("environment {index}"))
+                BatchError::Env { index, error } => {
+                    context(env_error(error), format!("environment {index}"))
                 }
                 BatchError::Shape { .. } => Raise::new("InputError", e.to_string()),
                 BatchError::Pool(_) | BatchError::Config(_) => {
@@ -202,8 +202,8 @@ impl Failure {
                 }
             },
             Failure::Rollout(e) => match e {
-                RolloutError::Env { episode, source } => {
-                    context(env_error(source), format!("episode {episode}"))
+                RolloutError::Env { episode, error } => {
+                    context(env_error(error), format!("episode {episode}"))
                 }
                 RolloutError::Pool(_) | RolloutError::Config(_) => {
                     Raise::new("ParameterError", e.to_string())

@@ -164,14 +164,6 @@ impl Scenario {
     }
 }
 
-/// `threads` as given (at least 1), or every core.
-fn thread_count(threads: Option<usize>) -> Result<usize> {
-    match threads {
-        Some(0) => Err(Failure::Parameter("threads: must be at least 1".into())),
-        t => Ok(sim::rollout::threads_or_all(t)),
-    }
-}
-
 /// Episode statistics as a dict.
 fn stats_dict<'py>(py: Python<'py>, s: &EpisodeStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -366,15 +358,12 @@ impl BatchCore {
         threads: Option<usize>,
         action_scale: f64,
     ) -> Result<BatchCore> {
-        if num_envs == 0 {
-            return Err(Failure::Parameter("num_envs: must be at least 1".into()));
-        }
         if !(action_scale.is_finite() && action_scale > 0.0) {
             return Err(Failure::Parameter(format!(
                 "action_scale: {action_scale} must be a positive number"
             )));
         }
-        let threads = thread_count(threads)?;
+        let threads = sim::rollout::threads_or_all(threads);
         let inner =
             Batch::new(Arc::clone(&scenario.inner), num_envs, parse_mode(shield)?, seed, threads)?;
         let dim = inner.obs_dim();
@@ -596,7 +585,7 @@ pub(crate) fn rollout<'py>(
             .into());
         }
     };
-    let threads = thread_count(threads)?;
+    let threads = sim::rollout::threads_or_all(threads);
     let cfg = RolloutConfig {
         episodes,
         policy,

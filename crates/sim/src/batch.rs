@@ -67,12 +67,12 @@ pub struct Batch {
 #[derive(Debug, thiserror::Error)]
 pub enum BatchError {
     /// An environment failed.
-    #[error("environment {index}: {source}")]
+    #[error("environment {index}: {error}")]
     Env {
         /// Which.
         index: usize,
-        /// Why.
-        source: EnvError,
+        /// Why (in the message, not as `source()`: the text says it once).
+        error: EnvError,
     },
     /// A buffer of the wrong length.
     #[error("{what}: expected {expected} values, got {got}")]
@@ -86,7 +86,7 @@ pub enum BatchError {
     },
     /// The thread pool could not start.
     #[error("thread pool: {0}")]
-    Pool(#[from] rayon::ThreadPoolBuildError),
+    Pool(rayon::ThreadPoolBuildError),
     /// A count out of range (environments, threads).
     #[error("{0}")]
     Config(String),
@@ -234,9 +234,12 @@ impl Batch {
         crate::check_count("environments", n as u64, crate::MAX_ENVS as u64)
             .and_then(|()| crate::check_count("threads", threads as u64, crate::MAX_THREADS as u64))
             .map_err(BatchError::Config)?;
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(BatchError::Pool)?;
         let env = Env::new(Arc::clone(&scenario), mode)
-            .map_err(|source| BatchError::Env { index: 0, source })?;
+            .map_err(|error| BatchError::Env { index: 0, error })?;
         let slots = (0..n)
             .map(|i| Slot {
                 env: env.clone(),
@@ -290,8 +293,8 @@ impl Batch {
             slots.par_chunks_mut(CHUNK).zip(obs.par_chunks_mut(CHUNK * dim)).try_for_each(
                 |(slots, obs)| {
                     for (slot, o) in slots.iter_mut().zip(obs.chunks_mut(dim)) {
-                        slot.env.reset(seed, slot.index, slot.episode).map_err(|source| {
-                            BatchError::Env { index: slot.index as usize, source }
+                        slot.env.reset(seed, slot.index, slot.episode).map_err(|error| {
+                            BatchError::Env { index: slot.index as usize, error }
                         })?;
                         slot.needs_reset = false;
                         slot.finished = None;
@@ -328,7 +331,7 @@ impl Batch {
                     mut info: Option<InfoBuffers<'_>>|
          -> Result<(), BatchError> {
             for (k, slot) in slots.iter_mut().enumerate() {
-                let fail = |source| BatchError::Env { index: slot.index as usize, source };
+                let fail = |error| BatchError::Env { index: slot.index as usize, error };
                 terminated[k] = false;
                 if slot.needs_reset {
                     slot.episode += 1;
@@ -385,7 +388,7 @@ impl Batch {
                 slot.episode += 1;
                 slot.env
                     .reset(seed, slot.index, slot.episode)
-                    .map_err(|source| BatchError::Env { index: slot.index as usize, source })?;
+                    .map_err(|error| BatchError::Env { index: slot.index as usize, error })?;
                 slot.needs_reset = false;
                 observe(&slot.env, o);
                 count += 1;

@@ -16,9 +16,16 @@ pub enum EnvError {
     /// The shield refused an input (NaN action, ...).
     #[error(transparent)]
     Shield(#[from] shield::Error),
-    /// The STL monitor could not judge the episode.
+    /// The STL monitor could not judge the episode (the cause in the message, not as
+    /// `source()`: the text says it once).
     #[error("monitor: {0}")]
-    Monitor(#[from] stl::Error),
+    Monitor(stl::Error),
+}
+
+impl From<stl::Error> for EnvError {
+    fn from(e: stl::Error) -> Self {
+        EnvError::Monitor(e)
+    }
 }
 
 /// The RNG stream of episode `episode` of environment `env` in a run seeded with `seed`:

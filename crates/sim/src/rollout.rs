@@ -48,16 +48,16 @@ const WAVE: u64 = 4096;
 #[derive(Debug, thiserror::Error)]
 pub enum RolloutError {
     /// An environment failed.
-    #[error("episode {episode}: {source}")]
+    #[error("episode {episode}: {error}")]
     Env {
         /// Which episode.
         episode: u64,
-        /// Why.
-        source: EnvError,
+        /// Why (in the message, not as `source()`: the text says it once).
+        error: EnvError,
     },
     /// The thread pool could not start.
     #[error("thread pool: {0}")]
-    Pool(#[from] rayon::ThreadPoolBuildError),
+    Pool(rayon::ThreadPoolBuildError),
     /// A count out of range (episodes, threads).
     #[error("{0}")]
     Config(String),
@@ -110,9 +110,12 @@ pub fn run(
     crate::check_count("episodes", cfg.episodes, crate::MAX_EPISODES)
         .and_then(|()| crate::check_count("threads", cfg.threads as u64, crate::MAX_THREADS as u64))
         .map_err(RolloutError::Config)?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(cfg.threads)
+        .build()
+        .map_err(RolloutError::Pool)?;
     let template = Env::new(Arc::clone(&scenario), cfg.mode)
-        .map_err(|source| RolloutError::Env { episode: 0, source })?;
+        .map_err(|error| RolloutError::Env { episode: 0, error })?;
     let done = AtomicU64::new(0);
     let start = Instant::now();
     let mut episodes: Vec<EpisodeStats> = Vec::with_capacity(cfg.episodes.min(WAVE) as usize);
@@ -143,7 +146,7 @@ pub fn run(
                         }
                         env.set_recording(k < cfg.record_episodes);
                         let e = episode(&mut env, cfg, k)
-                            .map_err(|source| RolloutError::Env { episode: k, source })?;
+                            .map_err(|error| RolloutError::Env { episode: k, error })?;
                         stats.push(e);
                         if let Some(r) = env.records() {
                             records.push((k, r.to_vec()));

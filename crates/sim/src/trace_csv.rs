@@ -11,12 +11,12 @@ use stl::Trace;
 #[derive(Debug, thiserror::Error)]
 pub enum CsvError {
     /// The file could not be opened or read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
-        /// What the OS said.
-        source: std::io::Error,
+        /// What the OS said (in the message, not as `source()`: the text says it once).
+        error: std::io::Error,
     },
     /// The file is not valid CSV (ragged rows, bad UTF-8, ...).
     #[error("{}:{line}: {message}", path.display())]
@@ -54,8 +54,8 @@ pub enum CsvError {
 
 /// Reads the CSV trace at `path`.
 pub fn read(path: &Path) -> Result<Trace, CsvError> {
-    let file = std::fs::File::open(path)
-        .map_err(|source| CsvError::Io { path: path.to_owned(), source })?;
+    let file =
+        std::fs::File::open(path).map_err(|error| CsvError::Io { path: path.to_owned(), error })?;
     from_reader(file, path)
 }
 

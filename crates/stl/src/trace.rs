@@ -17,6 +17,15 @@ pub struct Trace {
     columns: Vec<Vec<f64>>,
 }
 
+/// `Ok` when `name` is not among `names`: every signal of a trace, and every column a monitor
+/// binds, has a name of its own.
+pub(crate) fn check_new_name<S: AsRef<str>>(names: &[S], name: &str) -> Result<()> {
+    match names.iter().any(|n| n.as_ref() == name) {
+        true => Err(Error::DuplicateSignal { name: name.to_owned() }),
+        false => Ok(()),
+    }
+}
+
 impl Trace {
     /// An empty trace.
     pub fn new() -> Self {
@@ -26,9 +35,7 @@ impl Trace {
     /// Adds a signal; every signal must have the same length and a distinct name.
     pub fn push(&mut self, name: impl Into<String>, values: Vec<f64>) -> Result<()> {
         let name = name.into();
-        if self.names.contains(&name) {
-            return Err(Error::DuplicateSignal { name });
-        }
+        check_new_name(&self.names, &name)?;
         if let Some(first) = self.columns.first() {
             if first.len() != values.len() {
                 return Err(Error::LengthMismatch {

@@ -329,7 +329,6 @@ fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
 
     let BatchArgs { run: RunArgs { scenario: name, shield, threads, seed, json }, envs: n, steps } =
         args;
-    anyhow::ensure!(n > 0, "--envs must be at least 1");
     let sc = Arc::new(scenario(&name)?);
     let threads = sim::rollout::threads_or_all(threads.map(|t| t as usize));
     let u_max = sc.u_max;
@@ -412,22 +411,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The error and its causes, `: `-separated, each cause left out when the text so far already
-/// says it (many errors print their source themselves).
-fn describe(e: &anyhow::Error) -> String {
-    let mut text = String::new();
-    for cause in e.chain() {
-        let part = cause.to_string();
-        if !text.contains(&part) {
-            if !text.is_empty() {
-                text.push_str(": ");
-            }
-            text.push_str(&part);
-        }
-    }
-    text
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
@@ -442,7 +425,7 @@ fn main() -> ExitCode {
             }
             match e.downcast_ref::<Rendered>() {
                 Some(r) => eprintln!("{r}"),
-                None => eprintln!("error: {}", describe(&e)),
+                None => eprintln!("error: {e:#}"),
             }
             ExitCode::from(2)
         }

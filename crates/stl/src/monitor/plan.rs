@@ -68,9 +68,7 @@ impl<'n, S: AsRef<str>> Binder<'n, S> {
     /// column a formula reads would be a matter of order.
     pub(crate) fn new(names: &'n [S]) -> Result<Self> {
         for (k, n) in names.iter().enumerate() {
-            if names[..k].iter().any(|m| m.as_ref() == n.as_ref()) {
-                return Err(Error::DuplicateSignal { name: n.as_ref().to_owned() });
-            }
+            crate::trace::check_new_name(&names[..k], n.as_ref())?;
         }
         Ok(Binder { names })
     }
