@@ -119,6 +119,10 @@ fn shield_error(e: ShieldError) -> Raise {
                 .with("start", Attr::Int(Some(span.start)))
                 .with("end", Attr::Int(Some(span.end)))
         }
+        ShieldError::Unproven { limitations } => Raise::new("SpecError", message)
+            .with("start", Attr::Int(None))
+            .with("end", Attr::Int(None))
+            .with("limitations", Attr::List(limitations.into_iter().map(|l| l.reason).collect())),
         ShieldError::InvalidParameter { .. } => Raise::new("ParameterError", message),
         ShieldError::NonFinite { .. } | ShieldError::TargetCount { .. } => {
             Raise::new("InputError", message)

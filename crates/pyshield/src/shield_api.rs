@@ -11,23 +11,7 @@ use crate::formula::Formula;
 
 /// A shield mode from its name.
 pub(crate) fn parse_mode(name: &str) -> Result<Mode> {
-    match name {
-        "exact" => Ok(Mode::Exact),
-        "cbf-qp" | "cbf_qp" => Ok(Mode::CbfQp),
-        "none" => Ok(Mode::None),
-        other => Err(Failure::Parameter(format!(
-            "shield mode '{other}': expected 'exact', 'cbf-qp' or 'none'"
-        ))),
-    }
-}
-
-/// An engagement's name for info dicts.
-fn engagement(e: Engagement) -> &'static str {
-    match e {
-        Engagement::Approach => "approach",
-        Engagement::Waiting => "waiting",
-        Engagement::Holding { .. } => "holding",
-    }
+    name.parse().map_err(Failure::Parameter)
 }
 
 /// Reads `{name: {"radius": r} | {"half": (w, h)}, "v_max": v}` into the region table.
@@ -117,7 +101,7 @@ pub(crate) fn report_dict<'py>(
             ev.set_item("region", names.get(e.region).map_or("", String::as_str))?;
             ev.set_item("release", e.release)?;
             ev.set_item("deadline", e.deadline)?;
-            ev.set_item("engagement", engagement(e.engagement))?;
+            ev.set_item("engagement", e.engagement.name())?;
             if let Engagement::Holding { until } = e.engagement {
                 ev.set_item("hold_until", until)?;
             }
@@ -148,7 +132,7 @@ impl Shield {
     #[new]
     #[pyo3(signature = (
         spec, regions, *, u_max, d_max, mode = "exact", gamma = 0.5, k_slack = 1e4,
-        solver = "closed-form", margin = 1e-9, qp_margin = 0.0
+        solver = "closed-form", margin = 1e-9, qp_margin = 0.0, guarantee = "proven"
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -162,6 +146,7 @@ impl Shield {
         solver: &str,
         margin: f64,
         qp_margin: f64,
+        guarantee: &str,
     ) -> Result<Shield> {
         let formula = match spec.cast::<Formula>() {
             Ok(f) => f.get().inner.clone(),
@@ -189,6 +174,7 @@ impl Shield {
             solver,
             margin,
             qp_margin,
+            guarantee: guarantee.parse().map_err(Failure::Parameter)?,
             ..Config::new(u_max, d_max)
         };
         let names = regions.iter().map(|r| r.name.clone()).collect();
@@ -204,7 +190,21 @@ impl Shield {
     /// The enforcement mode: 'exact', 'cbf-qp' or 'none'.
     #[getter]
     fn mode(&self) -> &'static str {
-        sim::rollout::mode_name(self.inner.config().mode)
+        self.inner.config().mode.name()
+    }
+
+    /// What the exact shield proves for this specification: 'proven', or 'best-effort' when it
+    /// was asked for and the proof does not cover it (see `limitations`).
+    #[getter]
+    fn guarantee(&self) -> &'static str {
+        if self.inner.limitations().is_empty() { "proven" } else { "best-effort" }
+    }
+
+    /// The conditions of the exact shield's proof the specification breaks (as of the last
+    /// reset); empty for a proven run.
+    #[getter]
+    fn limitations(&self) -> Vec<String> {
+        self.inner.limitations().iter().map(|l| l.reason.clone()).collect()
     }
 
     /// The conjuncts the shield enforces, printed.

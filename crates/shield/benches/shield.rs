@@ -104,7 +104,7 @@ fn searches(c: &mut Criterion) {
                 let (cs, x) = &configs[k % configs.len()];
                 k += 1;
                 let world = World { regions: &regions, centres: cs, closing: 0.16 };
-                black_box(search(&groups, &world, *x, 0))
+                black_box(search(&groups, &world, *x, 0, &[]))
             })
         });
     }

@@ -63,6 +63,16 @@ pub enum Error {
         /// Clarabel's status.
         status: String,
     },
+    /// The exact shield's proof does not cover the specification, and the run asked for a
+    /// proven guarantee.
+    #[error(
+        "the exact shield cannot guarantee this task: {}. Ask for best effort (guarantee = \"best-effort\") to run it anyway",
+        limitations.iter().map(|l| l.reason.as_str()).collect::<Vec<_>>().join("; ")
+    )]
+    Unproven {
+        /// Every condition it breaks.
+        limitations: Vec<crate::guarantee::Limitation>,
+    },
     /// A method that needs a reset was called before one.
     #[error("the shield has not been reset")]
     NotReset,

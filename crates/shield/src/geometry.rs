@@ -150,7 +150,15 @@ pub fn sup_inf(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> (f64, Vec2, Vec2) {
 /// The value of [`sup_inf`] alone (the barrier chain's inner loop needs no gradient).
 #[inline]
 pub fn sup_inf_value(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
-    let value = match (*a, *b) {
+    sup_signed_distance(a, ca, b, cb).max(0.0)
+}
+
+/// `sup_{x in A} sd_B(x)`: the largest signed distance to `B` of a point of `A`, negative when
+/// `A` lies inside `B` with that much room to spare. Exact but for a disc `A` in a box `B`,
+/// where it is the upper bound `sd_B(c_A) + r_A` (the signed distance is 1-Lipschitz).
+#[inline]
+pub fn sup_signed_distance(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
+    match (*a, *b) {
         (Shape::Disc { radius: ra }, Shape::Disc { radius: rb }) => ((ca - cb).norm() - rb) + ra,
         (Shape::Disc { radius }, _) => b.signed_distance(cb, ca) + radius,
         (Shape::Box { half }, _) => [
@@ -162,8 +170,7 @@ pub fn sup_inf_value(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
         .iter()
         .map(|o| b.signed_distance(cb, ca + o))
         .fold(f64::NEG_INFINITY, f64::max),
-    };
-    value.max(0.0)
+    }
 }
 
 /// `Dist_wc(P_i, P_j, tau_i, tau_j) = sup inf + v_i tau_i + v_j tau_j` (paper eq. 7).

@@ -1,10 +1,12 @@
 #![doc = include_str!("../README.md")]
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+mod cbf_qp;
 mod error;
 pub mod exact;
 mod feasible;
 pub mod geometry;
+pub mod guarantee;
 pub mod plan;
 pub mod qp;
 pub mod search;
@@ -14,6 +16,7 @@ mod task;
 pub use error::{Error, Result};
 pub use feasible::{Start, StartRegion, sample_start};
 pub use geometry::{Shape, Vec2, robust_norm};
+pub use guarantee::{Guarantee, Limitation};
 pub use plan::{Engagement, Event};
 pub use shield::{Config, EventInfo, Hit, Mode, QpSolver, Report, Shield, TargetState};
 pub use smallvec;

@@ -75,6 +75,23 @@ pub enum Engagement {
     },
 }
 
+impl Engagement {
+    /// Its name in reports, MCAP logs and Python: `approach`, `waiting`, `holding`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Engagement::Approach => "approach",
+            Engagement::Waiting => "waiting",
+            Engagement::Holding { .. } => "holding",
+        }
+    }
+}
+
+impl std::fmt::Display for Engagement {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The geometry and speeds the chain reads.
 #[derive(Debug, Clone, Copy)]
 pub struct World<'a> {

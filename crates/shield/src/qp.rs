@@ -145,48 +145,6 @@ pub fn clarabel(u_rl: Vec2, u_max: f64, k: f64, constraints: &[Constraint]) -> R
     Ok(Solution { u, eps, objective: u.norm_squared() + k * eps })
 }
 
-/// A half-plane `n . u >= beta` in action space.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HalfPlane {
-    /// Normal.
-    pub n: Vec2,
-    /// Offset.
-    pub beta: f64,
-}
-
-/// The closest point to `p` in an intersection of discs and half-planes, by Clarabel; `None`
-/// when Clarabel finds the intersection empty.
-pub fn project(p: Vec2, discs: &[Disc], planes: &[HalfPlane]) -> Result<Option<Vec2>> {
-    // min |u - p|^2 = u'u - 2p'u + const.
-    let pm = CscMatrix::new(2, 2, vec![0, 1, 2], vec![0, 1], vec![2.0, 2.0]);
-    let q = [-2.0 * p.x, -2.0 * p.y];
-    let mut rows = Vec::new();
-    let mut b = Vec::new();
-    for h in planes {
-        rows.push([-h.n.x, -h.n.y]);
-        b.push(-h.beta);
-    }
-    let mut cones = Vec::new();
-    if !planes.is_empty() {
-        cones.push(SupportedConeT::NonnegativeConeT(planes.len()));
-    }
-    for d in discs {
-        rows.push([0.0, 0.0]);
-        b.push(d.radius);
-        rows.push([-1.0, 0.0]);
-        b.push(-d.centre.x);
-        rows.push([0.0, -1.0]);
-        b.push(-d.centre.y);
-        cones.push(SupportedConeT::SecondOrderConeT(3));
-    }
-    let a = dense_to_csc(&rows, 2);
-    let solver = solve(&pm, &q, &a, &b, &cones)?;
-    match solver.solution.status {
-        SolverStatus::Solved => Ok(Some(Vec2::new(solver.solution.x[0], solver.solution.x[1]))),
-        _ => Ok(None),
-    }
-}
-
 fn dense_to_csc<const N: usize>(rows: &[[f64; N]], ncols: usize) -> CscMatrix<f64> {
     let mut colptr = vec![0];
     let mut rowval = Vec::new();

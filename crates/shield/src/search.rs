@@ -7,7 +7,7 @@ use crate::task::{Task, TaskKind};
 /// How far a task has come in the current episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Progress {
-    /// A reach or until task: whether its visit happened.
+    /// A reach, until or keep-inside task: whether its visit happened.
     Visit {
         /// Done.
         done: bool,
@@ -17,7 +17,7 @@ pub enum Progress {
         /// Time of the last counted visit.
         last: Option<i64>,
     },
-    /// An invariant (never has events).
+    /// An invariant out of a region (never has events; staying in one is a held visit).
     Invariant,
 }
 
@@ -25,9 +25,11 @@ impl Progress {
     /// The state of `task` at the start of an episode.
     pub fn start(task: &Task) -> Progress {
         match task.kind {
-            TaskKind::Reach { .. } | TaskKind::Until { .. } => Progress::Visit { done: false },
+            TaskKind::Reach { .. }
+            | TaskKind::Until { .. }
+            | TaskKind::Invariant { inside: true, .. } => Progress::Visit { done: false },
             TaskKind::Periodic { .. } => Progress::Periodic { last: None },
-            TaskKind::Invariant { .. } => Progress::Invariant,
+            TaskKind::Invariant { inside: false, .. } => Progress::Invariant,
         }
     }
 }
@@ -59,7 +61,13 @@ pub fn task_events(task: &Task, index: usize, progress: Progress) -> Vec<Event> 
         periodic,
     };
     match (&task.kind, progress) {
-        (_, Progress::Visit { done: true }) | (TaskKind::Invariant { .. }, _) => Vec::new(),
+        (_, Progress::Visit { done: true }) | (TaskKind::Invariant { inside: false, .. }, _) => {
+            Vec::new()
+        }
+        // G[a,b] R is F[a,a] G[0,b-a] R: be inside at a, then hold until b.
+        (TaskKind::Invariant { region, inside: true, from, to }, _) => {
+            vec![event(&vec![*region], *from, *from, to - from, false, false)]
+        }
         (TaskKind::Reach { regions, release, deadline, hold }, _) => {
             vec![event(regions, *release, *deadline, *hold, false, false)]
         }
@@ -110,11 +118,27 @@ impl Candidate {
     }
 }
 
+/// A region an until keeps until its visit. While that visit is not made, every visit before
+/// it (and the visit itself) must be to a region surely inside the kept one
+/// ([`inside_keep`](crate::guarantee::inside_keep)): reaching it never asks the agent to leave.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeepWindow {
+    /// The until task.
+    pub task: usize,
+    /// The region it keeps.
+    pub region: usize,
+    /// That region's clearance `d_max + v_max + margin`.
+    pub rho: f64,
+    /// The until's deadline: the keep lasts until the visit, at the latest then.
+    pub until: i64,
+}
+
 /// How many prefixes the search may evaluate before it settles for the best found.
 pub const MAX_NODES: usize = 200_000;
 
 struct Dfs<'a> {
     groups: &'a [Vec<Event>],
+    keeps: &'a [KeepWindow],
     world: &'a World<'a>,
     x: Vec2,
     t: i64,
@@ -132,6 +156,14 @@ impl Dfs<'_> {
             .zip(&self.heads)
             .flat_map(|(g, &h)| g[h..].iter().map(|e| e.deadline))
             .min()
+    }
+
+    /// Whether `e` may come next: inside every region an until still keeps at this point.
+    fn allowed(&self, e: &Event) -> bool {
+        self.keeps.iter().all(|w| {
+            let open = e.task == w.task || !self.current.iter().any(|c| c.task == w.task);
+            !open || crate::guarantee::inside_keep(self.world, e.region(), w, self.t)
+        })
     }
 
     fn run(&mut self) {
@@ -156,6 +188,9 @@ impl Dfs<'_> {
                 self.nodes += 1;
                 let mut e = event.clone();
                 e.choice = choice;
+                if !self.allowed(&e) {
+                    continue;
+                }
                 self.current.push(e);
                 self.heads[g] += 1;
                 let later = self.later_deadline();
@@ -181,14 +216,37 @@ impl Dfs<'_> {
 
 /// The best sequence of the events in `groups` (each group in its own order), by the largest
 /// barrier at `(x, t)`: orders consistent with every group's order, one alternative per
-/// event, branch and bound on the barrier of the prefix. `None` when there is nothing to plan.
-pub fn search(groups: &[Vec<Event>], world: &World<'_>, x: Vec2, t: i64) -> Option<Candidate> {
+/// event, visits inside the regions untils keep ([`KeepWindow`]), branch and bound on the
+/// barrier of the prefix. `None` when there is nothing to plan. When no order keeps inside
+/// those regions (a best-effort run), the best order ignoring them.
+pub fn search(
+    groups: &[Vec<Event>],
+    world: &World<'_>,
+    x: Vec2,
+    t: i64,
+    keeps: &[KeepWindow],
+) -> Option<Candidate> {
     let groups: Vec<Vec<Event>> = groups.iter().filter(|g| !g.is_empty()).cloned().collect();
     if groups.is_empty() {
         return None;
     }
+    let found = run_search(&groups, world, x, t, keeps);
+    if found.is_none() && !keeps.is_empty() {
+        return run_search(&groups, world, x, t, &[]);
+    }
+    found
+}
+
+fn run_search(
+    groups: &[Vec<Event>],
+    world: &World<'_>,
+    x: Vec2,
+    t: i64,
+    keeps: &[KeepWindow],
+) -> Option<Candidate> {
     let mut dfs = Dfs {
-        groups: &groups,
+        groups,
+        keeps,
         world,
         x,
         t,

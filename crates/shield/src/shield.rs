@@ -4,11 +4,10 @@
 use smallvec::SmallVec;
 
 use crate::error::{Error, Result, finite};
-use crate::exact::{Disc, project_two};
-use crate::geometry::{Shape, Vec2, robust_norm};
-use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain, chain_gradient};
-use crate::qp::{self, Constraint, HalfPlane};
-use crate::search::{Candidate, Progress, search, task_events, visits_needed};
+use crate::geometry::{Vec2, robust_norm};
+use crate::guarantee::{self, Guarantee, Limitation};
+use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain};
+use crate::search::{Candidate, KeepWindow, Progress, search, task_events, visits_needed};
 use crate::task::{Region, Task, TaskKind, compile};
 
 /// How the shield enforces the task.
@@ -22,6 +21,39 @@ pub enum Mode {
     CbfQp,
     /// No shield: the learner's action passes through.
     None,
+}
+
+impl Mode {
+    /// Every mode, in the order of their names.
+    pub const ALL: [Mode; 3] = [Mode::Exact, Mode::CbfQp, Mode::None];
+
+    /// Its name on the command line, in MCAP logs and in Python: `exact`, `cbf-qp`, `none`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Exact => "exact",
+            Mode::CbfQp => "cbf-qp",
+            Mode::None => "none",
+        }
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+
+    /// A mode by its name (`cbf_qp` is accepted for `cbf-qp`).
+    fn from_str(s: &str) -> std::result::Result<Mode, String> {
+        let s = if s == "cbf_qp" { "cbf-qp" } else { s };
+        Mode::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| format!("shield mode '{s}': expected 'exact', 'cbf-qp' or 'none'"))
+    }
 }
 
 /// How the CBF-QP is solved.
@@ -58,6 +90,10 @@ pub struct Config {
     /// applied once per step it loses up to a second-order term per step, and a learner that
     /// rides the barrier's edge can end a visit a millimetre outside. See `docs/RESULTS.md`.
     pub qp_margin: f64,
+    /// What `Mode::Exact` must prove (default [`Guarantee::Proven`]): a specification outside
+    /// the proof is refused, or with [`Guarantee::BestEffort`] run with its limitations
+    /// reported.
+    pub guarantee: Guarantee,
 }
 
 impl Config {
@@ -72,6 +108,7 @@ impl Config {
             solver: QpSolver::ClosedForm,
             margin: 1e-9,
             qp_margin: 0.0,
+            guarantee: Guarantee::Proven,
         }
     }
 
@@ -208,15 +245,22 @@ impl Default for Report {
 /// (hits, holds, re-planning), then corrects the learner's action.
 #[derive(Debug, Clone)]
 pub struct Shield {
-    tasks: Vec<Task>,
-    regions: Vec<Region>,
-    config: Config,
-    progress: Vec<Progress>,
-    plan: Vec<Event>,
-    engagement: Engagement,
-    centres: Vec<Vec2>,
-    t: i64,
+    pub(crate) tasks: Vec<Task>,
+    pub(crate) regions: Vec<Region>,
+    pub(crate) config: Config,
+    pub(crate) progress: Vec<Progress>,
+    pub(crate) plan: Vec<Event>,
+    pub(crate) engagement: Engagement,
+    pub(crate) centres: Vec<Vec2>,
+    pub(crate) t: i64,
     ready: bool,
+    /// The worst-case closing speed the chain uses (`docs/exact-shield.md`).
+    pub(crate) closing: f64,
+    /// The conditions of the exact shield's proof this specification breaks (static ones, and
+    /// the motion ones as of the last reset); empty for a proven run.
+    limitations: Vec<Limitation>,
+    /// How many of `limitations` do not depend on the regions' positions.
+    static_limitations: usize,
 }
 
 /// How far past `u_max` a learner's action is taken as it is. Farther actions are scaled back
@@ -278,8 +322,16 @@ impl Shield {
         // With every shape valid, qp_margin against their sizes.
         config.validate_for(&regions)?;
         let tasks = compile(spec, &regions)?;
+        let limitations = guarantee::static_limitations(&tasks, &regions, &config);
+        if config.mode == Mode::Exact
+            && config.guarantee == Guarantee::Proven
+            && !limitations.is_empty()
+        {
+            return Err(Error::Unproven { limitations });
+        }
         let progress = tasks.iter().map(Progress::start).collect();
         let centres = vec![Vec2::zeros(); regions.len()];
+        let closing = guarantee::closing_speed(&tasks, &regions, &config);
         Ok(Shield {
             tasks,
             regions,
@@ -290,7 +342,60 @@ impl Shield {
             centres,
             t: 0,
             ready: false,
+            closing,
+            static_limitations: limitations.len(),
+            limitations,
         })
+    }
+
+    /// The conditions of the exact shield's proof that this specification breaks, as of the
+    /// last reset (empty when the run is proven; see [`Guarantee`]).
+    pub fn limitations(&self) -> &[Limitation] {
+        &self.limitations
+    }
+
+    /// Every condition of the proof the specification breaks with the regions' centres at
+    /// `centres` at time `t` (where they start): the static ones and those of their motions.
+    pub fn assess(&self, centres: &[Vec2], t: i64) -> Result<Vec<Limitation>> {
+        self.check_count(centres.len())?;
+        let mut out = guarantee::static_limitations(&self.tasks, &self.regions, &self.config);
+        out.extend(guarantee::motion_limitations(
+            &self.tasks,
+            &self.regions,
+            &self.config,
+            centres,
+            t,
+        ));
+        Ok(out)
+    }
+
+    /// Why `x` cannot start an episode with the regions where the last reset put them, if it
+    /// cannot: it is inside a region to avoid, or outside (or too near the edge of) a region
+    /// an until keeps from the start. The barrier says whether the visits can be made.
+    pub fn start_problem(&self, x: Vec2) -> Option<String> {
+        for (region, inside) in self.keep_constraints(self.t) {
+            let reg = &self.regions[region];
+            let c = self.centres[region];
+            let sd = reg.shape.signed_distance(c, x);
+            if !inside && sd <= self.config.margin {
+                return Some(format!(
+                    "the start is inside region '{}', which is to be avoided",
+                    reg.name
+                ));
+            }
+            if inside {
+                let rho = guarantee::clearance(&self.config, reg);
+                let core = crate::exact::Rounded::level_set(&reg.shape, c, -rho);
+                if sd > 0.0 || core.is_none_or(|k| k.excess(x) > rho) {
+                    return Some(format!(
+                        "the start is not inside region '{}' (or too near its edge to stay in it), \
+                         which is to be kept from t = 0",
+                        reg.name
+                    ));
+                }
+            }
+        }
+        None
     }
 
     /// The compiled tasks.
@@ -328,12 +433,8 @@ impl Shield {
         &self.progress
     }
 
-    fn world(&self) -> World<'_> {
-        World {
-            regions: &self.regions,
-            centres: &self.centres,
-            closing: self.config.u_max - self.config.d_max,
-        }
+    pub(crate) fn world(&self) -> World<'_> {
+        World { regions: &self.regions, centres: &self.centres, closing: self.closing }
     }
 
     /// One measured state per region, or an error naming both counts.
@@ -355,17 +456,35 @@ impl Shield {
 
     /// Starts an episode at time `t` with the agent at `agent` and the region centres at
     /// `targets` (one per region, in table order). Plans, registers visits at the start, and
-    /// returns the barrier: non-negative when the start is feasible (paper Def. 2).
+    /// returns the barrier: non-negative when the start is feasible (paper Def. 2), `-inf` for
+    /// a start inside a region to avoid or outside one to keep ([`start_problem`](Self::start_problem)).
+    /// In `Mode::Exact` with [`Guarantee::Proven`], an error when the regions' starts break a
+    /// condition of the proof ([`assess`](Self::assess)).
     pub fn reset(&mut self, agent: Vec2, targets: &[Vec2], t: i64) -> Result<f64> {
         check_vec("agent position", agent)?;
         self.set_centres(targets.iter().copied())?;
         self.progress = self.tasks.iter().map(Progress::start).collect();
         self.t = t;
+        if self.config.mode == Mode::Exact {
+            let motion = guarantee::motion_limitations(
+                &self.tasks,
+                &self.regions,
+                &self.config,
+                &self.centres,
+                t,
+            );
+            if self.config.guarantee == Guarantee::Proven && !motion.is_empty() {
+                return Err(Error::Unproven { limitations: motion });
+            }
+            self.limitations.truncate(self.static_limitations);
+            self.limitations.extend(motion);
+        }
         self.engagement = Engagement::Approach;
         self.plan = self.best_plan(&self.progress, agent, t).map(|c| c.events).unwrap_or_default();
         self.ready = true;
+        let refused = self.start_problem(agent).is_some();
         self.register(agent, t, &mut Vec::new());
-        Ok(self.barrier(agent))
+        Ok(if refused { f64::NEG_INFINITY } else { self.barrier(agent) })
     }
 
     fn best_plan(&self, progress: &[Progress], x: Vec2, t: i64) -> Option<Candidate> {
@@ -376,7 +495,30 @@ impl Shield {
             .enumerate()
             .map(|(i, (task, p))| task_events(task, i, *p))
             .collect();
-        search(&groups, &self.world(), x, t)
+        let keeps = self.keep_windows(progress);
+        search(&groups, &self.world(), x, t, &keeps)
+    }
+
+    /// The regions the pending untils keep.
+    fn keep_windows(&self, progress: &[Progress]) -> SmallVec<[KeepWindow; 2]> {
+        self.tasks
+            .iter()
+            .zip(progress)
+            .enumerate()
+            .filter_map(|(i, (task, p))| match task.kind {
+                TaskKind::Until { keep, deadline, .. }
+                    if *p == (Progress::Visit { done: false }) =>
+                {
+                    Some(KeepWindow {
+                        task: i,
+                        region: keep,
+                        rho: guarantee::clearance(&self.config, &self.regions[keep]),
+                        until: deadline,
+                    })
+                }
+                _ => None,
+            })
+            .collect()
     }
 
     /// `b(x, t)` of the current plan at the last time the shield saw; `+inf` when nothing is
@@ -522,7 +664,7 @@ impl Shield {
             (Some(c), Some(first)) => {
                 let r = first.region();
                 let d = self.regions[r].shape.signed_distance(self.centres[r], x);
-                c.barrier(d, self.config.u_max - self.config.d_max)
+                c.barrier(d, self.closing)
             }
             _ => f64::INFINITY,
         }
@@ -539,9 +681,13 @@ impl Shield {
             return (current, chain_now);
         }
         let mut best = (current, self.plan[0].choice, chain_now);
-        let closing = self.config.u_max - self.config.d_max;
+        let closing = self.closing;
+        let keeps = self.keep_windows(&self.progress);
         for k in 0..self.plan[0].regions.len() {
-            if k == best.1 {
+            let r = self.plan[0].regions[k];
+            if k == best.1
+                || !keeps.iter().all(|w| guarantee::inside_keep(&self.world(), r, w, self.t))
+            {
                 continue;
             }
             // The first event's own slack bounds the barrier from above: skip an alternative
@@ -652,255 +798,16 @@ impl Shield {
     }
 
     /// Regions the agent must be in (`true`) or out of (`false`) at time `t`.
-    fn keep_constraints(&self, t: i64) -> impl Iterator<Item = (usize, bool)> + '_ {
+    pub(crate) fn keep_constraints(&self, t: i64) -> impl Iterator<Item = (usize, bool)> + '_ {
         self.tasks.iter().zip(&self.progress).filter_map(move |(task, p)| match task.kind {
-            TaskKind::Invariant { region, inside, from, to } if (from..=to).contains(&t) => {
-                Some((region, inside))
+            // Staying inside is a held visit (`task_events`), kept by the hold.
+            TaskKind::Invariant { region, inside: false, from, to } if (from..=to).contains(&t) => {
+                Some((region, false))
             }
             TaskKind::Until { keep, .. } if *p == (Progress::Visit { done: false }) => {
                 Some((keep, true))
             }
             _ => None,
         })
-    }
-
-    /// The exact shield: the closest action to `u_rl` such that `b(x_{t+1}, t+1) >= 0` for
-    /// every disturbance and target move, with the holds and invariants.
-    fn exact(&self, x: Vec2, u_rl: Vec2, chain_now: Option<&Chain>) -> (Vec2, f64, bool) {
-        let cfg = &self.config;
-        let world = self.world();
-        let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
-        // The first event's disc in action space.
-        let mut first_disc = None;
-        let mut feasible = true;
-        let next = self.t + 1;
-        let look = Lookahead { inflate: true, later_deadline: None };
-        if let Some(first) = self.plan.first() {
-            let r = first.region();
-            let region = &self.regions[r];
-            let c = self.centres[r];
-            let radius = match region.shape {
-                Shape::Disc { radius } => radius,
-                // A box is approximated from inside by its inscribed disc: sound, more cautious.
-                Shape::Box { .. } => region.shape.inner_radius(),
-            };
-            // Inside the region at t+1 whatever the disturbance and the target's move.
-            let stay = radius - cfg.d_max - region.v_max - cfg.margin;
-            let released = next >= first.release;
-            // Approaching: the barrier's reach branch at t+1 bounds Dist(x_{t+1}, P_1); or,
-            // once released, a sure entry at t+1 registers the visit, after which the barrier
-            // is at least the current floor.
-            let approach = || {
-                // One step on, in the worst case, every pairwise travel term stays the same
-                // (distances grow by both speeds, drift bounds shrink by as much) and the first
-                // target may flee by v_1: so reach(t+1) = reach(t) - 1 + v_1 / (u_max - d_max)
-                // exactly, and floor(t+1) lies in [floor(t) - 1, floor(t)]. Only that band
-                // needs the chain evaluated again.
-                let computed;
-                let now = match chain_now {
-                    Some(c) if self.engagement == Engagement::Approach => c,
-                    _ => {
-                        computed = chain(
-                            &self.plan,
-                            &world,
-                            self.t,
-                            Engagement::Approach,
-                            Lookahead::default(),
-                        );
-                        &computed
-                    }
-                };
-                let (floor_ok, reach) = if now.floor >= 1.0 {
-                    (true, now.reach - 1.0 + region.v_max / world.closing)
-                } else if now.floor < 0.0 {
-                    (false, now.reach)
-                } else {
-                    let ch = chain(&self.plan, &world, next, Engagement::Approach, look);
-                    (ch.floor >= 0.0, ch.reach)
-                };
-                let reach = floor_ok.then_some(
-                    radius + reach * world.closing - region.v_max - cfg.d_max - cfg.margin,
-                );
-                let enter = released.then_some(stay);
-                match (reach, enter) {
-                    (Some(a), Some(b)) => Some(a.max(b)),
-                    (a, b) => a.or(b),
-                }
-            };
-            let rho = match self.engagement {
-                Engagement::Holding { until } => Some(stay).filter(|_| {
-                    chain(&self.plan, &world, next, Engagement::Holding { until }, look).floor
-                        >= 0.0
-                }),
-                Engagement::Waiting => {
-                    let wait = Some(stay).filter(|_| {
-                        chain(&self.plan, &world, next, Engagement::Waiting, look).floor >= 0.0
-                    });
-                    match (wait, approach()) {
-                        (Some(a), Some(b)) => Some(a.max(b)),
-                        (a, b) => a.or(b),
-                    }
-                }
-                Engagement::Approach => approach(),
-            };
-            feasible = rho.is_some();
-            let rho = match (rho, self.engagement) {
-                (Some(r), _) => r,
-                // Infeasible whatever the agent does: keep closing in (or holding) as best it can.
-                (None, Engagement::Approach) => radius,
-                (None, _) => stay,
-            };
-            first_disc = Some(Disc { centre: c - x, radius: rho });
-        }
-        // The solution, and the disc to close in on when there is none.
-        let (solved, toward) = self.project(x, u_rl, &input, first_disc);
-        match solved {
-            Some(u) => (u, 0.0, feasible),
-            None => {
-                // No action meets every constraint: close in on the first target at full speed.
-                let u = toward.map_or(Vec2::zeros(), |d| {
-                    let n = d.centre.norm();
-                    if n > 0.0 { d.centre * (cfg.u_max.min(n) / n) } else { Vec2::zeros() }
-                });
-                (u, 0.0, false)
-            }
-        }
-    }
-
-    /// The closest action to `u_rl` in the input disc, the first event's disc and the discs and
-    /// half-planes of the holds and invariants at `t + 1`; with it, the second disc (the first
-    /// after the input disc), which the exact shield closes in on when there is no solution.
-    fn project(
-        &self,
-        x: Vec2,
-        u_rl: Vec2,
-        input: &Disc,
-        first_disc: Option<Disc>,
-    ) -> (Option<Vec2>, Option<Disc>) {
-        let cfg = &self.config;
-        let mut keep = self.keep_constraints(self.t + 1).peekable();
-        if keep.peek().is_none() {
-            // The common case: the input disc and at most the first event's, in closed form.
-            return (project_two(u_rl, input, &first_disc.unwrap_or(*input)), first_disc);
-        }
-        // Holds and invariants add discs and half-planes: keep a few off the heap.
-        let mut discs: SmallVec<[Disc; 4]> = SmallVec::new();
-        discs.push(*input);
-        discs.extend(first_disc);
-        let mut planes: SmallVec<[HalfPlane; 4]> = SmallVec::new();
-        for (region, inside) in keep {
-            let reg = &self.regions[region];
-            let c = self.centres[region];
-            let grow = cfg.d_max + reg.v_max + cfg.margin;
-            match (reg.shape, inside) {
-                (Shape::Disc { radius }, true) => {
-                    discs.push(Disc { centre: c - x, radius: radius - grow })
-                }
-                (shape, true) => {
-                    discs.push(Disc { centre: c - x, radius: shape.inner_radius() - grow })
-                }
-                (shape, false) => {
-                    // Outside a disc (or box) around c: keep out of a half-plane tangent to its
-                    // bounding disc, facing the agent (sound, linearised).
-                    let outer = match shape {
-                        Shape::Disc { radius } => radius,
-                        Shape::Box { half } => half.norm(),
-                    };
-                    let d = x - c;
-                    let n = if d.norm() > 0.0 { d / d.norm() } else { Vec2::new(1.0, 0.0) };
-                    planes.push(HalfPlane { n, beta: outer + grow - n.dot(&d) });
-                }
-            }
-        }
-        let second = discs.get(1).copied();
-        let solved = if planes.is_empty() && discs.len() <= 2 {
-            project_two(u_rl, input, &second.unwrap_or(*input))
-        } else {
-            qp::project(u_rl, &discs, &planes).ok().flatten()
-        };
-        (solved, second)
-    }
-
-    /// The paper's CBF-QP, with the worst-case disturbance in each constraint.
-    /// `chain_now` is the chain of the plan at this step (`None` when nothing is planned).
-    fn cbf_qp(
-        &self,
-        x: Vec2,
-        u_rl: Vec2,
-        targets: &[TargetState],
-        chain_now: Option<&Chain>,
-    ) -> Result<(Vec2, f64, bool)> {
-        let cfg = &self.config;
-        let world = self.world();
-        let mut constraints = Vec::new();
-        // A CBF h with gradient a (in x), dh/dc for one region and dh/dt: a.(u + u_rl) +
-        // dc.v + dt - |a| d_max + gamma h >= -eps.
-        let mut add = |a: Vec2, drift: f64, h: f64| {
-            let beta = -(a.dot(&u_rl) + drift - a.norm() * cfg.d_max + cfg.gamma * h);
-            constraints.push(Constraint { a, beta });
-        };
-        if let (Some(first), Some(c)) = (self.plan.first(), chain_now) {
-            // The barrier of entries `qp_margin` inside the first region (the reported
-            // barrier itself when the margin is 0).
-            let g = chain_gradient(c, &self.plan, &world, x, self.engagement, cfg.qp_margin);
-            let drift: f64 =
-                g.dc.iter().zip(targets).map(|(d, s)| d.dot(&s.velocity)).sum::<f64>() + g.dt;
-            add(g.dx, drift, g.value);
-            if self.engagement != Engagement::Approach {
-                let r = first.region();
-                let shape = &self.regions[r].shape;
-                let n = shape.signed_distance_gradient(self.centres[r], x);
-                let h = shape.membership(self.centres[r], x);
-                add(-n, n.dot(&targets[r].velocity), h - cfg.qp_margin);
-            }
-        }
-        for (region, inside) in self.keep_constraints(self.t + 1) {
-            let shape = &self.regions[region].shape;
-            let n = shape.signed_distance_gradient(self.centres[region], x);
-            let sd = shape.signed_distance(self.centres[region], x);
-            let sign = if inside { -1.0 } else { 1.0 };
-            add(sign * n, -sign * n.dot(&targets[region].velocity), sign * sd - cfg.qp_margin);
-        }
-        // A constraint with no gradient in x (the barrier while holding or waiting) cannot be
-        // met by any action: it only sets a floor under the slack, eps >= beta. Folding it in
-        // keeps a single constraint, and the closed form, in the common case.
-        let floor = constraints
-            .iter()
-            .filter(|c| c.a.norm_squared() == 0.0)
-            .fold(0.0f64, |m, c| m.max(c.beta));
-        constraints.retain(|c| c.a.norm_squared() > 0.0);
-        let input = Disc { centre: -u_rl, radius: cfg.u_max };
-        let mut feasible = true;
-        let mut sol = match (constraints.as_mut_slice(), cfg.solver) {
-            ([], _) => {
-                let u = input.project(Vec2::zeros());
-                qp::Solution { u, eps: 0.0, objective: u.norm_squared() }
-            }
-            ([c], QpSolver::ClosedForm) => {
-                c.beta -= floor;
-                qp::closed_form(u_rl, cfg.u_max, cfg.k_slack, c)
-            }
-            (cs, _) => {
-                for c in cs.iter_mut() {
-                    c.beta -= floor;
-                }
-                match qp::clarabel(u_rl, cfg.u_max, cfg.k_slack, cs) {
-                    Ok(s) => s,
-                    // The status is checked; without a solution, enforce the most violated
-                    // constraint alone, exactly, and say the step was not fully solved.
-                    Err(_) => {
-                        feasible = false;
-                        let worst = cs
-                            .iter()
-                            .max_by(|a, b| (a.beta / a.a.norm()).total_cmp(&(b.beta / b.a.norm())))
-                            .copied()
-                            .unwrap_or(Constraint { a: Vec2::zeros(), beta: 0.0 });
-                        qp::closed_form(u_rl, cfg.u_max, cfg.k_slack, &worst)
-                    }
-                }
-            }
-        };
-        sol.eps += floor;
-        Ok((u_rl + sol.u, sol.eps, feasible))
     }
 }

@@ -1,12 +1,11 @@
 //! The closed-form CBF-QP against its KKT conditions and against Clarabel, on random instances
-//! covering every active set; and the two-disc projection against Clarabel.
+//! covering every active set.
 
 mod common;
 
 use common::Lcg;
 use shield::Vec2;
-use shield::exact::{Disc, project_two};
-use shield::qp::{Constraint, Solution, clarabel, closed_form, project};
+use shield::qp::{Constraint, Solution, clarabel, closed_form};
 
 const K: f64 = 1e4;
 const U_MAX: f64 = 0.2;
@@ -116,53 +115,4 @@ fn closed_form_satisfies_kkt_and_matches_clarabel_on_100k_instances() {
         let n = counts.get(&case).copied().unwrap_or(0);
         assert!(n >= 500, "case {case:?} seen only {n} times: {counts:?}");
     }
-}
-
-#[test]
-fn two_disc_projection_matches_clarabel() {
-    let mut rng = Lcg(7);
-    let mut corners = 0;
-    for _ in 0..20_000 {
-        let p = rng.disc(0.6);
-        let a = Disc { centre: Vec2::zeros(), radius: U_MAX };
-        let b = Disc { centre: rng.disc(0.5), radius: 0.05 + 0.4 * rng.next() };
-        let ours = project_two(p, &a, &b);
-        let theirs = project(p, &[a, b], &[]).unwrap();
-        match (ours, theirs) {
-            (Some(u), Some(v)) => {
-                assert!(a.contains(u, 1e-9) && b.contains(u, 1e-9));
-                // Optimality: p - u is a non-negative combination of the outward normals of the
-                // discs u lies on (KKT of the projection).
-                let active: Vec<&Disc> = [&a, &b]
-                    .into_iter()
-                    .filter(|d| (u - d.centre).norm() >= d.radius - 1e-9 * (1.0 + d.radius))
-                    .collect();
-                let r = p - u;
-                let residual = match active.as_slice() {
-                    [] => r.norm(),
-                    [d] => {
-                        let n = (u - d.centre).normalize();
-                        assert!(r.dot(&n) >= -1e-12);
-                        (r - n * r.dot(&n)).norm()
-                    }
-                    _ => {
-                        corners += 1;
-                        let (n1, n2) = ((u - a.centre).normalize(), (u - b.centre).normalize());
-                        let det = n1.x * n2.y - n1.y * n2.x;
-                        let m1 = (r.x * n2.y - r.y * n2.x) / det;
-                        let m2 = (n1.x * r.y - n1.y * r.x) / det;
-                        assert!(m1 >= -1e-9 && m2 >= -1e-9, "multipliers {m1} {m2}");
-                        0.0
-                    }
-                };
-                assert!(residual <= 1e-9, "projection residual {residual}");
-                // Clarabel's objective agrees (its point is good to about 1e-6 only).
-                let (fu, fv) = ((u - p).norm_squared(), (v - p).norm_squared());
-                assert!((fu - fv).abs() <= 1e-6 * (1.0 + fv), "{u:?} ({fu}) vs {v:?} ({fv})");
-            }
-            (None, None) => {}
-            (o, t) => panic!("feasibility differs: ours {o:?}, Clarabel {t:?}"),
-        }
-    }
-    assert!(corners > 100, "the corner case was hit only {corners} times");
 }

@@ -14,7 +14,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde_json::{Value, json};
-use shield::{Engagement, Shape, Vec2};
+use shield::{Shape, Vec2};
 
 use crate::env::StepRecord;
 use crate::scenario::Scenario;
@@ -144,14 +144,6 @@ fn region_entity(id: &str, shape: &Shape, centre: Vec2, ns: u64, rgba: Value) ->
             "triangles": [], "texts": [], "models": [] })
 }
 
-fn engagement(e: Engagement) -> &'static str {
-    match e {
-        Engagement::Approach => "approach",
-        Engagement::Waiting => "waiting",
-        Engagement::Holding { .. } => "holding",
-    }
-}
-
 impl McapLog {
     /// Creates the file and its channels.
     pub fn create(path: &Path, scenario: &Scenario) -> anyhow::Result<McapLog> {
@@ -256,7 +248,7 @@ impl McapLog {
             self.write(2, ns, &json!({ "episode": episode, "t": r.t, "targets": targets }))?;
             let event = r.report.event.map(|e| json!({
                 "task": self.tasks.get(e.task).cloned().unwrap_or_default(), "region": scenario.targets[e.region].region.name,
-                "release": e.release, "deadline": e.deadline, "engagement": engagement(e.engagement) }));
+                "release": e.release, "deadline": e.deadline, "engagement": e.engagement.name() }));
             let barrier =
                 if r.report.barrier.is_finite() { json!(r.report.barrier) } else { Value::Null };
             self.write(

@@ -86,6 +86,11 @@ pub struct Summary {
     pub shield: String,
     /// Policy.
     pub policy: String,
+    /// What the run's shield proves: `"proven"` or `"best-effort"` for `exact`, `"none"` for
+    /// the other modes (docs/exact-shield.md).
+    pub guarantee: String,
+    /// With `"best-effort"`, the conditions of the exact shield's proof the scenario breaks.
+    pub limitations: Vec<String>,
     /// Whether the run was interrupted before all episodes finished.
     pub interrupted: bool,
 }
@@ -120,6 +125,8 @@ impl Summary {
             scenario: String::new(),
             shield: String::new(),
             policy: String::new(),
+            guarantee: String::new(),
+            limitations: Vec::new(),
             interrupted: false,
         }
     }

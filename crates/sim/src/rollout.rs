@@ -74,13 +74,9 @@ pub fn threads_or_all(requested: Option<usize>) -> usize {
     })
 }
 
-/// Short name of a shield mode.
+/// Short name of a shield mode ([`Mode::name`]).
 pub fn mode_name(mode: Mode) -> &'static str {
-    match mode {
-        Mode::Exact => "exact",
-        Mode::CbfQp => "cbf-qp",
-        Mode::None => "none",
-    }
+    mode.name()
 }
 
 /// One episode of environment index `k`.
@@ -179,6 +175,13 @@ pub fn run(
     summary.scenario = scenario.name.clone();
     summary.shield = mode_name(cfg.mode).to_owned();
     summary.policy = cfg.policy.name().to_owned();
+    if cfg.mode == Mode::Exact {
+        summary.guarantee =
+            if scenario.limitations.is_empty() { "proven" } else { "best-effort" }.to_owned();
+        summary.limitations = scenario.limitations.iter().map(|l| l.reason.clone()).collect();
+    } else {
+        summary.guarantee = "none".to_owned();
+    }
     summary.interrupted = interrupted;
     Ok(Rollout { summary, episodes })
 }

@@ -172,6 +172,18 @@ fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> anyhow::Result
         "shield:   gamma {:?} k_slack {:?} margin {:?} qp_margin {:?}",
         c.gamma, c.k_slack, c.margin, c.qp_margin
     )?;
+    match sc.limitations.as_slice() {
+        [] => writeln!(
+            out,
+            "guarantee: proven (exact shield: no episode from an accepted start violates the task)"
+        )?,
+        ls => {
+            writeln!(out, "guarantee: best-effort (the exact shield's proof does not cover:)")?;
+            for l in ls {
+                writeln!(out, "  - {l}")?;
+            }
+        }
+    }
     let at = |p: shield::Vec2| format!("({}, {})", p.x, p.y);
     for t in &sc.targets {
         let shape = match t.region.shape {
@@ -289,6 +301,10 @@ fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result<()> {
         )?;
         if s.interrupted {
             writeln!(out, "interrupted after {} of {} episodes", s.episodes, episodes)?;
+        }
+        writeln!(out, "guarantee           {}", s.guarantee)?;
+        for l in &s.limitations {
+            writeln!(out, "  not covered: {l}")?;
         }
         writeln!(out, "episodes            {}", s.episodes)?;
         writeln!(

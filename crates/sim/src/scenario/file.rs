@@ -55,6 +55,8 @@ pub struct ShieldFile {
     pub margin: Option<Spanned<f64>>,
     /// Margin (m) the CBF-QP keeps inside its regions.
     pub qp_margin: Option<Spanned<f64>>,
+    /// What the exact shield must prove: `"proven"` (default) or `"best-effort"`.
+    pub guarantee: Option<Spanned<String>>,
 }
 
 /// `[world]`.

@@ -119,10 +119,24 @@ pub struct Scenario {
     pub targets: Vec<Target>,
     /// The shield's parameters (`[shield]`); each run picks its own mode.
     pub shield: shield::Config,
+    /// The conditions of the exact shield's proof the scenario breaks (empty unless it asks
+    /// for best effort).
+    pub limitations: Vec<shield::Limitation>,
 }
 
 fn v(p: file::Point) -> Vec2 {
     Vec2::new(p.0[0], p.0[1])
+}
+
+/// An exact shield of `config` that builds even where the proof does not cover the spec, to
+/// assess it ([`shield::Shield::assess`]).
+fn exact_probe(
+    spec: &stl::Formula,
+    regions: &[Region],
+    config: shield::Config,
+) -> Result<shield::Shield, shield::Error> {
+    let config = shield::Config { guarantee: shield::Guarantee::BestEffort, ..config };
+    shield::Shield::new(spec, regions.to_vec(), config.with_mode(shield::Mode::Exact))
 }
 
 /// 1-based line and column of byte `offset` in `text`.
@@ -359,6 +373,12 @@ impl Scenario {
                 ("margin", &p.margin, &mut config.margin),
                 ("qp_margin", &p.qp_margin, &mut config.qp_margin),
             ];
+            if let Some(g) = &p.guarantee {
+                config.guarantee = g
+                    .get_ref()
+                    .parse()
+                    .map_err(|e: String| ctx.err(g.span(), format!("shield: {e}")))?;
+            }
             let mut spans = Vec::new();
             for (key, given, slot) in keys {
                 if let Some(value) = given {
@@ -375,6 +395,22 @@ impl Scenario {
                 };
                 ctx.err(span.unwrap_or_else(|| table.span()), format!("shield: {e}"))
             })?;
+        }
+        // The exact shield's proof (docs/exact-shield.md): the conditions the spec breaks are
+        // refused here unless the scenario asks for best effort.
+        let centres0: Vec<Vec2> = targets.iter().map(|t| t.motion.position(0)).collect();
+        let guarantee_span = f
+            .shield
+            .as_ref()
+            .and_then(|t| t.get_ref().guarantee.as_ref().map(toml::Spanned::span))
+            .unwrap_or_else(|| f.spec.span());
+        let probe = exact_probe(&spec, &regions, config)
+            .map_err(|e| ctx.err(f.spec.span(), format!("spec: {e}")))?;
+        let limitations =
+            probe.assess(&centres0, 0).map_err(|e| ctx.err(f.spec.span(), format!("spec: {e}")))?;
+        if config.guarantee == shield::Guarantee::Proven && !limitations.is_empty() {
+            let e = shield::Error::Unproven { limitations };
+            return Err(ctx.err(guarantee_span, format!("spec: {e}")));
         }
         if u64::from(horizon) < spec.horizon() {
             return Err(ctx.err(
@@ -395,10 +431,16 @@ impl Scenario {
                     ));
                 }
                 // Paper Def. 2: the task must be enforceable from the start, in the worst case.
-                let centres: Vec<Vec2> = targets.iter().map(|t| t.motion.position(0)).collect();
-                let b = shield::Shield::new(&spec, regions.clone(), config)
-                    .and_then(|mut s| s.reset(p, &centres, 0))
+                let mut probe = probe.clone();
+                let b = probe
+                    .reset(p, &centres0, 0)
                     .map_err(|e| ctx.err(f.agent.start.span(), format!("start: {e}")))?;
+                if let Some(why) = probe.start_problem(p) {
+                    return Err(ctx.err(
+                        f.agent.start.span(),
+                        format!("start: from ({}, {}): {why}", p.x, p.y),
+                    ));
+                }
                 if b < 0.0 {
                     return Err(ctx.err(
                         f.agent.start.span(),
@@ -472,15 +514,27 @@ impl Scenario {
             },
             targets,
             shield: config,
+            limitations,
         })
     }
 
     /// The same scenario with other shield parameters (`[shield]`); the bounds `u_max` and
-    /// `d_max` stay the scenario's. Refused as the shield would refuse them.
+    /// `d_max` stay the scenario's. Refused as the shield would refuse them, and, asking for a
+    /// proven guarantee, when the exact shield's proof does not cover the scenario with them.
     pub fn with_shield(&self, config: shield::Config) -> Result<Scenario, shield::Error> {
         let config = shield::Config { u_max: self.u_max, d_max: self.d_max, ..config };
         config.validate_for(&self.regions())?;
-        Ok(Scenario { shield: config, ..self.clone() })
+        let regions = self.regions();
+        let limitations = exact_probe(&self.spec, &regions, config)?.assess(&self.starts(), 0)?;
+        if config.guarantee == shield::Guarantee::Proven && !limitations.is_empty() {
+            return Err(shield::Error::Unproven { limitations });
+        }
+        Ok(Scenario { shield: config, limitations, ..self.clone() })
+    }
+
+    /// Each target's centre at t = 0.
+    pub fn starts(&self) -> Vec<Vec2> {
+        self.targets.iter().map(|t| t.motion.position(0)).collect()
     }
 
     /// The shield's region table.

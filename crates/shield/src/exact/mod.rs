@@ -1,0 +1,217 @@
+//! The exact shield (`Mode::Exact`, `docs/exact-shield.md`): the requirements on the next
+//! action as exact sets, and the closest allowed action to the learner's.
+//!
+//! With `rho_R = d_max + v_R + margin` for a region `R` (how far the disturbance and the
+//! region's own move can shift the agent relative to it in one step), every requirement on
+//! `x_{t+1}` for every allowed disturbance and region move is a requirement on `x + u`:
+//!
+//! | requirement | set of `u` |
+//! |---|---|
+//! | the input bound | `|u| <= u_max` |
+//! | the first event (barrier `>= 0` at `t + 1`, or a sure entry) | `sd_P(x + u) <= level` |
+//! | hold, wait, keep inside `K` | `sd_K(x + u) <= -rho_K` |
+//! | avoid `A` | `sd_A(x + u) >= rho_A` |
+//!
+//! where `sd` is a region's signed distance: each is a disc, a box or a rounded box (or its
+//! complement), never an approximation, and [`sets::project`] finds the nearest allowed action.
+
+pub mod sets;
+
+use smallvec::SmallVec;
+
+pub use sets::{Constraint, Disc, Rounded, project, project_two};
+
+use crate::geometry::{Shape, Vec2};
+use crate::plan::{Chain, Engagement, Lookahead, chain};
+use crate::shield::Shield;
+
+/// A requirement `sd_R(x + u) <= value - base` on a region of the given shape, kept in the form
+/// `base + ...` where `base` is a disc's radius (so that a disc's set is computed as the disc
+/// radius it always was) and 0 for a box (whose set is its signed-distance level).
+fn base(shape: &Shape) -> f64 {
+    match *shape {
+        Shape::Disc { radius } => radius,
+        Shape::Box { .. } => 0.0,
+    }
+}
+
+/// The set `sd_R(y) <= value - base(shape)` around `centre`, as [`base`] describes it; `None`
+/// when it is empty.
+fn level_set(shape: &Shape, centre: Vec2, value: f64) -> Option<Rounded> {
+    match *shape {
+        Shape::Disc { .. } => (value >= 0.0).then(|| Rounded::disc(centre, value)),
+        Shape::Box { .. } => Rounded::level_set(shape, centre, value),
+    }
+}
+
+impl Shield {
+    /// The exact shield: the closest action to `u_rl` such that, for every disturbance and
+    /// region move within the bounds, the barrier is non-negative at `t + 1` (or the first
+    /// event is surely entered) and every hold, keep and avoid holds at `t + 1`. Returns the
+    /// action, the slack (0) and whether the requirements could all be met; when they cannot,
+    /// the action closes in on the first event's region at full speed.
+    pub(crate) fn exact(
+        &self,
+        x: Vec2,
+        u_rl: Vec2,
+        chain_now: Option<&Chain>,
+    ) -> (Vec2, f64, bool) {
+        let cfg = &self.config;
+        let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
+        let mut feasible = true;
+        // The first event's requirement: its region, centre in action space and level.
+        let first = self.plan.first().map(|first| {
+            let r = first.region();
+            let region = &self.regions[r];
+            let (value, ok) = self.first_event_level(region, first.release, chain_now);
+            feasible &= ok;
+            (region.shape, self.centres[r] - x, value)
+        });
+        let mut keeps = self.keep_constraints(self.t + 1).peekable();
+        if keeps.peek().is_none() {
+            // The common case: the input disc and at most the first event's disc, in closed form.
+            match first {
+                None => return (project_two(u_rl, &input, &input).unwrap_or(u_rl), 0.0, feasible),
+                Some((Shape::Disc { .. }, centre, radius)) => {
+                    let disc = Disc { centre, radius };
+                    return match project_two(u_rl, &input, &disc) {
+                        Some(u) => (u, 0.0, feasible),
+                        None => (self.fallback(x), 0.0, false),
+                    };
+                }
+                Some(_) => {}
+            }
+        }
+        let mut constraints: SmallVec<[Constraint; 8]> = SmallVec::new();
+        constraints.push(Constraint::Within(Rounded::disc(Vec2::zeros(), cfg.u_max)));
+        if let Some((shape, centre, value)) = first {
+            match level_set(&shape, centre, value) {
+                Some(s) => constraints.push(Constraint::Within(s)),
+                None => return (self.fallback(x), 0.0, false),
+            }
+        }
+        for (region, inside) in keeps {
+            let reg = &self.regions[region];
+            let grow = cfg.d_max + reg.v_max + cfg.margin;
+            let centre = self.centres[region] - x;
+            let b = base(&reg.shape);
+            if inside {
+                match level_set(&reg.shape, centre, b - grow) {
+                    Some(s) => constraints.push(Constraint::Within(s)),
+                    None => return (self.fallback(x), 0.0, false),
+                }
+            } else if let Some(s) = level_set(&reg.shape, centre, b + grow) {
+                constraints.push(Constraint::Outside(s));
+            }
+        }
+        match project(u_rl, &constraints) {
+            Some(u) => (u, 0.0, feasible),
+            None => (self.fallback(x), 0.0, false),
+        }
+    }
+
+    /// The first event's level (in the form of [`base`]) and whether it could be met: the
+    /// barrier's reach branch at `t + 1` bounds `sd(x_{t+1}, P_1)`, or, once released, a sure
+    /// entry at `t + 1` registers the visit, after which the barrier is at least the current
+    /// floor; holding and waiting keep the agent inside.
+    fn first_event_level(
+        &self,
+        region: &crate::task::Region,
+        release: i64,
+        chain_now: Option<&Chain>,
+    ) -> (f64, bool) {
+        let cfg = &self.config;
+        let world = self.world();
+        let next = self.t + 1;
+        let look = Lookahead { inflate: true, later_deadline: None };
+        let radius = base(&region.shape);
+        // Inside the region at t+1 whatever the disturbance and the region's move.
+        let stay = radius - cfg.d_max - region.v_max - cfg.margin;
+        let released = next >= release;
+        let approach = || {
+            // One step on, in the worst case, every pairwise travel term stays the same
+            // (distances grow by both speeds, drift bounds shrink by as much) and the first
+            // target may flee by v_1: so reach(t+1) = reach(t) - 1 + v_1 / (u_max - d_max)
+            // exactly, and floor(t+1) lies in [floor(t) - 1, floor(t)]. Only that band needs
+            // the chain evaluated again.
+            let computed;
+            let now = match chain_now {
+                Some(c) if self.engagement == Engagement::Approach => c,
+                _ => {
+                    computed = chain(
+                        &self.plan,
+                        &world,
+                        self.t,
+                        Engagement::Approach,
+                        Lookahead::default(),
+                    );
+                    &computed
+                }
+            };
+            let (floor_ok, reach) = if now.floor >= 1.0 {
+                (true, now.reach - 1.0 + region.v_max / world.closing)
+            } else if now.floor < 0.0 {
+                (false, now.reach)
+            } else {
+                let ch = chain(&self.plan, &world, next, Engagement::Approach, look);
+                (ch.floor >= 0.0, ch.reach)
+            };
+            let reach = floor_ok
+                .then_some(radius + reach * world.closing - region.v_max - cfg.d_max - cfg.margin);
+            let enter = released.then_some(stay);
+            match (reach, enter) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                (a, b) => a.or(b),
+            }
+        };
+        let level = match self.engagement {
+            Engagement::Holding { until } => Some(stay).filter(|_| {
+                chain(&self.plan, &world, next, Engagement::Holding { until }, look).floor >= 0.0
+            }),
+            Engagement::Waiting => {
+                let wait = Some(stay).filter(|_| {
+                    chain(&self.plan, &world, next, Engagement::Waiting, look).floor >= 0.0
+                });
+                match (wait, approach()) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    (a, b) => a.or(b),
+                }
+            }
+            Engagement::Approach => approach(),
+        };
+        match (level, self.engagement) {
+            (Some(l), _) => (l, true),
+            // Infeasible whatever the agent does: keep closing in (or holding) as best it can.
+            (None, Engagement::Approach) => (radius, false),
+            (None, _) => (stay, false),
+        }
+    }
+
+    /// The action when no action meets every requirement: close in on the first event's region
+    /// (else the first region to keep) at full speed, or flee the nearest region to avoid.
+    fn fallback(&self, x: Vec2) -> Vec2 {
+        let u_max = self.config.u_max;
+        let toward = |d: Vec2| {
+            let n = d.norm();
+            if n > 0.0 { d * (u_max.min(n) / n) } else { Vec2::zeros() }
+        };
+        if let Some(first) = self.plan.first() {
+            return toward(self.centres[first.region()] - x);
+        }
+        let keeps: SmallVec<[(usize, bool); 4]> = self.keep_constraints(self.t + 1).collect();
+        if let Some(&(r, _)) = keeps.iter().find(|&&(_, inside)| inside) {
+            return toward(self.centres[r] - x);
+        }
+        let nearest = keeps
+            .iter()
+            .map(|&(r, _)| (self.regions[r].shape.signed_distance(self.centres[r], x), r))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        match nearest {
+            Some((_, r)) => {
+                let away = x - self.centres[r];
+                if away.norm() > 0.0 { away * (u_max / away.norm()) } else { Vec2::new(u_max, 0.0) }
+            }
+            None => Vec2::zeros(),
+        }
+    }
+}

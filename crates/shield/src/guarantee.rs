@@ -1,0 +1,322 @@
+//! What the exact shield proves for a specification, and what it cannot
+//! (`docs/exact-shield.md`, "The guarantee").
+//!
+//! The claim of [`Mode::Exact`](crate::Mode::Exact): from a start the shield accepts, no
+//! episode violates the task, for every learner, every disturbance and every region motion
+//! within the bounds. The proof (in the document) holds under conditions on the specification
+//! and its regions; [`static_limitations`] and [`motion_limitations`] list the conditions a
+//! specification breaks, each as a [`Limitation`] naming its regions. A shield asked for a
+//! [`Guarantee::Proven`] run refuses such a specification; one asked for
+//! [`Guarantee::BestEffort`] runs it and reports the limitations.
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::geometry::{Shape, Vec2, sup_signed_distance};
+use crate::plan::World;
+use crate::search::KeepWindow;
+use crate::shield::Config;
+use crate::task::{Region, Task, TaskKind};
+
+/// What a run asks of the exact shield.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Guarantee {
+    /// Only specifications the proof covers; the others are refused with the reasons.
+    #[default]
+    Proven,
+    /// Any specification the shield can compile, enforced as well as it can; the limitations
+    /// are reported instead of refused.
+    BestEffort,
+}
+
+impl Guarantee {
+    /// Every guarantee, in the order of its names.
+    pub const ALL: [Guarantee; 2] = [Guarantee::Proven, Guarantee::BestEffort];
+
+    /// Its name in scenario files, the CLI and Python.
+    pub fn name(self) -> &'static str {
+        match self {
+            Guarantee::Proven => "proven",
+            Guarantee::BestEffort => "best-effort",
+        }
+    }
+}
+
+impl fmt::Display for Guarantee {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Guarantee {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Guarantee, String> {
+        Guarantee::ALL
+            .into_iter()
+            .find(|g| g.name() == s)
+            .ok_or_else(|| format!("unknown guarantee '{s}' (expected 'proven' or 'best-effort')"))
+    }
+}
+
+/// A condition of the proof that a specification breaks.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Limitation {
+    /// The regions it concerns, by name.
+    pub regions: Vec<String>,
+    /// What is wrong, naming them.
+    pub reason: String,
+}
+
+impl fmt::Display for Limitation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.reason)
+    }
+}
+
+/// How far the disturbance and a region's own move can shift the agent relative to the region
+/// in one step, with the shield's margin: `d_max + v_R + margin`.
+pub(crate) fn clearance(config: &Config, region: &Region) -> f64 {
+    config.d_max + region.v_max + config.margin
+}
+
+/// The worst-case closing speed of the chain: `u_max - d_max`, less `d_max + v_K + 2 margin`
+/// for the fastest region an until keeps (the agent may have to undo the disturbance's push
+/// out of it before it closes in; `docs/exact-shield.md`).
+pub(crate) fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config) -> f64 {
+    let keep = tasks
+        .iter()
+        .filter_map(|t| match t.kind {
+            TaskKind::Until { keep, .. } => {
+                Some(config.d_max + regions[keep].v_max + 2.0 * config.margin)
+            }
+            _ => None,
+        })
+        .fold(0.0, f64::max);
+    config.u_max - config.d_max - keep
+}
+
+/// Whether `region` surely lies inside the region `keep.region` keeps, shrunk by its
+/// clearance, at every step from `t` to the keep's end (worst case of both motions).
+pub(crate) fn inside_keep(world: &World<'_>, region: usize, keep: &KeepWindow, t: i64) -> bool {
+    let (p, k) = (&world.regions[region], &world.regions[keep.region]);
+    let span = (keep.until - t).max(0) as f64;
+    sup_signed_distance(&p.shape, world.centres[region], &k.shape, world.centres[keep.region])
+        + (p.v_max + k.v_max) * span
+        <= -keep.rho
+}
+
+/// The regions the agent must enter or stay in: every visit's alternatives, an until's left
+/// side, a region kept with `G[a,b] R`.
+fn visited(tasks: &[Task]) -> Vec<usize> {
+    let mut out: Vec<usize> = Vec::new();
+    for task in tasks {
+        let extra: Vec<usize> = match &task.kind {
+            TaskKind::Reach { regions, .. } | TaskKind::Periodic { regions, .. } => regions.clone(),
+            TaskKind::Until { keep, regions, .. } => {
+                std::iter::once(*keep).chain(regions.iter().copied()).collect()
+            }
+            TaskKind::Invariant { region, inside: true, .. } => vec![*region],
+            TaskKind::Invariant { inside: false, .. } => Vec::new(),
+        };
+        for r in extra {
+            if !out.contains(&r) {
+                out.push(r);
+            }
+        }
+    }
+    out
+}
+
+/// The regions to stay out of, with the time window.
+fn avoided(tasks: &[Task]) -> Vec<(usize, i64, i64)> {
+    tasks
+        .iter()
+        .filter_map(|t| match t.kind {
+            TaskKind::Invariant { region, inside: false, from, to } => Some((region, from, to)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The conditions that do not depend on where the regions are: sizes against the clearance,
+/// boxes that could not be held from a corner, avoid regions in a specification with visits.
+pub(crate) fn static_limitations(
+    tasks: &[Task],
+    regions: &[Region],
+    config: &Config,
+) -> Vec<Limitation> {
+    let mut out = Vec::new();
+    for r in visited(tasks) {
+        let region = &regions[r];
+        let rho = clearance(config, region);
+        let inner = region.shape.inner_radius();
+        if inner <= rho {
+            out.push(Limitation {
+                regions: vec![region.name.clone()],
+                reason: format!(
+                    "region '{}' is too small to be entered and held against the disturbance \
+                     and its own motion: its inner radius {inner} m must exceed \
+                     d_max + v_max = {rho:.6} m",
+                    region.name
+                ),
+            });
+        } else if let Shape::Box { .. } = region.shape
+            && std::f64::consts::SQRT_2 * rho > config.u_max
+        {
+            out.push(Limitation {
+                regions: vec![region.name.clone()],
+                reason: format!(
+                    "box '{}' can be entered at a corner, from where getting back to the part \
+                     of it that can be held takes sqrt(2) (d_max + v_max) = {:.6} m, more than \
+                     u_max = {} m in one step",
+                    region.name,
+                    std::f64::consts::SQRT_2 * rho,
+                    config.u_max
+                ),
+            });
+        }
+    }
+    let closing = closing_speed(tasks, regions, config);
+    if closing < config.u_max - config.d_max {
+        for r in visited(tasks) {
+            let region = &regions[r];
+            if region.v_max >= closing {
+                out.push(Limitation {
+                    regions: vec![region.name.clone()],
+                    reason: format!(
+                        "region '{}' moves at up to {} m/step, but while keeping a region for an \
+                         until the agent closes in at only {closing:.6} m/step",
+                        region.name, region.v_max
+                    ),
+                });
+            }
+        }
+    }
+    let has_visits =
+        tasks.iter().any(|t| !matches!(t.kind, TaskKind::Invariant { inside: false, .. }));
+    let avoids = avoided(tasks);
+    if has_visits && !avoids.is_empty() {
+        let names: Vec<String> = avoids.iter().map(|(r, _, _)| regions[*r].name.clone()).collect();
+        out.push(Limitation {
+            reason: format!(
+                "the exact shield's barrier does not yet account for detours around regions to \
+                 avoid ({}), so in a specification that also visits regions a detour could \
+                 make a deadline unreachable: it is proven for avoid regions alone",
+                names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", ")
+            ),
+            regions: names,
+        });
+    }
+    out
+}
+
+/// A lower bound on the distance between two regions (0 when they may overlap).
+fn gap(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
+    let g = match (*a, *b) {
+        (Shape::Disc { radius }, _) => b.signed_distance(cb, ca) - radius,
+        (_, Shape::Disc { radius }) => a.signed_distance(ca, cb) - radius,
+        (Shape::Box { half: ha }, Shape::Box { half: hb }) => {
+            let d = (ca - cb).abs() - ha - hb;
+            d.x.max(d.y)
+        }
+    };
+    g.max(0.0)
+}
+
+/// The conditions that depend on where the regions start (`centres`, at time `t`): an until's
+/// target that could leave the region to keep before its deadline, two untils whose regions to
+/// keep could part, avoid regions that could close in on the agent together.
+pub(crate) fn motion_limitations(
+    tasks: &[Task],
+    regions: &[Region],
+    config: &Config,
+    centres: &[Vec2],
+    t: i64,
+) -> Vec<Limitation> {
+    let mut out = Vec::new();
+    let untils: Vec<(usize, &Vec<usize>, i64)> = tasks
+        .iter()
+        .filter_map(|task| match &task.kind {
+            TaskKind::Until { keep, regions, deadline, .. } => Some((*keep, regions, *deadline)),
+            _ => None,
+        })
+        .collect();
+    for &(keep, targets, deadline) in &untils {
+        let k = &regions[keep];
+        let rho = clearance(config, k);
+        let span = (deadline - t).max(0) as f64;
+        let inside = |p: usize| {
+            let r = &regions[p];
+            sup_signed_distance(&r.shape, centres[p], &k.shape, centres[keep])
+                + (r.v_max + k.v_max) * span
+                <= -rho
+        };
+        if !targets.iter().any(|&p| inside(p)) {
+            let names: Vec<String> = targets.iter().map(|&p| regions[p].name.clone()).collect();
+            out.push(Limitation {
+                reason: format!(
+                    "until: {} may not lie inside '{}' shrunk by d_max + v_max = {rho:.6} m at \
+                     every step up to t = {deadline} (worst case of both motions from their \
+                     starts), so the visit could be impossible without leaving '{}'",
+                    names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(" or "),
+                    k.name,
+                    k.name
+                ),
+                regions: std::iter::once(k.name.clone()).chain(names).collect(),
+            });
+        }
+    }
+    for (i, &(k1, _, d1)) in untils.iter().enumerate() {
+        for &(k2, _, d2) in &untils[..i] {
+            if k1 == k2 {
+                continue;
+            }
+            let span = (d1.min(d2) - t).max(0) as f64;
+            let (a, b) = (&regions[k1], &regions[k2]);
+            let drift = (a.v_max + b.v_max) * span;
+            let nested = |p: usize, q: usize| {
+                sup_signed_distance(&regions[p].shape, centres[p], &regions[q].shape, centres[q])
+                    + drift
+                    <= -clearance(config, &regions[q])
+            };
+            if !nested(k1, k2) && !nested(k2, k1) {
+                out.push(Limitation {
+                    regions: vec![a.name.clone(), b.name.clone()],
+                    reason: format!(
+                        "two untils keep '{}' and '{}' at once, and neither surely stays inside \
+                         the other: the agent could be asked to be in both where they part",
+                        a.name, b.name
+                    ),
+                });
+            }
+        }
+    }
+    let avoids = avoided(tasks);
+    for (i, &(r1, a1, b1)) in avoids.iter().enumerate() {
+        for &(r2, a2, b2) in &avoids[..i] {
+            if r1 == r2 || a1.max(a2) > b1.min(b2) {
+                continue;
+            }
+            let (p, q) = (&regions[r1], &regions[r2]);
+            let span = (b1.min(b2) - t).max(0) as f64;
+            let need = 2.0 * (clearance(config, p) + clearance(config, q));
+            let g = gap(&p.shape, centres[r1], &q.shape, centres[r2]) - (p.v_max + q.v_max) * span;
+            if g < need {
+                out.push(Limitation {
+                    regions: vec![p.name.clone(), q.name.clone()],
+                    reason: format!(
+                        "regions to avoid '{}' and '{}' may come within {:.3} m of each other \
+                         (worst case of their motions up to t = {}), less than the {need:.3} m \
+                         that keeps the agent from being caught between them",
+                        p.name,
+                        q.name,
+                        g.max(0.0),
+                        b1.min(b2)
+                    ),
+                });
+            }
+        }
+    }
+    out
+}
