@@ -76,14 +76,14 @@ impl fmt::Display for Limitation {
 
 /// How far the disturbance and a region's own move can shift the agent relative to the region
 /// in one step, with the shield's margin: `d_max + v_R + margin`.
-pub(crate) fn clearance(config: &Config, region: &Region) -> f64 {
+pub fn clearance(config: &Config, region: &Region) -> f64 {
     config.d_max + region.v_max + config.margin
 }
 
 /// The worst-case closing speed of the chain: `u_max - d_max`, less `d_max + v_K + 2 margin`
 /// for the fastest region an until keeps (the agent may have to undo the disturbance's push
 /// out of it before it closes in; `docs/exact-shield.md`).
-pub(crate) fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config) -> f64 {
+pub fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config) -> f64 {
     let keep = tasks
         .iter()
         .filter_map(|t| match t.kind {
@@ -98,7 +98,7 @@ pub(crate) fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config)
 
 /// Whether `region` surely lies inside the region `keep.region` keeps, shrunk by its
 /// clearance, at every step from `t` to the keep's end (worst case of both motions).
-pub(crate) fn inside_keep(world: &World<'_>, region: usize, keep: &KeepWindow, t: i64) -> bool {
+pub fn inside_keep(world: &World<'_>, region: usize, keep: &KeepWindow, t: i64) -> bool {
     let (p, k) = (&world.regions[region], &world.regions[keep.region]);
     let span = (keep.until - t).max(0) as f64;
     sup_signed_distance(&p.shape, world.centres[region], &k.shape, world.centres[keep.region])
@@ -141,7 +141,7 @@ fn avoided(tasks: &[Task]) -> Vec<(usize, i64, i64)> {
 
 /// The conditions that do not depend on where the regions are: sizes against the clearance,
 /// boxes that could not be held from a corner, avoid regions in a specification with visits.
-pub(crate) fn static_limitations(
+pub fn static_limitations(
     tasks: &[Task],
     regions: &[Region],
     config: &Config,
@@ -227,7 +227,7 @@ fn gap(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
 /// The conditions that depend on where the regions start (`centres`, at time `t`): an until's
 /// target that could leave the region to keep before its deadline, two untils whose regions to
 /// keep could part, avoid regions that could close in on the agent together.
-pub(crate) fn motion_limitations(
+pub fn motion_limitations(
     tasks: &[Task],
     regions: &[Region],
     config: &Config,
