@@ -114,6 +114,10 @@ impl Scenario {
             match t.region.shape {
                 Shape::Disc { radius } => d.set_item("radius", radius)?,
                 Shape::Box { half } => d.set_item("half", pair(half))?,
+                Shape::Rounded { half, radius } => {
+                    d.set_item("half", pair(half))?;
+                    d.set_item("radius", radius)?
+                }
             }
             out.append(d)?;
         }
@@ -574,17 +578,7 @@ pub(crate) fn rollout<'py>(
             }
         },
     };
-    let policy = match policy {
-        "zero" => Policy::Zero,
-        "random" => Policy::Random,
-        "goal" => Policy::Goal,
-        other => {
-            return Err(Failure::Parameter(format!(
-                "policy '{other}': expected 'zero', 'random' or 'goal'"
-            ))
-            .into());
-        }
-    };
+    let policy: Policy = policy.parse().map_err(Failure::Parameter)?;
     let threads = sim::rollout::threads_or_all(threads);
     let cfg = RolloutConfig {
         episodes,

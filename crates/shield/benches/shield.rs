@@ -98,12 +98,13 @@ fn searches(c: &mut Criterion) {
                 (cs, x)
             })
             .collect();
+        let entry: Vec<Shape> = regions.iter().map(|r| r.shape).collect();
         let mut k = 0;
         group.bench_function(name, |b| {
             b.iter(|| {
                 let (cs, x) = &configs[k % configs.len()];
                 k += 1;
-                let world = World { regions: &regions, centres: cs, closing: 0.16 };
+                let world = World { regions: &regions, centres: cs, closing: 0.16, entry: &entry };
                 black_box(search(&groups, &world, *x, 0, &[]))
             })
         });

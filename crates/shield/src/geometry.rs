@@ -33,6 +33,16 @@ pub enum Shape {
         /// Half width and half height (m), positive.
         half: Vec2,
     },
+    /// The points within `radius` of an axis-aligned box: what the shield aims at inside a
+    /// box region (the box shrunk by its clearance and grown back with round corners, so that
+    /// closing in at full speed lowers the distance to it at full speed right up to entry;
+    /// `docs/exact-shield.md`).
+    Rounded {
+        /// Half extents of the inner box (m), non-negative.
+        half: Vec2,
+        /// How far it is grown (m), positive.
+        radius: f64,
+    },
 }
 
 impl Shape {
@@ -41,11 +51,8 @@ impl Shape {
     pub fn signed_distance(&self, centre: Vec2, x: Vec2) -> f64 {
         match *self {
             Shape::Disc { radius } => (x - centre).norm() - radius,
-            Shape::Box { half } => {
-                let q = (x - centre).abs() - half;
-                let outside = Vec2::new(q.x.max(0.0), q.y.max(0.0)).norm();
-                outside + q.x.max(q.y).min(0.0)
-            }
+            Shape::Box { half } => box_distance(half, x - centre),
+            Shape::Rounded { half, radius } => box_distance(half, x - centre) - radius,
         }
     }
 
@@ -60,7 +67,7 @@ impl Shape {
                 let n = r.norm();
                 if n > 0.0 { r / n } else { Vec2::zeros() }
             }
-            Shape::Box { half } => {
+            Shape::Box { half } | Shape::Rounded { half, .. } => {
                 let q = r.abs() - half;
                 let sign = Vec2::new(r.x.signum(), r.y.signum());
                 if q.x > 0.0 || q.y > 0.0 {
@@ -92,6 +99,7 @@ impl Shape {
         match *self {
             Shape::Disc { radius } => radius,
             Shape::Box { half } => half.x.min(half.y),
+            Shape::Rounded { half, radius } => half.x.min(half.y) + radius,
         }
     }
 
@@ -100,8 +108,21 @@ impl Shape {
         match *self {
             Shape::Disc { radius } => radius.is_finite() && radius > 0.0,
             Shape::Box { half } => half.iter().all(|h| h.is_finite() && *h > 0.0),
+            Shape::Rounded { half, radius } => {
+                half.iter().all(|h| h.is_finite() && *h >= 0.0)
+                    && radius.is_finite()
+                    && radius > 0.0
+            }
         }
     }
+}
+
+/// The signed distance from `r` (relative to the centre) to the box of half extents `half`.
+#[inline]
+fn box_distance(half: Vec2, r: Vec2) -> f64 {
+    let q = r.abs() - half;
+    let outside = Vec2::new(q.x.max(0.0), q.y.max(0.0)).norm();
+    outside + q.x.max(q.y).min(0.0)
 }
 
 /// `Dist_wc(x, P, tau) = Dist(x, P) + v_P * tau` (paper eq. 6).
@@ -118,26 +139,20 @@ pub fn worst_case_distance(shape: &Shape, centre: Vec2, v_max: f64, x: Vec2, tau
 /// disc of radius `r` around `c` it is `max(0, sd(c, B) + r)`, which for two discs is the
 /// paper's `max(0, |c_a - c_b| + r_a - r_b)`.
 pub fn sup_inf(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> (f64, Vec2, Vec2) {
-    let at = |p: Vec2| {
-        let d = b.signed_distance(cb, p);
-        (d, p)
+    // The farthest point of `a` from `b`: its centre for a disc, a corner of its box otherwise
+    // (the rounded box's corner discs add their radius), with the distance from there.
+    let farthest = |half: Vec2| {
+        corners(half)
+            .iter()
+            .map(|o| (b.signed_distance(cb, ca + o), ca + o))
+            .fold((f64::NEG_INFINITY, ca), |best, c| if c.0 > best.0 { c } else { best })
     };
     let (value, point) = match *a {
-        Shape::Disc { radius } => {
-            let (d, p) = at(ca);
+        Shape::Disc { radius } => (b.signed_distance(cb, ca) + radius, ca),
+        Shape::Box { half } => farthest(half),
+        Shape::Rounded { half, radius } => {
+            let (d, p) = farthest(half);
             (d + radius, p)
-        }
-        Shape::Box { half } => {
-            let corners = [
-                Vec2::new(half.x, half.y),
-                Vec2::new(-half.x, half.y),
-                Vec2::new(half.x, -half.y),
-                Vec2::new(-half.x, -half.y),
-            ];
-            corners
-                .iter()
-                .map(|o| at(ca + o))
-                .fold((f64::NEG_INFINITY, ca), |best, c| if c.0 > best.0 { c } else { best })
         }
     };
     if value <= 0.0 {
@@ -145,6 +160,17 @@ pub fn sup_inf(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> (f64, Vec2, Vec2) {
     }
     let g = b.signed_distance_gradient(cb, point);
     (value, g, -g)
+}
+
+/// The four corners of the box `± half`.
+#[inline]
+fn corners(half: Vec2) -> [Vec2; 4] {
+    [
+        Vec2::new(half.x, half.y),
+        Vec2::new(-half.x, half.y),
+        Vec2::new(half.x, -half.y),
+        Vec2::new(-half.x, -half.y),
+    ]
 }
 
 /// The value of [`sup_inf`] alone (the barrier chain's inner loop needs no gradient).
@@ -161,16 +187,15 @@ pub fn sup_signed_distance(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
     match (*a, *b) {
         (Shape::Disc { radius: ra }, Shape::Disc { radius: rb }) => ((ca - cb).norm() - rb) + ra,
         (Shape::Disc { radius }, _) => b.signed_distance(cb, ca) + radius,
-        (Shape::Box { half }, _) => [
-            Vec2::new(half.x, half.y),
-            Vec2::new(-half.x, half.y),
-            Vec2::new(half.x, -half.y),
-            Vec2::new(-half.x, -half.y),
-        ]
-        .iter()
-        .map(|o| b.signed_distance(cb, ca + o))
-        .fold(f64::NEG_INFINITY, f64::max),
+        (Shape::Box { half }, _) => corner_sup(half, ca, b, cb),
+        (Shape::Rounded { half, radius }, _) => corner_sup(half, ca, b, cb) + radius,
     }
+}
+
+/// The largest signed distance to `b` of a corner of the box `ca ± half`.
+#[inline]
+fn corner_sup(half: Vec2, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
+    corners(half).iter().map(|o| b.signed_distance(cb, ca + o)).fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// `Dist_wc(P_i, P_j, tau_i, tau_j) = sup inf + v_i tau_i + v_j tau_j` (paper eq. 7).

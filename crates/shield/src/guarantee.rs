@@ -80,6 +80,27 @@ pub fn clearance(config: &Config, region: &Region) -> f64 {
     config.d_max + region.v_max + config.margin
 }
 
+/// The part of `region` the shield aims at: a disc itself; a box shrunk by its clearance `rho`
+/// and grown back by `rho` with round corners. Moving straight at full speed toward the nearest
+/// point of that shape lowers the distance to it at full speed until the agent is inside it,
+/// and from there the box shrunk by `rho` (where a step surely stays in the box) is at most
+/// `rho` away; toward a box's own corner, the depth inside would grow more slowly than the
+/// step. A box too small for it keeps its shape (a limitation says so).
+pub fn entry_shape(config: &Config, region: &Region) -> Shape {
+    match region.shape {
+        Shape::Box { half } => {
+            let rho = clearance(config, region);
+            let core = half.add_scalar(-rho);
+            if rho > 0.0 && core.x >= 0.0 && core.y >= 0.0 {
+                Shape::Rounded { half: core, radius: rho }
+            } else {
+                region.shape
+            }
+        }
+        shape => shape,
+    }
+}
+
 /// The worst-case closing speed of the chain: `u_max - d_max`, less `d_max + v_K + 2 margin`
 /// for the fastest region an until keeps (the agent may have to undo the disturbance's push
 /// out of it before it closes in; `docs/exact-shield.md`).
@@ -141,11 +162,7 @@ fn avoided(tasks: &[Task]) -> Vec<(usize, i64, i64)> {
 
 /// The conditions that do not depend on where the regions are: sizes against the clearance,
 /// boxes that could not be held from a corner, avoid regions in a specification with visits.
-pub fn static_limitations(
-    tasks: &[Task],
-    regions: &[Region],
-    config: &Config,
-) -> Vec<Limitation> {
+pub fn static_limitations(tasks: &[Task], regions: &[Region], config: &Config) -> Vec<Limitation> {
     let mut out = Vec::new();
     for r in visited(tasks) {
         let region = &regions[r];
@@ -213,15 +230,26 @@ pub fn static_limitations(
 
 /// A lower bound on the distance between two regions (0 when they may overlap).
 fn gap(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
-    let g = match (*a, *b) {
-        (Shape::Disc { radius }, _) => b.signed_distance(cb, ca) - radius,
-        (_, Shape::Disc { radius }) => a.signed_distance(ca, cb) - radius,
-        (Shape::Box { half: ha }, Shape::Box { half: hb }) => {
-            let d = (ca - cb).abs() - ha - hb;
-            d.x.max(d.y)
-        }
+    // Each shape as a box (half 0 for a disc) grown by a radius.
+    let parts = |s: &Shape| match *s {
+        Shape::Disc { radius } => (Vec2::zeros(), radius),
+        Shape::Box { half } => (half, 0.0),
+        Shape::Rounded { half, radius } => (half, radius),
     };
-    g.max(0.0)
+    let ((ha, ra), (hb, rb)) = (parts(a), parts(b));
+    // The distance between the two boxes is at least their separation along either axis, and
+    // exactly the distance between their centres where both are points.
+    let d = (ca - cb).abs() - ha - hb;
+    let boxes = if ha == Vec2::zeros() && hb == Vec2::zeros() {
+        (ca - cb).norm()
+    } else if ha == Vec2::zeros() {
+        b.signed_distance(cb, ca) + rb
+    } else if hb == Vec2::zeros() {
+        a.signed_distance(ca, cb) + ra
+    } else {
+        d.x.max(d.y)
+    };
+    (boxes - ra - rb).max(0.0)
 }
 
 /// The conditions that depend on where the regions start (`centres`, at time `t`): an until's

@@ -26,7 +26,7 @@
 
 use smallvec::SmallVec;
 
-use crate::geometry::{Vec2, sup_inf, sup_inf_value};
+use crate::geometry::{Shape, Vec2, sup_inf, sup_inf_value};
 use crate::task::Region;
 
 /// A pending visit of a plan.
@@ -101,6 +101,10 @@ pub struct World<'a> {
     pub centres: &'a [Vec2],
     /// Worst-case closing speed `u_max - d_max` (m per step), positive.
     pub closing: f64,
+    /// The shape the chain aims at inside each region (what `Shield` calls its entry shape:
+    /// the region itself for a disc, the box with its corners rounded by the clearance for a
+    /// box); distances to enter a region are measured to it.
+    pub entry: &'a [Shape],
 }
 
 /// The sequence reduced to the two numbers of the barrier, with what it needs for gradients.
@@ -247,7 +251,7 @@ pub fn chain_at(
         let gap = sup_inf_value(
             &world.regions[rp].shape,
             world.centres[rp],
-            &world.regions[rj].shape,
+            &world.entry[rj],
             world.centres[rj],
         );
         let gap = if look.inflate { gap + vp + vj } else { gap };
@@ -347,7 +351,7 @@ pub fn chain_gradient(
             let (_, ga, gb) = sup_inf(
                 &world.regions[rp].shape,
                 world.centres[rp],
-                &world.regions[rj].shape,
+                &world.entry[rj],
                 world.centres[rj],
             );
             g.dc[rp] -= s * ga;
@@ -355,7 +359,7 @@ pub fn chain_gradient(
         }
     };
     let r1 = events[0].region();
-    let shape = &world.regions[r1].shape;
+    let shape = &world.entry[r1];
     let distance = shape.signed_distance(world.centres[r1], x) + shrink;
     // As `Chain::barrier` computes it, so that the two agree to the bit.
     let reach = c.reach - distance / world.closing;

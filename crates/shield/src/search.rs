@@ -209,8 +209,8 @@ impl Dfs<'_> {
         let look = Lookahead { inflate: false, later_deadline: later };
         let c = chain(&self.current, self.world, self.t, Engagement::Approach, look);
         let first = self.current[0].region();
-        let r = &self.world.regions[first];
-        c.barrier(r.shape.signed_distance(self.world.centres[first], self.x), self.world.closing)
+        let shape = &self.world.entry[first];
+        c.barrier(shape.signed_distance(self.world.centres[first], self.x), self.world.closing)
     }
 }
 

@@ -4,7 +4,7 @@
 use smallvec::SmallVec;
 
 use crate::error::{Error, Result, finite};
-use crate::geometry::{Vec2, robust_norm};
+use crate::geometry::{Shape, Vec2, robust_norm};
 use crate::guarantee::{self, Guarantee, Limitation};
 use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain};
 use crate::search::{Candidate, KeepWindow, Progress, search, task_events, visits_needed};
@@ -256,6 +256,8 @@ pub struct Shield {
     ready: bool,
     /// The worst-case closing speed the chain uses (`docs/exact-shield.md`).
     pub(crate) closing: f64,
+    /// Each region's entry shape, the part of it the shield aims at ([`World::entry`]).
+    pub(crate) entry: Vec<Shape>,
     /// The conditions of the exact shield's proof this specification breaks (static ones, and
     /// the motion ones as of the last reset); empty for a proven run.
     limitations: Vec<Limitation>,
@@ -332,6 +334,7 @@ impl Shield {
         let progress = tasks.iter().map(Progress::start).collect();
         let centres = vec![Vec2::zeros(); regions.len()];
         let closing = guarantee::closing_speed(&tasks, &regions, &config);
+        let entry = regions.iter().map(|r| guarantee::entry_shape(&config, r)).collect();
         Ok(Shield {
             tasks,
             regions,
@@ -343,6 +346,7 @@ impl Shield {
             t: 0,
             ready: false,
             closing,
+            entry,
             static_limitations: limitations.len(),
             limitations,
         })
@@ -434,7 +438,12 @@ impl Shield {
     }
 
     pub(crate) fn world(&self) -> World<'_> {
-        World { regions: &self.regions, centres: &self.centres, closing: self.closing }
+        World {
+            regions: &self.regions,
+            centres: &self.centres,
+            closing: self.closing,
+            entry: &self.entry,
+        }
     }
 
     /// One measured state per region, or an error naming both counts.
@@ -535,7 +544,7 @@ impl Shield {
         let world = World { centres, ..self.world() };
         let c = chain(&self.plan, &world, t, self.engagement, Lookahead::default());
         let r = first.region();
-        Ok(c.barrier(self.regions[r].shape.signed_distance(centres[r], x), world.closing))
+        Ok(c.barrier(self.entry[r].signed_distance(centres[r], x), world.closing))
     }
 
     fn inside(&self, region: usize, x: Vec2) -> bool {
@@ -663,7 +672,7 @@ impl Shield {
         match (c, self.plan.first()) {
             (Some(c), Some(first)) => {
                 let r = first.region();
-                let d = self.regions[r].shape.signed_distance(self.centres[r], x);
+                let d = self.entry[r].signed_distance(self.centres[r], x);
                 c.barrier(d, self.closing)
             }
             _ => f64::INFINITY,
@@ -695,7 +704,7 @@ impl Shield {
             let e = &self.plan[0];
             let r = e.regions[k];
             let tau = self.plan.iter().map(|e| e.deadline).min().unwrap_or(e.deadline) - self.t;
-            let dist = self.regions[r].shape.signed_distance(self.centres[r], x);
+            let dist = self.entry[r].signed_distance(self.centres[r], x);
             let arrive = (dist + self.regions[r].v_max * tau as f64) / closing;
             if (e.deadline - self.t) as f64 - arrive <= best.0 {
                 continue;

@@ -15,6 +15,8 @@ const CLOSING: f64 = U_MAX - D_MAX;
 
 /// A random instance: regions (discs and boxes), a plan over them, centres, an agent, a time.
 struct Instance {
+    /// The shapes the chain aims at (the regions' own here).
+    entry: Vec<shield::Shape>,
     regions: Vec<Region>,
     events: Vec<Event>,
     centres: Vec<Vec2>,
@@ -70,11 +72,12 @@ fn instance(seed: u64, boxes: bool) -> Instance {
         1 => Engagement::Waiting,
         _ => Engagement::Approach,
     };
-    Instance { regions, events, centres, x, t, engagement }
+    let entry = regions.iter().map(|r| r.shape).collect();
+    Instance { regions, entry, events, centres, x, t, engagement }
 }
 
 fn value(i: &Instance, x: Vec2, centres: &[Vec2], t: f64) -> f64 {
-    let world = World { regions: &i.regions, centres, closing: CLOSING };
+    let world = World { regions: &i.regions, entry: &i.entry, centres, closing: CLOSING };
     let c = chain_at(&i.events, &world, t, i.engagement, Lookahead::default());
     let r = i.events[0].region();
     c.barrier(i.regions[r].shape.signed_distance(centres[r], x), CLOSING)
@@ -97,7 +100,8 @@ fn gradients_match_central_differences() {
     let (mut checked, mut skipped) = (0usize, 0usize);
     for seed in 0..5000u64 {
         let i = instance(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15), true);
-        let world = World { regions: &i.regions, centres: &i.centres, closing: CLOSING };
+        let world =
+            World { regions: &i.regions, entry: &i.entry, centres: &i.centres, closing: CLOSING };
         let g = barrier_gradient(&i.events, &world, i.x, i.t, i.engagement);
         let v = value(&i, i.x, &i.centres, i.t);
         if !v.is_finite() {
@@ -160,10 +164,10 @@ proptest! {
         let x1 = i.x + dir * (U_MAX - D_MAX);
         let mut c1 = i.centres.clone();
         c1[r] += dir * i.regions[r].v_max;
-        let world = World { regions: &i.regions, centres: &i.centres, closing: CLOSING };
+        let world = World { regions: &i.regions, entry: &i.entry, centres: &i.centres, closing: CLOSING };
         let c = chain_at(&i.events, &world, i.t + 1.0, Engagement::Approach, Lookahead { inflate: true, later_deadline: None });
         let b1 = c.barrier(i.regions[r].shape.signed_distance(c1[r], x1), CLOSING);
-        let world0 = World { regions: &i.regions, centres: &i.centres, closing: CLOSING };
+        let world0 = World { regions: &i.regions, entry: &i.entry, centres: &i.centres, closing: CLOSING };
         prop_assert!(b1 >= b0 - 1e-9, "barrier fell from {} to {}: {:?}\n{:?}\n{:?}", b0, b1, i.events, chain_at(&i.events, &world0, i.t, Engagement::Approach, Lookahead::default()), c);
     }
 }
@@ -205,7 +209,8 @@ fn theorem_1_bounds_the_barrier_from_below() {
                 d = rng.disc(D_MAX);
                 u_rl = rng.disc(U_MAX);
             }
-            let world = World { regions: &i.regions, centres: &centres, closing: CLOSING };
+            let world =
+                World { regions: &i.regions, entry: &i.entry, centres: &centres, closing: CLOSING };
             let g = barrier_gradient(&i.events, &world, x, t, Engagement::Approach);
             if g.value < -eps_max / gamma {
                 worst_margin = worst_margin.min(g.value + eps_max / gamma);

@@ -8,7 +8,7 @@ use rand_pcg::Pcg64Mcg;
 use shield::{Mode, Report, Shield, TargetState, Vec2};
 
 use crate::metrics::EpisodeStats;
-use crate::scenario::{Disturbance, Motion, MotionState, Scenario, Start};
+use crate::scenario::{Disturbance, MotionState, Scenario, Start};
 
 /// Errors while running an environment.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -122,7 +122,7 @@ impl Env {
             .targets
             .iter()
             .map(|target| match target.motion {
-                Motion::RandomWalk { .. } => None,
+                m if m.is_reactive() => None,
                 m => Some((0..=scenario.horizon).map(|t| m.position(t)).collect()),
             })
             .collect();
@@ -325,9 +325,13 @@ impl Env {
             let before = state.position;
             match track.as_deref().and_then(|tr| tr.get(next)) {
                 Some(&p) => state.position = p,
-                None => {
-                    target.motion.step(state, self.t, sc.world_min, sc.world_max, &mut self.rng)
-                }
+                None => target.motion.step(
+                    state,
+                    self.t,
+                    (sc.world_min, sc.world_max),
+                    self.x,
+                    &mut self.rng,
+                ),
             }
             *ts = TargetState { position: state.position, velocity: state.position - before };
         }

@@ -3,6 +3,7 @@
 
 pub mod batch;
 pub mod env;
+pub mod generate;
 pub mod mcap_log;
 pub mod metrics;
 pub mod policy;

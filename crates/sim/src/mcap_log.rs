@@ -132,12 +132,16 @@ fn region_entity(id: &str, shape: &Shape, centre: Vec2, ns: u64, rgba: Value) ->
             ],
             vec![],
         ),
-        Shape::Box { half } => (
-            vec![],
-            vec![
-                json!({ "pose": pose(centre, 0.0), "size": { "x": 2.0 * half.x, "y": 2.0 * half.y, "z": 0.02 }, "color": rgba }),
-            ],
-        ),
+        // A rounded box is drawn as its bounding box.
+        Shape::Box { half } | Shape::Rounded { half, .. } => {
+            let r = if let Shape::Rounded { radius, .. } = *shape { radius } else { 0.0 };
+            (
+                vec![],
+                vec![
+                    json!({ "pose": pose(centre, 0.0), "size": { "x": 2.0 * (half.x + r), "y": 2.0 * (half.y + r), "z": 0.02 }, "color": rgba }),
+                ],
+            )
+        }
     };
     json!({ "timestamp": stamp(ns), "frame_id": "world", "id": id, "lifetime": stamp(0), "frame_locked": false,
             "metadata": [], "arrows": [], "cubes": cubes, "spheres": [], "cylinders": cylinders, "lines": [],

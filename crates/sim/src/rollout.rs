@@ -82,10 +82,8 @@ pub fn mode_name(mode: Mode) -> &'static str {
 /// One episode of environment index `k`.
 fn episode(env: &mut Env, cfg: &RolloutConfig, k: u64) -> Result<EpisodeStats, EnvError> {
     env.reset(cfg.seed, k, 0)?;
-    let sc = Arc::clone(env.scenario_arc());
     loop {
-        let x = env.agent();
-        let u = cfg.policy.act(&sc, x, env.rng());
+        let u = cfg.policy.act(env);
         let (_, done) = env.step(u)?;
         if done {
             return env.finish();

@@ -31,7 +31,7 @@ use crate::shield::Shield;
 fn base(shape: &Shape) -> f64 {
     match *shape {
         Shape::Disc { radius } => radius,
-        Shape::Box { .. } => 0.0,
+        Shape::Box { .. } | Shape::Rounded { .. } => 0.0,
     }
 }
 
@@ -40,7 +40,7 @@ fn base(shape: &Shape) -> f64 {
 fn level_set(shape: &Shape, centre: Vec2, value: f64) -> Option<Rounded> {
     match *shape {
         Shape::Disc { .. } => (value >= 0.0).then(|| Rounded::disc(centre, value)),
-        Shape::Box { .. } => Rounded::level_set(shape, centre, value),
+        Shape::Box { .. } | Shape::Rounded { .. } => Rounded::level_set(shape, centre, value),
     }
 }
 
@@ -63,9 +63,10 @@ impl Shield {
         let first = self.plan.first().map(|first| {
             let r = first.region();
             let region = &self.regions[r];
-            let (value, ok) = self.first_event_level(region, first.release, chain_now);
+            let (value, ok) =
+                self.first_event_level(region, &self.entry[r], first.release, chain_now);
             feasible &= ok;
-            (region.shape, self.centres[r] - x, value)
+            (self.entry[r], self.centres[r] - x, value)
         });
         let mut keeps = self.keep_constraints(self.t + 1).peekable();
         if keeps.peek().is_none() {
@@ -117,6 +118,7 @@ impl Shield {
     fn first_event_level(
         &self,
         region: &crate::task::Region,
+        entry: &Shape,
         release: i64,
         chain_now: Option<&Chain>,
     ) -> (f64, bool) {
@@ -124,7 +126,7 @@ impl Shield {
         let world = self.world();
         let next = self.t + 1;
         let look = Lookahead { inflate: true, later_deadline: None };
-        let radius = base(&region.shape);
+        let radius = base(entry);
         // Inside the region at t+1 whatever the disturbance and the region's move.
         let stay = radius - cfg.d_max - region.v_max - cfg.margin;
         let released = next >= release;

@@ -58,6 +58,14 @@ impl Rounded {
                 let h = half.add_scalar(level);
                 (h.x >= 0.0 && h.y >= 0.0).then_some(Rounded { centre, half: h, radius: 0.0 })
             }
+            Shape::Rounded { half, radius } => {
+                let r = radius + level;
+                if r >= 0.0 {
+                    Some(Rounded { centre, half, radius: r })
+                } else {
+                    Rounded::level_set(&Shape::Box { half }, centre, r)
+                }
+            }
         }
     }
 

@@ -189,6 +189,9 @@ fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> anyhow::Result
         let shape = match t.region.shape {
             shield::Shape::Disc { radius } => format!("disc of radius {radius}"),
             shield::Shape::Box { half } => format!("box of half sizes {} x {}", half.x, half.y),
+            shield::Shape::Rounded { half, radius } => {
+                format!("box of half sizes {} x {} rounded by {radius}", half.x, half.y)
+            }
         };
         let motion = match t.motion {
             sim::scenario::Motion::Static(p) => format!("static at {}", at(p)),
@@ -203,6 +206,12 @@ fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> anyhow::Result
                 "random walk from {} at {speed} m/step turning up to {turn} rad/step",
                 at(start)
             ),
+            sim::scenario::Motion::Flee { start, speed } => {
+                format!("flees the agent from {} at {speed} m/step", at(start))
+            }
+            sim::scenario::Motion::Pursue { start, speed } => {
+                format!("pursues the agent from {} at {speed} m/step", at(start))
+            }
         };
         writeln!(out, "target:   {} {shape}, v_max {}, {motion}", t.region.name, t.region.v_max)?;
     }

@@ -236,4 +236,18 @@ pub enum MotionFile {
         /// Largest turn per step (radians).
         turn: f64,
     },
+    /// Away from the agent at full speed, held inside the world.
+    Flee {
+        /// Start position.
+        start: Point,
+        /// Speed (m per step).
+        speed: f64,
+    },
+    /// Toward the agent at full speed, held inside the world.
+    Pursue {
+        /// Start position.
+        start: Point,
+        /// Speed (m per step).
+        speed: f64,
+    },
 }

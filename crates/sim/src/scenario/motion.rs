@@ -41,6 +41,22 @@ pub enum Motion {
         /// Largest turn per step.
         turn: f64,
     },
+    /// Straight away from the agent at full speed, held inside the world's bounds: the worst
+    /// case of a region to visit.
+    Flee {
+        /// Start.
+        start: Vec2,
+        /// Speed.
+        speed: f64,
+    },
+    /// Straight at the agent at full speed (stopping on it), held inside the world's bounds:
+    /// the worst case of a region to avoid.
+    Pursue {
+        /// Start.
+        start: Vec2,
+        /// Speed.
+        speed: f64,
+    },
 }
 
 /// The per-episode state of a motion (only random walks have any).
@@ -85,6 +101,15 @@ impl Motion {
                 }
                 Motion::RandomWalk { start: p(start), speed, turn }
             }
+            MotionFile::Flee { start, speed } | MotionFile::Pursue { start, speed } => {
+                if !ok(speed) {
+                    return Err("flee/pursue: the speed must be non-negative".into());
+                }
+                match *m {
+                    MotionFile::Flee { .. } => Motion::Flee { start: p(start), speed },
+                    _ => Motion::Pursue { start: p(start), speed },
+                }
+            }
         };
         let finite = |v: Vec2| v.x.is_finite() && v.y.is_finite();
         if !finite(m.position(0)) {
@@ -105,8 +130,16 @@ impl Motion {
                     .map(|(a, b)| centre + Vec2::new(a * radius, b * radius))
                     .collect()
             }
-            Motion::RandomWalk { start, .. } => vec![start],
+            Motion::RandomWalk { start, .. }
+            | Motion::Flee { start, .. }
+            | Motion::Pursue { start, .. } => vec![start],
         }
+    }
+
+    /// Whether its positions depend on the episode (its random draws or the agent's moves):
+    /// the others are the same in every episode.
+    pub fn is_reactive(&self) -> bool {
+        matches!(self, Motion::RandomWalk { .. } | Motion::Flee { .. } | Motion::Pursue { .. })
     }
 
     /// The largest distance it covers in one step.
@@ -115,11 +148,13 @@ impl Motion {
             Motion::Static(_) => 0.0,
             Motion::Shuttle { speed, .. }
             | Motion::Circle { speed, .. }
-            | Motion::RandomWalk { speed, .. } => speed,
+            | Motion::RandomWalk { speed, .. }
+            | Motion::Flee { speed, .. }
+            | Motion::Pursue { speed, .. } => speed,
         }
     }
 
-    /// Position at step `t` for the deterministic models (the start for a random walk).
+    /// Position at step `t` for the deterministic models (the start for the others).
     pub fn position(&self, t: u32) -> Vec2 {
         let t = f64::from(t);
         match *self {
@@ -135,7 +170,9 @@ impl Motion {
                 let a = phase + speed * t / radius;
                 centre + Vec2::new(radius * a.cos(), radius * a.sin())
             }
-            Motion::RandomWalk { start, .. } => start,
+            Motion::RandomWalk { start, .. }
+            | Motion::Flee { start, .. }
+            | Motion::Pursue { start, .. } => start,
         }
     }
 
@@ -148,9 +185,31 @@ impl Motion {
         MotionState { position: self.position(0), heading }
     }
 
-    /// Advances `state` from step `t` to `t + 1` inside the world `[min, max]`.
-    pub fn step(&self, state: &mut MotionState, t: u32, min: Vec2, max: Vec2, rng: &mut impl Rng) {
+    /// Advances `state` from step `t` to `t + 1` inside the world `[min, max]`, the agent
+    /// being at `agent` (after its own move).
+    pub fn step(
+        &self,
+        state: &mut MotionState,
+        t: u32,
+        (min, max): (Vec2, Vec2),
+        agent: Vec2,
+        rng: &mut impl Rng,
+    ) {
         match *self {
+            Motion::Flee { speed, .. } | Motion::Pursue { speed, .. } => {
+                let away = state.position - agent;
+                let n = away.norm();
+                let step = match self {
+                    // From on top of the agent, flee along +x.
+                    Motion::Flee { .. } if n > 0.0 => away * (speed / n),
+                    Motion::Flee { .. } => Vec2::new(speed, 0.0),
+                    _ if n > 0.0 => -away * (speed.min(n) / n),
+                    _ => Vec2::zeros(),
+                };
+                let p = state.position + step;
+                // Held inside the world: the clamp only shortens the move.
+                state.position = Vec2::new(p.x.clamp(min.x, max.x), p.y.clamp(min.y, max.y));
+            }
             Motion::RandomWalk { speed, turn, .. } => {
                 if turn > 0.0 {
                     state.heading += rng.random_range(-turn..=turn);
