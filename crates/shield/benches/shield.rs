@@ -112,5 +112,56 @@ fn searches(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, steps, searches);
+/// The exact shield's projection (`shield::exact::project`) on random instances of 2, 4 and
+/// 6 constraints of every kind (inside and outside discs, boxes and rounded boxes, half-planes),
+/// the input disc first; cycling through 256 instances of each size.
+fn projections(c: &mut Criterion) {
+    use shield::exact::{Constraint, Rounded, project};
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut group = c.benchmark_group("projection");
+    for size in [2usize, 4, 6] {
+        let instances: Vec<(Vec2, Vec<Constraint>)> = (0..256)
+            .map(|_| {
+                let mut cs = vec![Constraint::Within(Rounded::disc(Vec2::zeros(), 1.0))];
+                while cs.len() < size {
+                    let centre = Vec2::new(2.0 * uniform() - 1.0, 2.0 * uniform() - 1.0);
+                    let set = Rounded {
+                        centre,
+                        half: Vec2::new(0.5 * uniform(), 0.5 * uniform()),
+                        radius: 0.1 + 0.5 * uniform(),
+                    };
+                    cs.push(match (uniform() * 3.0) as u32 {
+                        0 => Constraint::Within(set),
+                        1 => Constraint::Outside(set),
+                        _ => {
+                            let a = uniform() * std::f64::consts::TAU;
+                            Constraint::Below {
+                                normal: Vec2::new(a.cos(), a.sin()),
+                                offset: uniform() - 0.3,
+                            }
+                        }
+                    });
+                }
+                (Vec2::new(2.0 * uniform() - 1.0, 2.0 * uniform() - 1.0), cs)
+            })
+            .collect();
+        let mut k = 0;
+        group.bench_function(format!("{size}_constraints"), |b| {
+            b.iter(|| {
+                let (p, cs) = &instances[k % instances.len()];
+                k += 1;
+                black_box(project(black_box(*p), cs))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, steps, searches, projections);
 criterion_main!(benches);

@@ -198,6 +198,19 @@ enum Kind {
 type Pieces = SmallVec<[Piece; 24]>;
 
 impl Kind {
+    /// Whether the piece may meet the axis-aligned box `[lo, hi]` (a quick test: the piece's
+    /// own bounding box against it; lines always may).
+    fn may_meet(&self, lo: Vec2, hi: Vec2) -> bool {
+        let (a, b) = match *self {
+            Kind::Segment { a, b } => (a.inf(&b), a.sup(&b)),
+            Kind::Arc { centre, radius, .. } => {
+                (centre.add_scalar(-radius), centre.add_scalar(radius))
+            }
+            Kind::Line { .. } => return true,
+        };
+        a.x <= hi.x && a.y <= hi.y && b.x >= lo.x && b.y >= lo.y
+    }
+
     /// The closest point of the piece to `p`.
     fn project(&self, p: Vec2) -> Vec2 {
         match *self {
@@ -335,9 +348,31 @@ pub fn project(p: Vec2, constraints: &[Constraint]) -> Option<Vec2> {
     if allowed(p) {
         return Some(p);
     }
+    // Every allowed point lies in the bounding box of each "within" set: pieces that cannot
+    // reach the intersection of those boxes hold no candidate.
+    let (mut lo, mut hi) = (Vec2::repeat(f64::NEG_INFINITY), Vec2::repeat(f64::INFINITY));
+    for c in constraints {
+        if let Constraint::Within(s) = c {
+            let ext = s.half.add_scalar(s.radius + tol);
+            lo = lo.sup(&(s.centre - ext));
+            hi = hi.inf(&(s.centre + ext));
+        }
+    }
+    if lo.x > hi.x || lo.y > hi.y {
+        return None;
+    }
     let mut pieces = Pieces::new();
     for (i, c) in constraints.iter().enumerate() {
+        let start = pieces.len();
         c.pieces(i, &mut pieces);
+        let mut k = start;
+        while k < pieces.len() {
+            if pieces[k].kind.may_meet(lo, hi) {
+                k += 1;
+            } else {
+                pieces.remove(k);
+            }
+        }
     }
     // Each piece with its projection and that projection's squared distance, nearest first.
     let mut near: SmallVec<[(f64, Vec2, usize); 24]> = pieces
