@@ -104,7 +104,7 @@ fn searches(c: &mut Criterion) {
             b.iter(|| {
                 let (cs, x) = &configs[k % configs.len()];
                 k += 1;
-                let world = World { regions: &regions, centres: cs, closing: 0.16, entry: &entry };
+                let world = World::new(&regions, cs, 0.16, &entry);
                 black_box(search(&groups, &world, *x, 0, &[]))
             })
         });

@@ -114,7 +114,48 @@ pub fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config) -> f64
             _ => None,
         })
         .fold(0.0, f64::max);
-    config.u_max - config.d_max - keep
+    let avoid = avoidance(tasks, regions, config).map_or(0.0, |a| a.slack);
+    config.u_max - config.d_max - keep - avoid
+}
+
+/// How far an octagon around a region grown by `g` reaches past the region, at most:
+/// `g / cos(22.5°)`, at its vertices.
+pub const OCTAGON: f64 = 1.082_392_200_292_394;
+
+/// The regions to avoid in a specification that also visits regions, with the constants of
+/// the proof (`docs/exact-shield.md`, "Avoid regions"); `None` without either.
+pub(crate) fn avoidance(
+    tasks: &[Task],
+    regions: &[Region],
+    config: &Config,
+) -> Option<crate::shield::Avoidance> {
+    let has_visits =
+        tasks.iter().any(|t| !matches!(t.kind, TaskKind::Invariant { inside: false, .. }));
+    let mut avoided: Vec<usize> = avoided(tasks).into_iter().map(|(r, _, _)| r).collect();
+    avoided.sort_unstable();
+    avoided.dedup();
+    if !has_visits || avoided.is_empty() {
+        return None;
+    }
+    let speeds: Vec<f64> = avoided.iter().map(|&r| regions[r].v_max).collect();
+    let w_max = speeds.iter().fold(0.0f64, |m, w| m.max(*w));
+    let total: f64 = speeds.iter().sum();
+    Some(crate::shield::Avoidance {
+        grow: avoided.iter().map(|&r| clearance(config, &regions[r])).collect(),
+        regions: avoided,
+        zones: crate::route::Zones::default(),
+        ball: config.d_max + w_max,
+        slack: 2.0 * w_max + 2.0 * total,
+        aimed: None,
+        base: None,
+    })
+}
+
+/// The extra length a leg between two events may need to go around the octagons: half of each
+/// one's perimeter (a straight leg crosses a convex octagon at most once, and the shorter way
+/// around it along its boundary is at most half its perimeter).
+pub fn detour(zones: &crate::route::Zones) -> f64 {
+    zones.polygons.iter().map(|p| 0.5 * p.perimeter()).sum()
 }
 
 /// Whether `region` surely lies inside the region `keep.region` keeps, shrunk by its
@@ -209,21 +250,6 @@ pub fn static_limitations(tasks: &[Task], regions: &[Region], config: &Config) -
                 });
             }
         }
-    }
-    let has_visits =
-        tasks.iter().any(|t| !matches!(t.kind, TaskKind::Invariant { inside: false, .. }));
-    let avoids = avoided(tasks);
-    if has_visits && !avoids.is_empty() {
-        let names: Vec<String> = avoids.iter().map(|(r, _, _)| regions[*r].name.clone()).collect();
-        out.push(Limitation {
-            reason: format!(
-                "the exact shield's barrier does not yet account for detours around regions to \
-                 avoid ({}), so in a specification that also visits regions a detour could \
-                 make a deadline unreachable: it is proven for avoid regions alone",
-                names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", ")
-            ),
-            regions: names,
-        });
     }
     out
 }
@@ -320,6 +346,9 @@ pub fn motion_limitations(
             }
         }
     }
+    if avoidance(tasks, regions, config).is_some() {
+        out.extend(route_limitations(tasks, regions, config, centres, t));
+    }
     let avoids = avoided(tasks);
     for (i, &(r1, a1, b1)) in avoids.iter().enumerate() {
         for &(r2, a2, b2) in &avoids[..i] {
@@ -343,6 +372,73 @@ pub fn motion_limitations(
                         b1.min(b2)
                     ),
                 });
+            }
+        }
+    }
+    out
+}
+
+/// The last step any task of the specification looks at.
+fn last_step(tasks: &[Task]) -> i64 {
+    tasks
+        .iter()
+        .map(|t| match t.kind {
+            TaskKind::Reach { deadline, hold, .. } => deadline + hold,
+            TaskKind::Periodic { to, period, .. } => to + period,
+            TaskKind::Invariant { to, .. } => to,
+            TaskKind::Until { deadline, .. } => deadline,
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+/// Around regions to avoid in a specification with visits, the proof needs room: each region
+/// to avoid (its octagon) must stay, in the worst case of the motions up to the specification's
+/// last step, `2 (u_max + d_max + w_max)` clear of every other one, of every region to visit
+/// or hold, and of every region an until keeps. Then one region to avoid at most is near the
+/// agent, a target is never partly covered, and routes never need a gap that could close.
+fn route_limitations(
+    tasks: &[Task],
+    regions: &[Region],
+    config: &Config,
+    centres: &[Vec2],
+    t: i64,
+) -> Vec<Limitation> {
+    let mut out = Vec::new();
+    let Some(avoid) = avoidance(tasks, regions, config) else { return out };
+    let span = (last_step(tasks) - t).max(0) as f64;
+    let room = 2.0 * (config.u_max + avoid.ball);
+    let reach = |r: usize| {
+        avoid.regions.iter().position(|&a| a == r).map_or(0.0, |k| OCTAGON * avoid.grow[k])
+    };
+    let mut check = |a: usize, b: usize, what: &str| {
+        let (p, q) = (&regions[a], &regions[b]);
+        let g = gap(&p.shape, centres[a], &q.shape, centres[b])
+            - (p.v_max + q.v_max) * span
+            - reach(a)
+            - reach(b);
+        if g < room {
+            out.push(Limitation {
+                regions: vec![p.name.clone(), q.name.clone()],
+                reason: format!(
+                    "region to avoid '{}' may come within {:.3} m of {what} '{}' (worst case of \
+                     their motions up to t = {}), and the shield's routes around regions to \
+                     avoid need {room:.3} m",
+                    p.name,
+                    g.max(0.0),
+                    q.name,
+                    t + span as i64
+                ),
+            });
+        }
+    };
+    for (i, &a) in avoid.regions.iter().enumerate() {
+        for &b in &avoid.regions[..i] {
+            check(a, b, "the region to avoid");
+        }
+        for b in visited(tasks) {
+            if b != a {
+                check(a, b, "the region to visit or keep");
             }
         }
     }

@@ -9,6 +9,7 @@ pub mod geometry;
 pub mod guarantee;
 pub mod plan;
 pub mod qp;
+pub mod route;
 pub mod search;
 mod shield;
 mod task;

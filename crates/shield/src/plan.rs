@@ -27,6 +27,7 @@
 use smallvec::SmallVec;
 
 use crate::geometry::{Shape, Vec2, sup_inf, sup_inf_value};
+use crate::route::{Around, Goal};
 use crate::task::Region;
 
 /// A pending visit of a plan.
@@ -105,6 +106,36 @@ pub struct World<'a> {
     /// the region itself for a disc, the box with its corners rounded by the clearance for a
     /// box); distances to enter a region are measured to it.
     pub entry: &'a [Shape],
+    /// Extra length any leg between two events may need to go around the regions to avoid
+    /// (0 without them; `docs/exact-shield.md`).
+    pub detour: f64,
+    /// The regions to avoid as the first leg's measure sees them ([`crate::route`]); `None`
+    /// without regions to avoid in a specification with visits.
+    pub zones: Option<Around<'a>>,
+}
+
+impl<'a> World<'a> {
+    /// A world without regions to avoid.
+    pub fn new(
+        regions: &'a [Region],
+        centres: &'a [Vec2],
+        closing: f64,
+        entry: &'a [Shape],
+    ) -> World<'a> {
+        World { regions, centres, closing, entry, detour: 0.0, zones: None }
+    }
+
+    /// The first leg's distance from `x` to region `r`: the signed distance to its entry shape,
+    /// or, around regions to avoid, the measure `M(x)` (`+inf` without a route).
+    #[inline]
+    pub fn first_leg(&self, r: usize, x: Vec2) -> f64 {
+        match self.zones {
+            None => self.entry[r].signed_distance(self.centres[r], x),
+            Some(around) => {
+                around.first_leg(x, &Goal { shape: self.entry[r], centre: self.centres[r] })
+            }
+        }
+    }
 }
 
 /// The sequence reduced to the two numbers of the barrier, with what it needs for gradients.
@@ -254,7 +285,7 @@ pub fn chain_at(
             &world.entry[rj],
             world.centres[rj],
         );
-        let gap = if look.inflate { gap + vp + vj } else { gap };
+        let gap = if look.inflate { gap + vp + vj } else { gap } + world.detour;
         let travel = s * (gap + vp * t_dep + vj * tau[j]);
         let travel_dt = s * (vp * t_dep_dt - vj);
         let release = e.release as f64 - tf;

@@ -139,6 +139,9 @@ pub const MAX_NODES: usize = 200_000;
 struct Dfs<'a> {
     groups: &'a [Vec<Event>],
     keeps: &'a [KeepWindow],
+    /// The first leg's distance to each region from `x`, once computed (a route around the
+    /// regions to avoid is worth computing once per search, not once per prefix).
+    first_leg: Vec<Option<f64>>,
     world: &'a World<'a>,
     x: Vec2,
     t: i64,
@@ -205,12 +208,19 @@ impl Dfs<'_> {
         }
     }
 
-    fn value(&self, later: Option<i64>) -> f64 {
+    fn value(&mut self, later: Option<i64>) -> f64 {
         let look = Lookahead { inflate: false, later_deadline: later };
         let c = chain(&self.current, self.world, self.t, Engagement::Approach, look);
         let first = self.current[0].region();
-        let shape = &self.world.entry[first];
-        c.barrier(shape.signed_distance(self.world.centres[first], self.x), self.world.closing)
+        let d = match self.first_leg[first] {
+            Some(d) => d,
+            None => {
+                let d = self.world.first_leg(first, self.x);
+                self.first_leg[first] = Some(d);
+                d
+            }
+        };
+        c.barrier(d, self.world.closing)
     }
 }
 
@@ -247,6 +257,7 @@ fn run_search(
     let mut dfs = Dfs {
         groups,
         keeps,
+        first_leg: vec![None; world.regions.len()],
         world,
         x,
         t,

@@ -258,11 +258,71 @@ pub struct Shield {
     pub(crate) closing: f64,
     /// Each region's entry shape, the part of it the shield aims at ([`World::entry`]).
     pub(crate) entry: Vec<Shape>,
+    /// Around regions to avoid in a specification with visits (`docs/exact-shield.md`): the
+    /// regions, their octagons at the current centres, and the constants of the proof.
+    pub(crate) avoid: Option<Avoidance>,
     /// The conditions of the exact shield's proof this specification breaks (static ones, and
     /// the motion ones as of the last reset); empty for a proven run.
     limitations: Vec<Limitation>,
     /// How many of `limitations` do not depend on the regions' positions.
     static_limitations: usize,
+}
+
+/// The regions to avoid in a specification with visits, which the barrier routes around.
+#[derive(Debug, Clone)]
+pub(crate) struct Avoidance {
+    /// The avoided regions (indices into the region table).
+    pub(crate) regions: Vec<usize>,
+    /// Each one's clearance `d_max + w + margin`: how far its octagon reaches past it.
+    pub(crate) grow: Vec<f64>,
+    /// Their octagons at the current centres.
+    pub(crate) zones: crate::route::Zones,
+    /// The push radius `d_max + w_max` of the measure `M`.
+    pub(crate) ball: f64,
+    /// How much further the route's distance may grow in one step than without them:
+    /// `w_max + 2 W` (`W` the sum of their speeds).
+    pub(crate) slack: f64,
+    /// Where the last action aimed (`x + u`) and the octagons' centres then.
+    pub(crate) aimed: Option<(Vec2, Vec<Vec2>)>,
+    /// The point this step's first leg is measured from ([`crate::route::Around::base`]).
+    pub(crate) base: Option<Vec2>,
+}
+
+impl Avoidance {
+    /// The base point of this step from where the last action aimed: that point moved with
+    /// the region to avoid next to it (within `2 w_max` of its octagon then), if the agent is
+    /// within `r` of it and it is outside every octagon now; else `None`.
+    pub(crate) fn base_from_aim(
+        &self,
+        regions: &[Region],
+        centres: &[Vec2],
+        x: Vec2,
+    ) -> Option<Vec2> {
+        let (z, then) = self.aimed.as_ref()?;
+        let w_max = self.regions.iter().map(|&r| regions[r].v_max).fold(0.0f64, f64::max);
+        let mut y = *z;
+        for (k, &r) in self.regions.iter().enumerate() {
+            let before = crate::route::Polygon::around(&regions[r].shape, then[k], self.grow[k]);
+            if before.signed_distance(*z) <= 2.0 * w_max {
+                y = *z + (centres[r] - then[k]);
+                break;
+            }
+        }
+        let tol = 1e-9 * (1.0 + x.abs().max());
+        ((y - x).norm() <= self.ball + tol && self.zones.outside(y, 0.0)).then_some(y)
+    }
+
+    /// The octagons at `centres`.
+    pub(crate) fn zones_at(&self, regions: &[Region], centres: &[Vec2]) -> crate::route::Zones {
+        crate::route::Zones {
+            polygons: self
+                .regions
+                .iter()
+                .zip(&self.grow)
+                .map(|(&r, &g)| crate::route::Polygon::around(&regions[r].shape, centres[r], g))
+                .collect(),
+        }
+    }
 }
 
 /// How far past `u_max` a learner's action is taken as it is. Farther actions are scaled back
@@ -335,6 +395,7 @@ impl Shield {
         let centres = vec![Vec2::zeros(); regions.len()];
         let closing = guarantee::closing_speed(&tasks, &regions, &config);
         let entry = regions.iter().map(|r| guarantee::entry_shape(&config, r)).collect();
+        let avoid = guarantee::avoidance(&tasks, &regions, &config);
         Ok(Shield {
             tasks,
             regions,
@@ -347,6 +408,7 @@ impl Shield {
             ready: false,
             closing,
             entry,
+            avoid,
             static_limitations: limitations.len(),
             limitations,
         })
@@ -443,6 +505,12 @@ impl Shield {
             centres: &self.centres,
             closing: self.closing,
             entry: &self.entry,
+            detour: self.avoid.as_ref().map_or(0.0, |a| guarantee::detour(&a.zones)),
+            zones: self.avoid.as_ref().map(|a| crate::route::Around {
+                zones: &a.zones,
+                ball: a.ball,
+                base: a.base,
+            }),
         }
     }
 
@@ -460,7 +528,18 @@ impl Shield {
         for (c, p) in self.centres.iter_mut().zip(targets) {
             *c = check_vec("target position", p)?;
         }
+        self.update_zones();
         Ok(())
+    }
+
+    /// The octagons of the regions to avoid at the current centres.
+    fn update_zones(&mut self) {
+        if let Some(a) = &self.avoid {
+            let zones = a.zones_at(&self.regions, &self.centres);
+            if let Some(a) = &mut self.avoid {
+                a.zones = zones;
+            }
+        }
     }
 
     /// Starts an episode at time `t` with the agent at `agent` and the region centres at
@@ -487,6 +566,10 @@ impl Shield {
             }
             self.limitations.truncate(self.static_limitations);
             self.limitations.extend(motion);
+        }
+        if let Some(a) = &mut self.avoid {
+            a.aimed = None;
+            a.base = None;
         }
         self.engagement = Engagement::Approach;
         self.plan = self.best_plan(&self.progress, agent, t).map(|c| c.events).unwrap_or_default();
@@ -541,10 +624,18 @@ impl Shield {
     pub fn barrier_at(&self, x: Vec2, t: i64, centres: &[Vec2]) -> Result<f64> {
         self.check_count(centres.len())?;
         let Some(first) = self.plan.first() else { return Ok(f64::INFINITY) };
-        let world = World { centres, ..self.world() };
+        let zones = self.avoid.as_ref().map(|a| a.zones_at(&self.regions, centres));
+        let world = World {
+            centres,
+            zones: zones.as_ref().zip(self.avoid.as_ref()).map(|(z, a)| crate::route::Around {
+                zones: z,
+                ball: a.ball,
+                base: None,
+            }),
+            ..self.world()
+        };
         let c = chain(&self.plan, &world, t, self.engagement, Lookahead::default());
-        let r = first.region();
-        Ok(c.barrier(self.entry[r].signed_distance(centres[r], x), world.closing))
+        Ok(c.barrier(world.first_leg(first.region(), x), world.closing))
     }
 
     fn inside(&self, region: usize, x: Vec2) -> bool {
@@ -604,6 +695,21 @@ impl Shield {
                     }
                 }
                 Some(k) => {
+                    // Inside an alternative before its release: wait there, unless it is
+                    // another alternative than the plan's and waiting in it would leave less
+                    // time than going on to the plan's (the agent only passes through).
+                    let planned = self.plan[0].choice;
+                    if k != planned && self.engagement == Engagement::Approach {
+                        let before = self.barrier(x);
+                        self.plan[0].choice = k;
+                        let world = self.world();
+                        let wait =
+                            chain(&self.plan, &world, t, Engagement::Waiting, Lookahead::default());
+                        if wait.floor < before {
+                            self.plan[0].choice = planned;
+                            break;
+                        }
+                    }
                     self.plan[0].choice = k;
                     self.engagement = Engagement::Waiting;
                     break;
@@ -671,9 +777,7 @@ impl Shield {
     fn barrier_from(&self, c: Option<&Chain>, x: Vec2) -> f64 {
         match (c, self.plan.first()) {
             (Some(c), Some(first)) => {
-                let r = first.region();
-                let d = self.entry[r].signed_distance(self.centres[r], x);
-                c.barrier(d, self.closing)
+                c.barrier(self.world().first_leg(first.region(), x), self.closing)
             }
             _ => f64::INFINITY,
         }
@@ -769,6 +873,7 @@ impl Shield {
             for (c, s) in self.centres.iter_mut().zip(targets) {
                 *c = s.position;
             }
+            self.update_zones();
         } else {
             check_vec("agent position", agent)?;
             check_vec("action", u_rl)?;
@@ -778,6 +883,12 @@ impl Shield {
             self.set_centres(targets.iter().map(|s| s.position))?;
         }
         self.t = t;
+        if let Some(a) = &self.avoid {
+            let base = a.base_from_aim(&self.regions, &self.centres, agent);
+            if let Some(a) = &mut self.avoid {
+                a.base = base;
+            }
+        }
         out.hits.clear();
         self.register(agent, t, &mut out.hits);
         let (barrier, chain_now) = self.choose_alternative(agent);
@@ -788,6 +899,10 @@ impl Shield {
                 self.cbf_qp(agent, tame(u_rl, self.config.u_max), targets, chain_now.as_ref())?
             }
         };
+        if let Some(a) = &mut self.avoid {
+            let then = a.regions.iter().map(|&r| self.centres[r]).collect();
+            a.aimed = Some((agent + action, then));
+        }
         let u_cbf = action - u_rl;
         let event = self.plan.first().map(|e| EventInfo {
             task: e.task,
@@ -809,8 +924,11 @@ impl Shield {
     /// Regions the agent must be in (`true`) or out of (`false`) at time `t`.
     pub(crate) fn keep_constraints(&self, t: i64) -> impl Iterator<Item = (usize, bool)> + '_ {
         self.tasks.iter().zip(&self.progress).filter_map(move |(task, p)| match task.kind {
-            // Staying inside is a held visit (`task_events`), kept by the hold.
-            TaskKind::Invariant { region, inside: false, from, to } if (from..=to).contains(&t) => {
+            // Staying inside is a held visit (`task_events`), kept by the hold. Regions the
+            // barrier routes around are avoided for the whole episode.
+            TaskKind::Invariant { region, inside: false, from, to }
+                if self.avoid.is_some() || (from..=to).contains(&t) =>
+            {
                 Some((region, false))
             }
             TaskKind::Until { keep, .. } if *p == (Progress::Visit { done: false }) => {

@@ -77,7 +77,7 @@ fn instance(seed: u64, boxes: bool) -> Instance {
 }
 
 fn value(i: &Instance, x: Vec2, centres: &[Vec2], t: f64) -> f64 {
-    let world = World { regions: &i.regions, entry: &i.entry, centres, closing: CLOSING };
+    let world = World::new(&i.regions, centres, CLOSING, &i.entry);
     let c = chain_at(&i.events, &world, t, i.engagement, Lookahead::default());
     let r = i.events[0].region();
     c.barrier(i.regions[r].shape.signed_distance(centres[r], x), CLOSING)
@@ -100,8 +100,7 @@ fn gradients_match_central_differences() {
     let (mut checked, mut skipped) = (0usize, 0usize);
     for seed in 0..5000u64 {
         let i = instance(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15), true);
-        let world =
-            World { regions: &i.regions, entry: &i.entry, centres: &i.centres, closing: CLOSING };
+        let world = World::new(&i.regions, &i.centres, CLOSING, &i.entry);
         let g = barrier_gradient(&i.events, &world, i.x, i.t, i.engagement);
         let v = value(&i, i.x, &i.centres, i.t);
         if !v.is_finite() {
@@ -164,10 +163,10 @@ proptest! {
         let x1 = i.x + dir * (U_MAX - D_MAX);
         let mut c1 = i.centres.clone();
         c1[r] += dir * i.regions[r].v_max;
-        let world = World { regions: &i.regions, entry: &i.entry, centres: &i.centres, closing: CLOSING };
+        let world = World::new(&i.regions, &i.centres, CLOSING, &i.entry);
         let c = chain_at(&i.events, &world, i.t + 1.0, Engagement::Approach, Lookahead { inflate: true, later_deadline: None });
         let b1 = c.barrier(i.regions[r].shape.signed_distance(c1[r], x1), CLOSING);
-        let world0 = World { regions: &i.regions, entry: &i.entry, centres: &i.centres, closing: CLOSING };
+        let world0 = World::new(&i.regions, &i.centres, CLOSING, &i.entry);
         prop_assert!(b1 >= b0 - 1e-9, "barrier fell from {} to {}: {:?}\n{:?}\n{:?}", b0, b1, i.events, chain_at(&i.events, &world0, i.t, Engagement::Approach, Lookahead::default()), c);
     }
 }
@@ -209,8 +208,7 @@ fn theorem_1_bounds_the_barrier_from_below() {
                 d = rng.disc(D_MAX);
                 u_rl = rng.disc(U_MAX);
             }
-            let world =
-                World { regions: &i.regions, entry: &i.entry, centres: &centres, closing: CLOSING };
+            let world = World::new(&i.regions, &centres, CLOSING, &i.entry);
             let g = barrier_gradient(&i.events, &world, x, t, Engagement::Approach);
             if g.value < -eps_max / gamma {
                 worst_margin = worst_margin.min(g.value + eps_max / gamma);

@@ -8,6 +8,7 @@ mod common;
 use common::Lcg;
 use shield::Vec2;
 use shield::exact::{Constraint, Disc, Rounded, project, project_two};
+use shield::route::Polygon;
 
 /// A point of the boundary of `s` at perimeter fraction `f` in [0, 1): a walk along its edges
 /// and corner arcs, written independently of the projection's pieces.
@@ -50,6 +51,19 @@ fn boundary(c: &Constraint, f: f64) -> Vec2 {
             let foot = normal * (offset / normal.norm_squared());
             let dir = Vec2::new(-normal.y, normal.x) / normal.norm();
             foot + dir * ((f - 0.5) * 8.0)
+        }
+        Constraint::OutsidePolygon(p) => {
+            let v = &p.vertices;
+            let lens: Vec<f64> =
+                (0..v.len()).map(|k| (v[(k + 1) % v.len()] - v[k]).norm()).collect();
+            let mut rest = f.rem_euclid(1.0) * lens.iter().sum::<f64>();
+            for (k, len) in lens.iter().enumerate() {
+                if rest <= *len || k == v.len() - 1 {
+                    return v[k] + (v[(k + 1) % v.len()] - v[k]) * (rest / len).min(1.0);
+                }
+                rest -= len;
+            }
+            unreachable!()
         }
     }
 }
@@ -139,9 +153,14 @@ fn instance(rng: &mut Lcg) -> (Vec2, Vec<Constraint>) {
     let mut cs = vec![Constraint::Within(Rounded::disc(Vec2::zeros(), 0.5 + rng.next()))];
     let more = (rng.next() * 6.0) as usize;
     for _ in 0..more {
-        let c = match (rng.next() * 5.0) as u32 {
+        let c = match (rng.next() * 6.0) as u32 {
             0 | 1 => Constraint::Within(rounded(rng)),
             2 | 3 => Constraint::Outside(rounded(rng)),
+            4 => {
+                let r = rounded(rng);
+                let shape = shield::Shape::Rounded { half: r.half, radius: r.radius.max(0.01) };
+                Constraint::OutsidePolygon(Polygon::around(&shape, r.centre, 0.0))
+            }
             _ => {
                 let a = rng.next() * std::f64::consts::TAU;
                 Constraint::Below { normal: Vec2::new(a.cos(), a.sin()), offset: rng.next() - 0.3 }

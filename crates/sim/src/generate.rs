@@ -157,16 +157,16 @@ impl Gen {
                         "{{ type = \"shuttle\", from = [{x}, {y}], to = [{tx}, {ty}], speed = {v_max} }}"
                     )
                 }
-                1 => {
+                1 if x.min(self.w - x).min(y).min(self.h - y) > 0.2 => {
                     // A circle through the start, inside the world.
-                    let room = (x.min(self.w - x).min(y).min(self.h - y) / 2.0).max(0.05);
-                    let rad = r3(self.uniform(0.05, 1.0).min(room));
+                    let room = x.min(self.w - x).min(y).min(self.h - y) / 2.0;
+                    let rad = r3(self.uniform(0.05, 1.0).min(room) - 0.001).max(0.01);
                     format!(
                         "{{ type = \"circle\", centre = [{}, {y}], radius = {rad}, speed = {v_max}, phase = 0.0 }}",
                         r3(x - rad)
                     )
                 }
-                2 => {
+                1 | 2 => {
                     let turn = self.uniform(0.0, 0.6);
                     format!(
                         "{{ type = \"random_walk\", start = [{x}, {y}], speed = {v_max}, turn = {turn} }}"
@@ -283,6 +283,48 @@ pub fn scenario(seed: u64) -> Generated {
         };
         kinds.push(kind);
         conjuncts.push(text);
+    }
+    // Obstacles in the way: a region to avoid across the straight way between two regions to
+    // visit (or a region and where the start is drawn), most often standing still, so that
+    // routes have to go around it.
+    let visits: Vec<usize> = (0..g.regions.len()).collect();
+    if !visits.is_empty() && g.regions.len() < 5 && g.chance(0.5) {
+        let extra = g.int(1, 2);
+        for _ in 0..extra {
+            if g.regions.len() >= 5 {
+                break;
+            }
+            let i = visits[g.int(0, visits.len() as i64 - 1) as usize];
+            let a = g.regions[i].start;
+            let b = match start_in {
+                Some(k) if g.chance(0.5) => g.regions[k].start,
+                _ => {
+                    let j = visits[g.int(0, visits.len() as i64 - 1) as usize];
+                    g.regions[j].start
+                }
+            };
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let len = dx.hypot(dy);
+            if len < 4.0 {
+                continue;
+            }
+            let t = g.uniform(0.4, 0.6);
+            let off = g.uniform(-0.4, 0.4);
+            let (x, y) = (r3(a.0 + t * dx - off * dy / len), r3(a.1 + t * dy + off * dx / len));
+            if !(0.5..g.w - 0.5).contains(&x) || !(0.5..g.h - 0.5).contains(&y) {
+                continue;
+            }
+            let shape = if g.chance(0.6) {
+                Shape::Disc(g.uniform(0.2, 0.5))
+            } else {
+                Shape::Box(g.uniform(0.15, 0.45), g.uniform(0.15, 0.45))
+            };
+            let v = if g.chance(0.8) { 0.0 } else { g.uniform(0.0005, 0.002) };
+            let r = g.region(shape, v, Some((x, y)));
+            let until = stl::parse(&conjuncts.join(" & ")).map_or(100, |f| f.horizon()).max(1);
+            conjuncts.push(format!("G[0,{until}] !{}", g.regions[r].name));
+            kinds.push(Kind::KeepOut);
+        }
     }
     let spec = conjuncts.join(" & ");
     let spec_horizon = stl::parse(&spec).map_or(1, |f| f.horizon()).max(1);

@@ -21,6 +21,7 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
     let mut accepted_by_kind: BTreeMap<Kind, usize> = BTreeMap::new();
     let mut generated_by_kind: BTreeMap<Kind, usize> = BTreeMap::new();
     let (mut accepted, mut no_start, mut refused, mut episodes) = (0, 0, 0, 0);
+    let mut avoid_and_visit = 0;
     let mut refusals: BTreeMap<String, usize> = BTreeMap::new();
     for seed in 0..SCENARIOS {
         let g = generate::scenario(seed);
@@ -31,7 +32,20 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
             Ok(sc) => Arc::new(sc),
             Err(e) => {
                 refused += 1;
-                let key: String = e.message.chars().take(40).collect();
+                // The reason without its names and numbers.
+                let key: String = e
+                    .message
+                    .split(';')
+                    .next()
+                    .unwrap_or("")
+                    .split('\'')
+                    .step_by(2)
+                    .collect::<Vec<_>>()
+                    .join("_")
+                    .chars()
+                    .filter(|c| !c.is_ascii_digit())
+                    .take(90)
+                    .collect();
                 *refusals.entry(key).or_default() += 1;
                 continue;
             }
@@ -72,6 +86,10 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
         }
         if started {
             accepted += 1;
+            let visits = g.kinds.iter().any(|k| !matches!(k, Kind::KeepOut));
+            if visits && g.kinds.contains(&Kind::KeepOut) {
+                avoid_and_visit += 1;
+            }
             for k in &g.kinds {
                 *accepted_by_kind.entry(*k).or_default() += 1;
             }
@@ -83,6 +101,7 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
         "{SCENARIOS} scenarios: {accepted} accepted ({episodes} episodes, all satisfied, no \
          infeasible step), {refused} refused at load, {no_start} without a feasible start"
     );
+    eprintln!("  avoid regions together with visits: {avoid_and_visit} accepted");
     for k in Kind::ALL {
         eprintln!(
             "  {k:?}: {} of {} accepted",
@@ -94,6 +113,7 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
         eprintln!("  refused {n}: {why}...");
     }
     assert!(accepted * 10 >= SCENARIOS as usize * 3, "only {accepted} of {SCENARIOS} accepted");
+    assert!(avoid_and_visit >= 50, "only {avoid_and_visit} accepted with avoid regions and visits");
     for k in Kind::ALL {
         assert!(
             accepted_by_kind.get(&k).copied().unwrap_or(0) > 0,

@@ -56,6 +56,9 @@ impl Shield {
         u_rl: Vec2,
         chain_now: Option<&Chain>,
     ) -> (Vec2, f64, bool) {
+        if self.avoid.is_some() {
+            return self.exact_routed(x, u_rl, chain_now);
+        }
         let cfg = &self.config;
         let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
         let mut feasible = true;
@@ -111,17 +114,18 @@ impl Shield {
         }
     }
 
-    /// The first event's level (in the form of [`base`]) and whether it could be met: the
-    /// barrier's reach branch at `t + 1` bounds `sd(x_{t+1}, P_1)`, or, once released, a sure
-    /// entry at `t + 1` registers the visit, after which the barrier is at least the current
-    /// floor; holding and waiting keep the agent inside.
-    fn first_event_level(
+    /// The first event's requirement at `t + 1`, in the form of [`base`]: the level of the
+    /// barrier's reach branch (which bounds the first leg's distance), and of the exact sets
+    /// that also do (a sure entry once released, after which the barrier is at least the
+    /// current floor; staying inside while holding or waiting). The union of both is allowed;
+    /// `(None, None)` when neither can be met.
+    fn first_event_levels(
         &self,
         region: &crate::task::Region,
         entry: &Shape,
         release: i64,
         chain_now: Option<&Chain>,
-    ) -> (f64, bool) {
+    ) -> (Option<f64>, Option<f64>) {
         let cfg = &self.config;
         let world = self.world();
         let next = self.t + 1;
@@ -130,7 +134,7 @@ impl Shield {
         // Inside the region at t+1 whatever the disturbance and the region's move.
         let stay = radius - cfg.d_max - region.v_max - cfg.margin;
         let released = next >= release;
-        let approach = || {
+        let reach = || {
             // One step on, in the worst case, every pairwise travel term stays the same
             // (distances grow by both speeds, drift bounds shrink by as much) and the first
             // target may flee by v_1: so reach(t+1) = reach(t) - 1 + v_1 / (u_max - d_max)
@@ -158,34 +162,186 @@ impl Shield {
                 let ch = chain(&self.plan, &world, next, Engagement::Approach, look);
                 (ch.floor >= 0.0, ch.reach)
             };
-            let reach = floor_ok
-                .then_some(radius + reach * world.closing - region.v_max - cfg.d_max - cfg.margin);
-            let enter = released.then_some(stay);
-            match (reach, enter) {
-                (Some(a), Some(b)) => Some(a.max(b)),
-                (a, b) => a.or(b),
-            }
+            floor_ok
+                .then_some(radius + reach * world.closing - region.v_max - cfg.d_max - cfg.margin)
         };
-        let level = match self.engagement {
-            Engagement::Holding { until } => Some(stay).filter(|_| {
-                chain(&self.plan, &world, next, Engagement::Holding { until }, look).floor >= 0.0
-            }),
+        let enter = released.then_some(stay);
+        match self.engagement {
+            Engagement::Holding { until } => {
+                let ok = chain(&self.plan, &world, next, Engagement::Holding { until }, look).floor
+                    >= 0.0;
+                (None, ok.then_some(stay))
+            }
             Engagement::Waiting => {
                 let wait = Some(stay).filter(|_| {
                     chain(&self.plan, &world, next, Engagement::Waiting, look).floor >= 0.0
                 });
-                match (wait, approach()) {
+                let exact = match (wait, enter) {
                     (Some(a), Some(b)) => Some(a.max(b)),
                     (a, b) => a.or(b),
-                }
+                };
+                (reach(), exact)
             }
-            Engagement::Approach => approach(),
+            Engagement::Approach => (reach(), enter),
+        }
+    }
+
+    /// [`first_event_levels`](Self::first_event_levels) as one level (the sets are nested
+    /// without regions to avoid) and whether it could be met; when it cannot, the level to
+    /// close in on (or hold) as best the agent can.
+    fn first_event_level(
+        &self,
+        region: &crate::task::Region,
+        entry: &Shape,
+        release: i64,
+        chain_now: Option<&Chain>,
+    ) -> (f64, bool) {
+        let level = match self.first_event_levels(region, entry, release, chain_now) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
         };
         match (level, self.engagement) {
             (Some(l), _) => (l, true),
             // Infeasible whatever the agent does: keep closing in (or holding) as best it can.
-            (None, Engagement::Approach) => (radius, false),
-            (None, _) => (stay, false),
+            (None, Engagement::Approach) => (base(entry), false),
+            (None, _) => {
+                let cfg = &self.config;
+                (base(entry) - cfg.d_max - region.v_max - cfg.margin, false)
+            }
+        }
+    }
+
+    /// [`exact`](Self::exact) around regions to avoid in a specification with visits
+    /// (`docs/exact-shield.md`, "Avoid regions"). The first leg's distance is the route's `D`
+    /// around the octagons, so the reach branch asks for `D(x + u) <= s`. That set is not made
+    /// of arcs and segments; the shield takes a union of pieces inside it, each the nearest
+    /// allowed action in:
+    ///
+    /// - the exact sets of a sure entry or a stay, as without regions to avoid (the octagons
+    ///   are kept away from every region to visit);
+    /// - where no octagon comes within a step of the straight way to the target, the level set
+    ///   `sd(x + u) <= s` itself (every point a step away sees its nearest point of the target,
+    ///   so `D = sd` there);
+    /// - else, for each corner `w` of the route from the point `y` that gives `M(x)`, the disc
+    ///   `|x + u - w| <= s - D(w)` cut by half-planes that keep every octagon off the way from
+    ///   `x + u` to `w`;
+    /// - the point a step along that route from `y`, the action of the proof.
+    ///
+    /// The last is always allowed when the barrier is non-negative (the proof), so the union is
+    /// never empty then; the answer is the nearest of the pieces' nearest actions.
+    fn exact_routed(&self, x: Vec2, u_rl: Vec2, chain_now: Option<&Chain>) -> (Vec2, f64, bool) {
+        use crate::route::{Goal, witness};
+        let cfg = &self.config;
+        let Some(avoid) = self.avoid.as_ref() else { return (u_rl, 0.0, false) };
+        let zones = &avoid.zones;
+        let tol = 1e-12 * (1.0 + x.abs().max());
+        let mut common: SmallVec<[Constraint; 8]> = SmallVec::new();
+        common.push(Constraint::Within(Rounded::disc(Vec2::zeros(), cfg.u_max)));
+        for (region, inside) in self.keep_constraints(self.t + 1) {
+            if !inside {
+                continue; // the octagons below keep the agent out
+            }
+            let reg = &self.regions[region];
+            let grow = cfg.d_max + reg.v_max + cfg.margin;
+            match level_set(&reg.shape, self.centres[region] - x, base(&reg.shape) - grow) {
+                Some(s) => common.push(Constraint::Within(s)),
+                None => return (self.fallback(x), 0.0, false),
+            }
+        }
+        for poly in &zones.polygons {
+            if poly.signed_distance(x) <= cfg.u_max + avoid.ball {
+                let mut shifted = poly.clone();
+                for v in &mut shifted.vertices {
+                    *v -= x;
+                }
+                common.push(Constraint::OutsidePolygon(shifted));
+            }
+        }
+        let Some(first) = self.plan.first() else {
+            return match project(u_rl, &common) {
+                Some(u) => (u, 0.0, true),
+                None => (self.fallback(x), 0.0, false),
+            };
+        };
+        let r = first.region();
+        let entry = self.entry[r];
+        let centre = self.centres[r];
+        let (reach, exact) =
+            self.first_event_levels(&self.regions[r], &entry, first.release, chain_now);
+        let mut best: Option<(f64, Vec2)> = None;
+        let mut consider = |u: Vec2| {
+            let d = (u - u_rl).norm_squared();
+            if best.is_none_or(|(b, _)| d < b) {
+                best = Some((d, u));
+            }
+        };
+        let with = |extra: &[Constraint]| {
+            let mut cs = common.clone();
+            cs.extend(extra.iter().cloned());
+            project(u_rl, &cs)
+        };
+        if let Some(level) = exact
+            && let Some(set) = level_set(&entry, centre - x, level)
+            && let Some(u) = with(&[Constraint::Within(set)])
+        {
+            consider(u);
+        }
+        let mut toward = None;
+        if let Some(level) = reach {
+            let allowed = level - base(&entry) - avoid.slack;
+            let goal = Goal { shape: entry, centre };
+            let (p, _) = goal.nearest(x);
+            let clear = zones.polygons.iter().all(|q| q.segment_distance(x, p) > cfg.u_max + tol);
+            if clear {
+                if let Some(set) = level_set(&entry, centre - x, base(&entry) + allowed)
+                    && let Some(u) = with(&[Constraint::Within(set)])
+                {
+                    consider(u);
+                }
+            } else if let Some((_, y, route)) = self.world().zones.and_then(|a| a.start(x, &goal)) {
+                let mut from = y;
+                let mut walked = 0.0;
+                for &w in &route.points {
+                    let leg = (w - from).norm();
+                    let radius = allowed - (route.length - walked - leg);
+                    if radius >= 0.0 {
+                        let mut piece: SmallVec<[Constraint; 4]> = SmallVec::new();
+                        piece.push(Constraint::Within(Rounded::disc(w - x, radius)));
+                        let mut ok = true;
+                        for q in &zones.polygons {
+                            if q.segment_distance(x, w) <= cfg.u_max + tol {
+                                match q.separating(from, w) {
+                                    Some((n, o)) => piece.push(Constraint::Below {
+                                        normal: n,
+                                        offset: o - n.dot(&x),
+                                    }),
+                                    None => ok = false,
+                                }
+                            }
+                        }
+                        if ok && let Some(u) = with(&piece) {
+                            consider(u);
+                        }
+                    }
+                    walked += leg;
+                    from = w;
+                    if walked > cfg.u_max + avoid.ball {
+                        break;
+                    }
+                }
+                let z = witness(y, &route, cfg.u_max - (y - x).norm(), &goal);
+                toward = Some(z - x);
+                let meets = common.iter().all(|c| c.violation(z - x) <= tol)
+                    && zones.route(z, &goal).is_some_and(|rt| rt.length <= allowed + tol);
+                if meets {
+                    consider(z - x);
+                }
+            }
+        }
+        let feasible = reach.is_some() || exact.is_some();
+        match best {
+            Some((_, u)) => (u, 0.0, feasible),
+            None => (toward.unwrap_or_else(|| self.fallback(x)), 0.0, false),
         }
     }
 

@@ -119,7 +119,7 @@ impl Rounded {
 }
 
 /// One requirement on the action.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Constraint {
     /// Inside the set.
     Within(Rounded),
@@ -132,6 +132,8 @@ pub enum Constraint {
         /// Offset.
         offset: f64,
     },
+    /// Outside a convex polygon (its boundary included).
+    OutsidePolygon(crate::route::Polygon),
 }
 
 impl Constraint {
@@ -142,6 +144,7 @@ impl Constraint {
             Constraint::Within(s) => s.excess(u),
             Constraint::Outside(s) => -s.excess(u),
             Constraint::Below { normal, offset } => (normal.dot(&u) - offset) / normal.norm(),
+            Constraint::OutsidePolygon(p) => -p.signed_distance(u),
         }
     }
 
@@ -149,6 +152,9 @@ impl Constraint {
         match self {
             Constraint::Within(s) | Constraint::Outside(s) => s.scale(),
             Constraint::Below { normal, offset } => offset.abs() / normal.norm(),
+            Constraint::OutsidePolygon(p) => {
+                p.vertices.iter().fold(0.0, |m, v| m.max(v.abs().max()))
+            }
         }
     }
 
@@ -164,6 +170,13 @@ impl Constraint {
                     },
                     of,
                 });
+            }
+            Constraint::OutsidePolygon(p) => {
+                let m = p.vertices.len();
+                for k in 0..m {
+                    let (a, b) = (p.vertices[k], p.vertices[(k + 1) % m]);
+                    out.push(Piece { kind: Kind::Segment { a, b }, of });
+                }
             }
         }
     }
@@ -525,15 +538,15 @@ mod tests {
         let keep =
             Constraint::Within(Rounded { centre: v(0.5, 0.5), half: v(0.2, 0.2), radius: 0.0 });
         // From the origin the nearest point of the box is its lower-left corner.
-        let u = project(Vec2::zeros(), &[input, keep]).unwrap();
+        let u = project(Vec2::zeros(), &[input.clone(), keep]).unwrap();
         assert!((u - v(0.3, 0.3)).norm() < 1e-12, "{u:?}");
         // Outside a disc: the point inside is pushed radially to the circle.
         let avoid = Constraint::Outside(Rounded::disc(v(0.2, 0.0), 0.5));
-        let u = project(Vec2::zeros(), &[input, avoid]).unwrap();
+        let u = project(Vec2::zeros(), &[input.clone(), avoid.clone()]).unwrap();
         assert!((u - v(-0.3, 0.0)).norm() < 1e-12, "{u:?}");
         // A ring with nothing left: the avoid disc covers the input disc.
         let cover = Constraint::Outside(Rounded::disc(Vec2::zeros(), 1.5));
-        assert_eq!(project(Vec2::zeros(), &[input, cover]), None);
+        assert_eq!(project(Vec2::zeros(), &[input.clone(), cover]), None);
         // The half-plane x <= -0.5 with the input disc and the avoid disc.
         let left = Constraint::Below { normal: v(1.0, 0.0), offset: -0.5 };
         let u = project(v(0.0, 0.1), &[input, avoid, left]).unwrap();

@@ -1,0 +1,572 @@
+//! Routes around the regions to avoid (`docs/exact-shield.md`, "Avoid regions").
+//!
+//! Each region to avoid, grown by its clearance `d_max + w + margin`, is replaced by the
+//! octagon around it (eight supporting lines at multiples of 45°): a convex polygon that holds
+//! the grown region, so that staying outside the octagon keeps the agent out of the region
+//! whatever the disturbance and the region's move. Among such polygons the shortest path from
+//! a point to a convex target is a polyline through polygon vertices, computed here on the
+//! graph of tangents and bitangents ([`Zones::route`]); its length is the geodesic distance
+//! `D`. The barrier's first leg uses
+//!
+//! ```text
+//! M(x) = min { D(y) + |y - x| : y outside every octagon, |y - x| <= r }
+//! ```
+//!
+//! with `r` the most the disturbance and a region's move can push the agent into an octagon in
+//! one step: a point inside an octagon is credited with the push it can undo. [`Zones::measure`]
+//! computes `M` and the minimising `y`, and [`witness`] the point a step of `u_max` takes
+//! along the route from it: the action the guarantee's proof exhibits.
+
+use smallvec::SmallVec;
+
+use crate::geometry::{Shape, Vec2};
+
+/// Relative tolerance of the visibility tests (touching a polygon is not entering it).
+const TOL: f64 = 1e-12;
+
+/// A convex polygon, counter-clockwise, with at most eight vertices.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polygon {
+    /// Vertices, counter-clockwise.
+    pub vertices: SmallVec<[Vec2; 8]>,
+}
+
+/// How far `shape` (centred at the origin) reaches in the unit direction `n`.
+fn support(shape: &Shape, n: Vec2) -> f64 {
+    match *shape {
+        Shape::Disc { radius } => radius,
+        Shape::Box { half } => n.x.abs() * half.x + n.y.abs() * half.y,
+        Shape::Rounded { half, radius } => n.x.abs() * half.x + n.y.abs() * half.y + radius,
+    }
+}
+
+impl Polygon {
+    /// The octagon around `shape` at `centre` grown by `grow`: the eight half-planes
+    /// `n_k . (y - centre) <= support(n_k) + grow` with `n_k` at `k * 45°`.
+    pub fn around(shape: &Shape, centre: Vec2, grow: f64) -> Polygon {
+        let normals: [Vec2; 8] = std::array::from_fn(|k| {
+            let a = k as f64 * std::f64::consts::FRAC_PI_4;
+            Vec2::new(a.cos(), a.sin())
+        });
+        let offsets: [f64; 8] = std::array::from_fn(|k| support(shape, normals[k]) + grow);
+        let mut vertices: SmallVec<[Vec2; 8]> = SmallVec::new();
+        let scale = 1.0 + offsets.iter().fold(0.0f64, |m, o| m.max(o.abs()));
+        for k in 0..8 {
+            let (n1, n2) = (normals[k], normals[(k + 1) % 8]);
+            let (h1, h2) = (offsets[k], offsets[(k + 1) % 8]);
+            let det = n1.x * n2.y - n1.y * n2.x;
+            let v = Vec2::new((h1 * n2.y - h2 * n1.y) / det, (n1.x * h2 - n2.x * h1) / det);
+            // A box's corner makes two vertices meet: keep one.
+            if vertices.last().is_none_or(|&last: &Vec2| (last - v).norm() > 1e-12 * scale) {
+                vertices.push(v);
+            }
+        }
+        if vertices.len() > 1
+            && (vertices[0] - vertices[vertices.len() - 1]).norm() <= 1e-12 * scale
+        {
+            vertices.pop();
+        }
+        for v in &mut vertices {
+            *v += centre;
+        }
+        Polygon { vertices }
+    }
+
+    fn edge(&self, k: usize) -> (Vec2, Vec2) {
+        (self.vertices[k], self.vertices[(k + 1) % self.vertices.len()])
+    }
+
+    /// The outward unit normal of edge `k` and its offset (`n . y <= offset` inside).
+    fn half_plane(&self, k: usize) -> (Vec2, f64) {
+        let (a, b) = self.edge(k);
+        let d = b - a;
+        let n = Vec2::new(d.y, -d.x) / d.norm();
+        (n, n.dot(&a))
+    }
+
+    /// The signed distance of `p` to the polygon (negative inside).
+    pub fn signed_distance(&self, p: Vec2) -> f64 {
+        let n = self.vertices.len();
+        let inside = (0..n).map(|k| {
+            let (nk, o) = self.half_plane(k);
+            nk.dot(&p) - o
+        });
+        let depth = inside.fold(f64::NEG_INFINITY, f64::max);
+        if depth <= 0.0 {
+            return depth;
+        }
+        (0..n)
+            .map(|k| {
+                let (a, b) = self.edge(k);
+                let d = b - a;
+                let t = ((p - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+                (a + d * t - p).norm()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The nearest point of the polygon's boundary to `p`.
+    pub fn nearest_boundary(&self, p: Vec2) -> Vec2 {
+        let n = self.vertices.len();
+        (0..n)
+            .map(|k| {
+                let (a, b) = self.edge(k);
+                let d = b - a;
+                let t = ((p - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+                a + d * t
+            })
+            .min_by(|q, r| (q - p).norm_squared().total_cmp(&(r - p).norm_squared()))
+            .unwrap_or(p)
+    }
+
+    /// Whether the segment `[a, b]` enters the polygon's interior (running along an edge or
+    /// through a vertex does not).
+    pub fn blocks(&self, a: Vec2, b: Vec2) -> bool {
+        let n = self.vertices.len();
+        let d = b - a;
+        let scale = 1.0 + a.abs().max() + b.abs().max();
+        let tol = TOL * scale;
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for k in 0..n {
+            let (nk, o) = self.half_plane(k);
+            // f(t) = nk . (a + t d) - o must be < 0 strictly inside.
+            let f0 = nk.dot(&a) - o;
+            let slope = nk.dot(&d);
+            if slope.abs() <= f64::EPSILON * d.norm() {
+                if f0 >= -tol {
+                    return false;
+                }
+                continue;
+            }
+            let t = -f0 / slope;
+            if slope > 0.0 {
+                hi = hi.min(t);
+            } else {
+                lo = lo.max(t);
+            }
+            if lo >= hi {
+                return false;
+            }
+        }
+        // Inside for t in (lo, hi): it enters only if that stretch is longer than the tolerance
+        // and reaches a depth beyond it.
+        if (hi - lo) * d.norm() <= tol {
+            return false;
+        }
+        let mid = a + d * (0.5 * (lo + hi));
+        self.signed_distance(mid) < -tol
+    }
+
+    /// The perimeter.
+    pub fn perimeter(&self) -> f64 {
+        (0..self.vertices.len())
+            .map(|k| {
+                let (a, b) = self.edge(k);
+                (b - a).norm()
+            })
+            .sum()
+    }
+
+    /// The distance from the segment `[a, b]` to the polygon (0 when they meet).
+    pub fn segment_distance(&self, a: Vec2, b: Vec2) -> f64 {
+        if self.blocks(a, b) || self.signed_distance(a) <= 0.0 {
+            return 0.0;
+        }
+        let point_segment = |p: Vec2, s: Vec2, e: Vec2| {
+            let d = e - s;
+            let t = ((p - s).dot(&d) / d.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+            (s + d * t - p).norm()
+        };
+        let m = self.vertices.len();
+        let mut best = f64::INFINITY;
+        for k in 0..m {
+            let (s, e) = self.edge(k);
+            best = best
+                .min(point_segment(s, a, b))
+                .min(point_segment(a, s, e))
+                .min(point_segment(b, s, e));
+        }
+        best
+    }
+
+    /// A half-plane `normal . z <= offset` holding the segment `[a, b]` and none of the
+    /// polygon's interior (a separating line: one of the polygon's edges or the segment's own
+    /// line); `None` when the segment enters the polygon.
+    pub fn separating(&self, a: Vec2, b: Vec2) -> Option<(Vec2, f64)> {
+        let tol = TOL * (1.0 + a.abs().max() + b.abs().max());
+        let m = self.vertices.len();
+        let mut best: Option<(f64, Vec2, f64)> = None;
+        let mut offer = |gap: f64, n: Vec2, o: f64| {
+            if gap >= -tol && best.is_none_or(|(g, _, _)| gap > g) {
+                best = Some((gap, n, o));
+            }
+        };
+        for k in 0..m {
+            let (n, o) = self.half_plane(k);
+            // The polygon is in n . z <= o; the segment beyond it.
+            offer(n.dot(&a).min(n.dot(&b)) - o, -n, -o);
+        }
+        let d = b - a;
+        if d.norm() > 0.0 {
+            let n = Vec2::new(-d.y, d.x) / d.norm();
+            let at = n.dot(&a);
+            let (lo, hi) =
+                self.vertices.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                    let s = n.dot(v);
+                    (l.min(s), h.max(s))
+                });
+            offer(lo - at, n, at);
+            offer(at - hi, -n, -at);
+        }
+        best.map(|(_, n, o)| (n, o))
+    }
+
+    /// Whether the line from `from` through vertex `k` only touches the polygon there (the two
+    /// neighbours of `k` lie on one side of it): a tangent, the only way a shortest path meets
+    /// a vertex.
+    fn tangent_at(&self, k: usize, from: Vec2) -> bool {
+        let n = self.vertices.len();
+        let v = self.vertices[k];
+        let d = v - from;
+        let side = |p: Vec2| d.x * (p.y - v.y) - d.y * (p.x - v.x);
+        let (a, b) = (side(self.vertices[(k + n - 1) % n]), side(self.vertices[(k + 1) % n]));
+        let tol = TOL * (1.0 + d.norm()) * (1.0 + v.abs().max());
+        !(a < -tol && b > tol || a > tol && b < -tol)
+    }
+}
+
+/// Where a route ends: the region to enter, as the shape the shield aims at.
+#[derive(Debug, Clone, Copy)]
+pub struct Goal {
+    /// The entry shape.
+    pub shape: Shape,
+    /// Its centre.
+    pub centre: Vec2,
+}
+
+impl Goal {
+    /// The nearest point of the shape to `p`, and the signed distance to it.
+    pub fn nearest(&self, p: Vec2) -> (Vec2, f64) {
+        let sd = self.shape.signed_distance(self.centre, p);
+        if sd <= 0.0 {
+            return (p, sd);
+        }
+        let g = self.shape.signed_distance_gradient(self.centre, p);
+        (p - g * sd, sd)
+    }
+}
+
+/// A shortest route: its length and its corners (polygon vertices), then the point of the
+/// goal it ends at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Route {
+    /// The geodesic distance `D` (the signed distance to the goal where it is in view).
+    pub length: f64,
+    /// The corners in order, the last one the end on the goal.
+    pub points: SmallVec<[Vec2; 8]>,
+}
+
+/// The regions to avoid at one time, as octagons.
+#[derive(Debug, Clone, Default)]
+pub struct Zones {
+    /// One polygon per region to avoid.
+    pub polygons: Vec<Polygon>,
+}
+
+impl Zones {
+    /// Whether `[a, b]` stays out of every polygon's interior.
+    pub fn clear(&self, a: Vec2, b: Vec2) -> bool {
+        self.polygons.iter().all(|p| !p.blocks(a, b))
+    }
+
+    /// Whether `p` is outside every polygon, up to `tol`.
+    pub fn outside(&self, p: Vec2, tol: f64) -> bool {
+        self.polygons.iter().all(|q| q.signed_distance(p) >= -tol)
+    }
+
+    /// The shortest route from `from` (outside every polygon) to `goal`; `None` when there is
+    /// none (the goal is walled in).
+    pub fn route(&self, from: Vec2, goal: &Goal) -> Option<Route> {
+        let (p, sd) = goal.nearest(from);
+        if self.clear(from, p) {
+            let mut points = SmallVec::new();
+            points.push(p);
+            return Some(Route { length: sd, points });
+        }
+        // Dijkstra over the vertices: node 0 is `from`, then every polygon's vertices.
+        let mut nodes: Vec<(Vec2, usize, usize)> = vec![(from, usize::MAX, 0)];
+        for (i, poly) in self.polygons.iter().enumerate() {
+            for k in 0..poly.vertices.len() {
+                nodes.push((poly.vertices[k], i, k));
+            }
+        }
+        let n = nodes.len();
+        let mut dist = vec![f64::INFINITY; n];
+        let mut prev = vec![usize::MAX; n];
+        let mut done = vec![false; n];
+        dist[0] = 0.0;
+        // The best way to the goal found so far: through which node, and its total.
+        let mut best: Option<(f64, usize)> = None;
+        while let Some(u) = (0..n)
+            .filter(|&i| !done[i] && dist[i].is_finite())
+            .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+        {
+            if best.is_some_and(|(b, _)| dist[u] >= b) {
+                break;
+            }
+            done[u] = true;
+            let (pu, pi, pk) = nodes[u];
+            // To the goal.
+            let (q, sdq) = goal.nearest(pu);
+            let total = dist[u] + sdq;
+            if best.is_none_or(|(b, _)| total < b) && self.clear(pu, q) {
+                best = Some((total, u));
+            }
+            for v in 1..n {
+                if done[v] {
+                    continue;
+                }
+                let (pv, vi, vk) = nodes[v];
+                let cost = (pv - pu).norm();
+                if dist[u] + cost >= dist[v] {
+                    continue;
+                }
+                let poly = &self.polygons[vi];
+                let adjacent = pi == vi && {
+                    let m = poly.vertices.len();
+                    (pk + 1) % m == vk || (vk + 1) % m == pk
+                };
+                let ok = if adjacent {
+                    true
+                } else {
+                    poly.tangent_at(vk, pu)
+                        && (pi == usize::MAX || self.polygons[pi].tangent_at(pk, pv))
+                        && self.clear(pu, pv)
+                };
+                if ok {
+                    dist[v] = dist[u] + cost;
+                    prev[v] = u;
+                }
+            }
+        }
+        let (length, last) = best?;
+        let mut corners: SmallVec<[Vec2; 8]> = SmallVec::new();
+        let mut at = last;
+        while at != 0 && at != usize::MAX {
+            corners.push(nodes[at].0);
+            at = prev[at];
+        }
+        corners.reverse();
+        let (end, _) = goal.nearest(nodes[last].0);
+        corners.push(end);
+        Some(Route { length, points: corners })
+    }
+
+    /// `M(x)`: the least `D(y) + |y - x|` over the points `y` outside every polygon within `r`
+    /// of `x`, with that `y` and its route; `None` when no such point has a route.
+    ///
+    /// The least is at `x` itself when `x` is outside and no segment from it within `r` cuts a
+    /// polygon; otherwise it is at one of finitely many points: `x`, the vertices within `r`,
+    /// the points where the circle of radius `r` crosses an edge, the nearest boundary point,
+    /// and the points `r` from `x` toward each vertex (along a polygon's edges `D + |y - x|` is
+    /// linear plus convex, so its least on an edge is at an end or where the circle cuts it).
+    pub fn measure(&self, x: Vec2, r: f64, goal: &Goal) -> Option<(f64, Vec2, Route)> {
+        let tol = TOL * (1.0 + x.abs().max());
+        let near: SmallVec<[&Polygon; 4]> =
+            self.polygons.iter().filter(|p| p.signed_distance(x) < r + tol).collect();
+        if near.is_empty() {
+            return self.route(x, goal).map(|route| (route.length, x, route));
+        }
+        let mut candidates: SmallVec<[Vec2; 32]> = SmallVec::new();
+        candidates.push(x);
+        for poly in &near {
+            candidates.push(poly.nearest_boundary(x));
+            let m = poly.vertices.len();
+            for k in 0..m {
+                let v = poly.vertices[k];
+                let d = v - x;
+                if d.norm() <= r {
+                    candidates.push(v);
+                } else {
+                    candidates.push(x + d * (r / d.norm()));
+                }
+                // The circle |y - x| = r against edge k.
+                let (a, b) = poly.edge(k);
+                let e = b - a;
+                let ee = e.norm_squared();
+                let foot = a + e * ((x - a).dot(&e) / ee);
+                let h2 = r * r - (foot - x).norm_squared();
+                if h2 >= 0.0 {
+                    let h = h2.sqrt() / ee.sqrt();
+                    for s in [h, -h] {
+                        let q = foot + e * s;
+                        if (q - a).dot(&e) >= 0.0 && (q - b).dot(&e) <= 0.0 {
+                            candidates.push(q);
+                        }
+                    }
+                }
+            }
+        }
+        let mut best: Option<(f64, Vec2, Route)> = None;
+        for y in candidates {
+            let off = (y - x).norm();
+            if off > r + tol || !self.outside(y, tol) {
+                continue;
+            }
+            if let Some(route) = self.route(y, goal) {
+                let m = route.length + off;
+                if best.as_ref().is_none_or(|(b, _, _)| m < *b) {
+                    best = Some((m, y, route));
+                }
+            }
+        }
+        best
+    }
+}
+
+/// The regions to avoid as the barrier sees them at one step: their octagons, the push radius
+/// `r` of the measure, and the point the measure is taken from when it is known.
+#[derive(Debug, Clone, Copy)]
+pub struct Around<'a> {
+    /// The octagons.
+    pub zones: &'a Zones,
+    /// `r = d_max + w_max`.
+    pub ball: f64,
+    /// Where the last step's action aimed, carried along by the region to avoid next to it:
+    /// a point outside every octagon within `r` of the agent whose `D + |y - x|` the last step
+    /// bounded (`docs/exact-shield.md`). `None` at a start or when the agent did not move as the
+    /// shield said (then `M` is searched for).
+    pub base: Option<Vec2>,
+}
+
+impl Around<'_> {
+    /// The point the first leg is measured from and its route: the base point, or the point
+    /// that gives `M(x)`; with `D + |y - x|`.
+    pub fn start(&self, x: Vec2, goal: &Goal) -> Option<(f64, Vec2, Route)> {
+        if let Some(y) = self.base
+            && let Some(route) = self.zones.route(y, goal)
+        {
+            return Some((route.length + (y - x).norm(), y, route));
+        }
+        self.zones.measure(x, self.ball, goal)
+    }
+
+    /// The first leg's measure from `x` (`+inf` without a route).
+    pub fn first_leg(&self, x: Vec2, goal: &Goal) -> f64 {
+        self.start(x, goal).map_or(f64::INFINITY, |(m, _, _)| m)
+    }
+}
+
+/// The point a step takes along `route` from `start`: the first point of the route at distance
+/// `step` from `start` (the route is at least as long up to there), or, when all of it lies
+/// nearer, its end pushed on into the goal by the rest of the step.
+pub fn witness(start: Vec2, route: &Route, step: f64, goal: &Goal) -> Vec2 {
+    let mut a = start;
+    for &b in &route.points {
+        if (b - start).norm() >= step {
+            // Solve |a + s (b - a) - start| = step for s in [0, 1].
+            let d = b - a;
+            let w = a - start;
+            let (qa, qb, qc) = (d.norm_squared(), 2.0 * w.dot(&d), w.norm_squared() - step * step);
+            let disc = (qb * qb - 4.0 * qa * qc).max(0.0);
+            let s = ((-qb + disc.sqrt()) / (2.0 * qa)).clamp(0.0, 1.0);
+            return a + d * s;
+        }
+        a = b;
+    }
+    // The end is within the step: go on into the goal.
+    let rest = step - (a - start).norm();
+    let inward = -goal.shape.signed_distance_gradient(goal.centre, a);
+    a + inward * rest.max(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64) -> Vec2 {
+        Vec2::new(x, y)
+    }
+
+    #[test]
+    fn octagons_hold_what_they_are_built_around() {
+        let disc = Polygon::around(&Shape::Disc { radius: 1.0 }, v(2.0, 3.0), 0.5);
+        assert_eq!(disc.vertices.len(), 8);
+        // Inradius 1.5 in every direction of a normal, circumradius 1.5 / cos(22.5°).
+        assert!((disc.signed_distance(v(3.5, 3.0))).abs() < 1e-12);
+        for k in 0..64 {
+            let a = k as f64 * std::f64::consts::TAU / 64.0;
+            assert!(disc.signed_distance(v(2.0, 3.0) + v(a.cos(), a.sin()) * 1.5) <= 1e-12);
+        }
+        let boxed = Polygon::around(&Shape::Box { half: v(1.0, 0.5) }, Vec2::zeros(), 0.0);
+        assert_eq!(boxed.vertices.len(), 4, "{boxed:?}");
+        let rounded = Polygon::around(&Shape::Box { half: v(1.0, 0.5) }, Vec2::zeros(), 0.2);
+        assert_eq!(rounded.vertices.len(), 8);
+        assert!(rounded.signed_distance(v(1.2, 0.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn blocking_and_routes_around_one_octagon() {
+        let zones = Zones {
+            polygons: vec![Polygon::around(&Shape::Disc { radius: 1.0 }, Vec2::zeros(), 0.0)],
+        };
+        assert!(zones.polygons[0].blocks(v(-3.0, 0.0), v(3.0, 0.0)));
+        // Along an edge, or through a vertex only: not blocked.
+        let p = &zones.polygons[0];
+        assert!(!p.blocks(p.vertices[0], p.vertices[1]));
+        assert!(!p.blocks(v(-3.0, 2.0), v(3.0, 2.0)));
+        let goal = Goal { shape: Shape::Disc { radius: 0.2 }, centre: v(4.0, 0.0) };
+        let straight = zones.route(v(4.0, 2.0), &goal).unwrap();
+        assert!((straight.length - 1.8).abs() < 1e-12);
+        let around = zones.route(v(-4.0, 0.0), &goal).unwrap();
+        // Longer than straight through, no longer than around the circumscribed square.
+        assert!(around.length > 8.0 - 0.2 && around.length < 8.0 + 2.0, "{around:?}");
+        // Every leg clears the octagon, and the legs add up to the length.
+        let mut a = v(-4.0, 0.0);
+        let mut total = 0.0;
+        for &b in &around.points {
+            assert!(zones.clear(a, b), "{a:?} -> {b:?}");
+            total += (b - a).norm();
+            a = b;
+        }
+        assert!((total - around.length).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_measure_credits_an_undoable_push() {
+        let zones = Zones {
+            polygons: vec![Polygon::around(&Shape::Disc { radius: 1.0 }, Vec2::zeros(), 0.0)],
+        };
+        let goal = Goal { shape: Shape::Disc { radius: 0.2 }, centre: v(0.0, 4.0) };
+        // Just inside the octagon's top edge: M is the route from the edge plus the push.
+        let x = v(0.0, 0.95);
+        let (m, y, _) = zones.measure(x, 0.1, &goal).unwrap();
+        assert!((y - v(0.0, 1.0)).norm() < 1e-9 && (m - (0.05 + 2.8)).abs() < 1e-9, "{m} {y:?}");
+        // Far from it, M = D.
+        let (m, y, route) = zones.measure(v(3.0, 4.0), 0.1, &goal).unwrap();
+        assert_eq!(y, v(3.0, 4.0));
+        assert!((m - route.length).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_witness_advances_the_route_by_a_step() {
+        let zones = Zones {
+            polygons: vec![Polygon::around(&Shape::Disc { radius: 1.0 }, Vec2::zeros(), 0.0)],
+        };
+        let goal = Goal { shape: Shape::Disc { radius: 0.2 }, centre: v(4.0, 0.0) };
+        let start = v(-4.0, 0.3);
+        let route = zones.route(start, &goal).unwrap();
+        for step in [0.05, 0.2, 0.7] {
+            let z = witness(start, &route, step, &goal);
+            assert!(((z - start).norm() - step).abs() < 1e-9);
+            assert!(zones.outside(z, 1e-12));
+            let after = zones.route(z, &goal).unwrap();
+            assert!(
+                after.length <= route.length - step + 1e-9,
+                "{step}: {} vs {}",
+                after.length,
+                route.length
+            );
+        }
+    }
+}
