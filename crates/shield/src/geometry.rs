@@ -47,7 +47,7 @@ pub enum Shape {
 
 impl Shape {
     /// Signed distance from `x` to the region centred at `centre`: negative inside.
-    #[inline]
+    #[inline(always)]
     pub fn signed_distance(&self, centre: Vec2, x: Vec2) -> f64 {
         match *self {
             Shape::Disc { radius } => (x - centre).norm() - radius,
@@ -176,6 +176,9 @@ fn corners(half: Vec2) -> [Vec2; 4] {
 /// The value of [`sup_inf`] alone (the barrier chain's inner loop needs no gradient).
 #[inline]
 pub fn sup_inf_value(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
+    if let (Shape::Disc { radius: ra }, Shape::Disc { radius: rb }) = (a, b) {
+        return (((ca - cb).norm() - rb) + ra).max(0.0);
+    }
     sup_signed_distance(a, ca, b, cb).max(0.0)
 }
 

@@ -114,8 +114,21 @@ pub fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config) -> f64
             _ => None,
         })
         .fold(0.0, f64::max);
-    let avoid = avoidance(tasks, regions, config).map_or(0.0, |a| a.slack);
-    config.u_max - config.d_max - keep - avoid
+    config.u_max - config.d_max - keep - avoid_slack(tasks, regions)
+}
+
+/// `2 w_max + 2 W` for the regions to avoid in a specification with visits (0 without).
+fn avoid_slack(tasks: &[Task], regions: &[Region]) -> f64 {
+    let has_visits =
+        tasks.iter().any(|t| !matches!(t.kind, TaskKind::Invariant { inside: false, .. }));
+    if !has_visits {
+        return 0.0;
+    }
+    let mut avoided: Vec<usize> = avoided(tasks).into_iter().map(|(r, _, _)| r).collect();
+    avoided.sort_unstable();
+    avoided.dedup();
+    let speeds = avoided.iter().map(|&r| regions[r].v_max);
+    2.0 * speeds.clone().fold(0.0f64, f64::max) + 2.0 * speeds.sum::<f64>()
 }
 
 /// How far an octagon around a region grown by `g` reaches past the region, at most:
@@ -137,16 +150,25 @@ pub(crate) fn avoidance(
     if !has_visits || avoided.is_empty() {
         return None;
     }
-    let speeds: Vec<f64> = avoided.iter().map(|&r| regions[r].v_max).collect();
-    let w_max = speeds.iter().fold(0.0f64, |m, w| m.max(*w));
-    let total: f64 = speeds.iter().sum();
+    let w_max = avoided.iter().map(|&r| regions[r].v_max).fold(0.0f64, f64::max);
+    let origin: Vec<crate::route::Polygon> = avoided
+        .iter()
+        .map(|&r| {
+            let g = clearance(config, &regions[r]);
+            crate::route::Polygon::around(&regions[r].shape, Vec2::zeros(), g)
+        })
+        .collect();
+    let zones = crate::route::Zones::new(origin.clone());
     Some(crate::shield::Avoidance {
-        grow: avoided.iter().map(|&r| clearance(config, &regions[r])).collect(),
         regions: avoided,
-        zones: crate::route::Zones::default(),
+        detour: detour(&zones),
+        origin,
+        zones,
         ball: config.d_max + w_max,
-        slack: 2.0 * w_max + 2.0 * total,
+        slack: avoid_slack(tasks, regions),
+        w_max,
         aimed: None,
+        placed: Vec::new(),
         base: None,
     })
 }
@@ -346,7 +368,9 @@ pub fn motion_limitations(
             }
         }
     }
-    if avoidance(tasks, regions, config).is_some() {
+    let has_visits =
+        tasks.iter().any(|t| !matches!(t.kind, TaskKind::Invariant { inside: false, .. }));
+    if has_visits {
         out.extend(route_limitations(tasks, regions, config, centres, t));
     }
     let avoids = avoided(tasks);
@@ -405,11 +429,14 @@ fn route_limitations(
     t: i64,
 ) -> Vec<Limitation> {
     let mut out = Vec::new();
-    let Some(avoid) = avoidance(tasks, regions, config) else { return out };
+    let mut avoided: Vec<usize> = avoided(tasks).into_iter().map(|(r, _, _)| r).collect();
+    avoided.sort_unstable();
+    avoided.dedup();
+    let w_max = avoided.iter().map(|&r| regions[r].v_max).fold(0.0f64, f64::max);
     let span = (last_step(tasks) - t).max(0) as f64;
-    let room = 2.0 * (config.u_max + avoid.ball);
+    let room = 2.0 * (config.u_max + config.d_max + w_max);
     let reach = |r: usize| {
-        avoid.regions.iter().position(|&a| a == r).map_or(0.0, |k| OCTAGON * avoid.grow[k])
+        if avoided.contains(&r) { OCTAGON * clearance(config, &regions[r]) } else { 0.0 }
     };
     let mut check = |a: usize, b: usize, what: &str| {
         let (p, q) = (&regions[a], &regions[b]);
@@ -432,8 +459,8 @@ fn route_limitations(
             });
         }
     };
-    for (i, &a) in avoid.regions.iter().enumerate() {
-        for &b in &avoid.regions[..i] {
+    for (i, &a) in avoided.iter().enumerate() {
+        for &b in &avoided[..i] {
             check(a, b, "the region to avoid");
         }
         for b in visited(tasks) {

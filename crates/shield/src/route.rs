@@ -24,11 +24,18 @@ use crate::geometry::{Shape, Vec2};
 /// Relative tolerance of the visibility tests (touching a polygon is not entering it).
 const TOL: f64 = 1e-12;
 
-/// A convex polygon, counter-clockwise, with at most eight vertices.
+/// A convex polygon, counter-clockwise, with at most eight vertices (and, kept with them, each
+/// edge's outward normal and offset, and a disc that holds it).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Polygon {
     /// Vertices, counter-clockwise.
     pub vertices: SmallVec<[Vec2; 8]>,
+    /// Edge `k` (from vertex `k` to `k + 1`): `normals[k] . y <= offsets[k]` inside.
+    normals: SmallVec<[Vec2; 8]>,
+    offsets: SmallVec<[f64; 8]>,
+    /// The centre and radius of a disc that holds it.
+    centre: Vec2,
+    radius: f64,
 }
 
 /// How far `shape` (centred at the origin) reaches in the unit direction `n`.
@@ -69,7 +76,55 @@ impl Polygon {
         for v in &mut vertices {
             *v += centre;
         }
-        Polygon { vertices }
+        Polygon::from_vertices(vertices)
+    }
+
+    /// The polygon of these vertices (convex, counter-clockwise).
+    fn from_vertices(vertices: SmallVec<[Vec2; 8]>) -> Polygon {
+        let m = vertices.len();
+        let (mut normals, mut offsets) = (SmallVec::new(), SmallVec::new());
+        for k in 0..m {
+            let (a, b) = (vertices[k], vertices[(k + 1) % m]);
+            let d = b - a;
+            let n = Vec2::new(d.y, -d.x) / d.norm();
+            normals.push(n);
+            offsets.push(n.dot(&a));
+        }
+        let centre = vertices.iter().fold(Vec2::zeros(), |s, v| s + v) / m.max(1) as f64;
+        let radius = vertices.iter().fold(0.0f64, |r, v| r.max((v - centre).norm()));
+        Polygon { vertices, normals, offsets, centre, radius }
+    }
+
+    /// The same polygon moved by `by`.
+    pub fn translated(&self, by: Vec2) -> Polygon {
+        Polygon {
+            vertices: self.vertices.iter().map(|v| v + by).collect(),
+            normals: self.normals.clone(),
+            offsets: self.normals.iter().zip(&self.offsets).map(|(n, o)| o + n.dot(&by)).collect(),
+            centre: self.centre + by,
+            radius: self.radius,
+        }
+    }
+
+    /// Moves the polygon by `by`, in place.
+    pub fn translate(&mut self, by: Vec2) {
+        for v in &mut self.vertices {
+            *v += by;
+        }
+        for (n, o) in self.normals.iter().zip(&mut self.offsets) {
+            *o += n.dot(&by);
+        }
+        self.centre += by;
+    }
+
+    /// A lower bound on the distance from the segment `[a, b]` to the polygon: to the disc
+    /// that holds it.
+    #[inline]
+    fn far_from(&self, a: Vec2, b: Vec2) -> f64 {
+        let d = b - a;
+        let t =
+            ((self.centre - a).dot(&d) / d.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+        (a + d * t - self.centre).norm() - self.radius
     }
 
     fn edge(&self, k: usize) -> (Vec2, Vec2) {
@@ -77,11 +132,9 @@ impl Polygon {
     }
 
     /// The outward unit normal of edge `k` and its offset (`n . y <= offset` inside).
+    #[inline]
     fn half_plane(&self, k: usize) -> (Vec2, f64) {
-        let (a, b) = self.edge(k);
-        let d = b - a;
-        let n = Vec2::new(d.y, -d.x) / d.norm();
-        (n, n.dot(&a))
+        (self.normals[k], self.offsets[k])
     }
 
     /// The signed distance of `p` to the polygon (negative inside).
@@ -105,6 +158,16 @@ impl Polygon {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// How far `p` is past the farthest edge line: the signed distance inside, a lower bound
+    /// on it outside (with the same sign), without a square root.
+    #[inline]
+    pub fn depth(&self, p: Vec2) -> f64 {
+        self.normals
+            .iter()
+            .zip(&self.offsets)
+            .fold(f64::NEG_INFINITY, |m, (n, o)| m.max(n.dot(&p) - o))
+    }
+
     /// The nearest point of the polygon's boundary to `p`.
     pub fn nearest_boundary(&self, p: Vec2) -> Vec2 {
         let n = self.vertices.len();
@@ -122,6 +185,9 @@ impl Polygon {
     /// Whether the segment `[a, b]` enters the polygon's interior (running along an edge or
     /// through a vertex does not).
     pub fn blocks(&self, a: Vec2, b: Vec2) -> bool {
+        if self.far_from(a, b) > 0.0 {
+            return false;
+        }
         let n = self.vertices.len();
         let d = b - a;
         let scale = 1.0 + a.abs().max() + b.abs().max();
@@ -154,7 +220,7 @@ impl Polygon {
             return false;
         }
         let mid = a + d * (0.5 * (lo + hi));
-        self.signed_distance(mid) < -tol
+        self.depth(mid) < -tol
     }
 
     /// The perimeter.
@@ -169,7 +235,7 @@ impl Polygon {
 
     /// The distance from the segment `[a, b]` to the polygon (0 when they meet).
     pub fn segment_distance(&self, a: Vec2, b: Vec2) -> f64 {
-        if self.blocks(a, b) || self.signed_distance(a) <= 0.0 {
+        if self.blocks(a, b) || self.depth(a) <= 0.0 {
             return 0.0;
         }
         let point_segment = |p: Vec2, s: Vec2, e: Vec2| {
@@ -187,6 +253,12 @@ impl Polygon {
                 .min(point_segment(b, s, e));
         }
         best
+    }
+
+    /// Whether the segment `[a, b]` comes within `within` of the polygon (a quick test on the
+    /// disc that holds it first).
+    pub fn near(&self, a: Vec2, b: Vec2, within: f64) -> bool {
+        self.far_from(a, b) <= within && self.segment_distance(a, b) <= within
     }
 
     /// A half-plane `normal . z <= offset` holding the segment `[a, b]` and none of the
@@ -266,14 +338,75 @@ pub struct Route {
     pub points: SmallVec<[Vec2; 8]>,
 }
 
+/// The last route computed, by its start and goal.
+type Memo = Option<(Vec2, Vec2, Shape, Option<Route>)>;
+
 /// The regions to avoid at one time, as octagons.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Default)]
 pub struct Zones {
     /// One polygon per region to avoid.
     pub polygons: Vec<Polygon>,
+    /// Every polygon's vertices, in order, as (position, polygon, index in it).
+    nodes: Vec<(Vec2, usize, usize)>,
+    /// The edges between them a shortest route may take (along a polygon's edge, or a
+    /// bitangent between two polygons that no polygon blocks), with their lengths.
+    graph: Vec<Vec<(usize, f64)>>,
+    /// The last route computed: a step asks for the same route several times (the barrier,
+    /// then the shield's pieces). A lock, uncontended, so that a shield can be shared.
+    memo: std::sync::Mutex<Memo>,
+}
+
+impl Clone for Zones {
+    fn clone(&self) -> Zones {
+        Zones::new(self.polygons.clone())
+    }
 }
 
 impl Zones {
+    /// The octagons `polygons`.
+    pub fn new(polygons: Vec<Polygon>) -> Zones {
+        let mut zones = Zones { polygons, ..Zones::default() };
+        zones.build();
+        zones
+    }
+
+    /// The vertices and the graph of edges between them.
+    fn build(&mut self) {
+        self.nodes.clear();
+        for (i, poly) in self.polygons.iter().enumerate() {
+            for k in 0..poly.vertices.len() {
+                self.nodes.push((poly.vertices[k], i, k));
+            }
+        }
+        let n = self.nodes.len();
+        self.graph = vec![Vec::new(); n];
+        for u in 0..n {
+            let (pu, ui, uk) = self.nodes[u];
+            for v in u + 1..n {
+                let (pv, vi, vk) = self.nodes[v];
+                let ok = if ui == vi {
+                    let m = self.polygons[ui].vertices.len();
+                    (uk + 1) % m == vk || (vk + 1) % m == uk
+                } else {
+                    self.polygons[vi].tangent_at(vk, pu)
+                        && self.polygons[ui].tangent_at(uk, pv)
+                        && self.clear(pu, pv)
+                };
+                if ok {
+                    let cost = (pv - pu).norm();
+                    self.graph[u].push((v, cost));
+                    self.graph[v].push((u, cost));
+                }
+            }
+        }
+    }
+
+    /// After the polygons moved: rebuilds the graph and forgets the last route.
+    pub fn moved(&mut self) {
+        self.build();
+        *self.memo.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner) = None;
+    }
+
     /// Whether `[a, b]` stays out of every polygon's interior.
     pub fn clear(&self, a: Vec2, b: Vec2) -> bool {
         self.polygons.iter().all(|p| !p.blocks(a, b))
@@ -281,71 +414,81 @@ impl Zones {
 
     /// Whether `p` is outside every polygon, up to `tol`.
     pub fn outside(&self, p: Vec2, tol: f64) -> bool {
-        self.polygons.iter().all(|q| q.signed_distance(p) >= -tol)
+        self.polygons.iter().all(|q| q.depth(p) >= -tol)
     }
 
     /// The shortest route from `from` (outside every polygon) to `goal`; `None` when there is
     /// none (the goal is walled in).
     pub fn route(&self, from: Vec2, goal: &Goal) -> Option<Route> {
+        let mut memo = self.memo.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some((f, c, shape, route)) = &*memo
+            && *f == from
+            && *c == goal.centre
+            && *shape == goal.shape
+        {
+            return route.clone();
+        }
+        let route = self.search(from, goal);
+        *memo = Some((from, goal.centre, goal.shape, route.clone()));
+        route
+    }
+
+    /// [`route`](Self::route), computed.
+    fn search(&self, from: Vec2, goal: &Goal) -> Option<Route> {
         let (p, sd) = goal.nearest(from);
         if self.clear(from, p) {
             let mut points = SmallVec::new();
             points.push(p);
             return Some(Route { length: sd, points });
         }
-        // Dijkstra over the vertices: node 0 is `from`, then every polygon's vertices.
-        let mut nodes: Vec<(Vec2, usize, usize)> = vec![(from, usize::MAX, 0)];
-        for (i, poly) in self.polygons.iter().enumerate() {
-            for k in 0..poly.vertices.len() {
-                nodes.push((poly.vertices[k], i, k));
-            }
-        }
-        let n = nodes.len();
+        // Dijkstra: node 0 is `from`, node `k + 1` the graph's vertex `k`.
+        let n = self.nodes.len() + 1;
+        let node = |u: usize| if u == 0 { from } else { self.nodes[u - 1].0 };
         let mut dist = vec![f64::INFINITY; n];
         let mut prev = vec![usize::MAX; n];
-        let mut done = vec![false; n];
+        // The nodes reached but not settled: few at a time, so a list beats a heap.
+        let mut open: SmallVec<[usize; 16]> = SmallVec::new();
         dist[0] = 0.0;
+        open.push(0);
         // The best way to the goal found so far: through which node, and its total.
         let mut best: Option<(f64, usize)> = None;
-        while let Some(u) = (0..n)
-            .filter(|&i| !done[i] && dist[i].is_finite())
-            .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+        while let Some(i) = (0..open.len()).min_by(|&a, &b| dist[open[a]].total_cmp(&dist[open[b]]))
         {
+            let u = open.swap_remove(i);
             if best.is_some_and(|(b, _)| dist[u] >= b) {
                 break;
             }
-            done[u] = true;
-            let (pu, pi, pk) = nodes[u];
+            let pu = node(u);
             // To the goal.
             let (q, sdq) = goal.nearest(pu);
             let total = dist[u] + sdq;
             if best.is_none_or(|(b, _)| total < b) && self.clear(pu, q) {
                 best = Some((total, u));
             }
-            for v in 1..n {
-                if done[v] {
-                    continue;
-                }
-                let (pv, vi, vk) = nodes[v];
-                let cost = (pv - pu).norm();
-                if dist[u] + cost >= dist[v] {
-                    continue;
-                }
-                let poly = &self.polygons[vi];
-                let adjacent = pi == vi && {
-                    let m = poly.vertices.len();
-                    (pk + 1) % m == vk || (vk + 1) % m == pk
-                };
-                let ok = if adjacent {
-                    true
-                } else {
-                    poly.tangent_at(vk, pu)
-                        && (pi == usize::MAX || self.polygons[pi].tangent_at(pk, pv))
-                        && self.clear(pu, pv)
-                };
-                if ok {
-                    dist[v] = dist[u] + cost;
+            let mut relax = |v: usize, d: f64, dist: &mut Vec<f64>| {
+                if d < dist[v] {
+                    if !dist[v].is_finite() {
+                        open.push(v);
+                    }
+                    dist[v] = d;
                     prev[v] = u;
+                }
+            };
+            if u == 0 {
+                // From the start: to the vertices it sees along a tangent.
+                for (k, &(pv, vi, vk)) in self.nodes.iter().enumerate() {
+                    let cost = (pv - pu).norm();
+                    if cost < dist[k + 1]
+                        && self.polygons[vi].tangent_at(vk, pu)
+                        && self.clear(pu, pv)
+                    {
+                        relax(k + 1, cost, &mut dist);
+                    }
+                }
+            } else {
+                for &(v, cost) in &self.graph[u - 1] {
+                    let d = dist[u] + cost;
+                    relax(v + 1, d, &mut dist);
                 }
             }
         }
@@ -353,11 +496,11 @@ impl Zones {
         let mut corners: SmallVec<[Vec2; 8]> = SmallVec::new();
         let mut at = last;
         while at != 0 && at != usize::MAX {
-            corners.push(nodes[at].0);
+            corners.push(node(at));
             at = prev[at];
         }
         corners.reverse();
-        let (end, _) = goal.nearest(nodes[last].0);
+        let (end, _) = goal.nearest(node(last));
         corners.push(end);
         Some(Route { length, points: corners })
     }
@@ -507,9 +650,8 @@ mod tests {
 
     #[test]
     fn blocking_and_routes_around_one_octagon() {
-        let zones = Zones {
-            polygons: vec![Polygon::around(&Shape::Disc { radius: 1.0 }, Vec2::zeros(), 0.0)],
-        };
+        let zones =
+            Zones::new(vec![Polygon::around(&Shape::Disc { radius: 1.0 }, Vec2::zeros(), 0.0)]);
         assert!(zones.polygons[0].blocks(v(-3.0, 0.0), v(3.0, 0.0)));
         // Along an edge, or through a vertex only: not blocked.
         let p = &zones.polygons[0];
@@ -534,9 +676,8 @@ mod tests {
 
     #[test]
     fn the_measure_credits_an_undoable_push() {
-        let zones = Zones {
-            polygons: vec![Polygon::around(&Shape::Disc { radius: 1.0 }, Vec2::zeros(), 0.0)],
-        };
+        let zones =
+            Zones::new(vec![Polygon::around(&Shape::Disc { radius: 1.0 }, Vec2::zeros(), 0.0)]);
         let goal = Goal { shape: Shape::Disc { radius: 0.2 }, centre: v(0.0, 4.0) };
         // Just inside the octagon's top edge: M is the route from the edge plus the push.
         let x = v(0.0, 0.95);
@@ -550,9 +691,8 @@ mod tests {
 
     #[test]
     fn the_witness_advances_the_route_by_a_step() {
-        let zones = Zones {
-            polygons: vec![Polygon::around(&Shape::Disc { radius: 1.0 }, Vec2::zeros(), 0.0)],
-        };
+        let zones =
+            Zones::new(vec![Polygon::around(&Shape::Disc { radius: 1.0 }, Vec2::zeros(), 0.0)]);
         let goal = Goal { shape: Shape::Disc { radius: 0.2 }, centre: v(4.0, 0.0) };
         let start = v(-4.0, 0.3);
         let route = zones.route(start, &goal).unwrap();

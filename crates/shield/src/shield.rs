@@ -266,6 +266,12 @@ pub struct Shield {
     limitations: Vec<Limitation>,
     /// How many of `limitations` do not depend on the regions' positions.
     static_limitations: usize,
+    /// Whether the specification has an until (whose kept region restricts alternatives).
+    has_untils: bool,
+    /// Whether it has a region to keep or avoid at all (an until or `G[a,b] !R`).
+    pub(crate) has_keeps: bool,
+    /// The extra length of a leg between events around regions to avoid (0 without).
+    detour: f64,
 }
 
 /// The regions to avoid in a specification with visits, which the barrier routes around.
@@ -273,17 +279,24 @@ pub struct Shield {
 pub(crate) struct Avoidance {
     /// The avoided regions (indices into the region table).
     pub(crate) regions: Vec<usize>,
-    /// Each one's clearance `d_max + w + margin`: how far its octagon reaches past it.
-    pub(crate) grow: Vec<f64>,
-    /// Their octagons at the current centres.
+    /// Each one's octagon around its shape grown by its clearance `d_max + w + margin`,
+    /// centred at the origin.
+    pub(crate) origin: Vec<crate::route::Polygon>,
+    /// The octagons at the current centres.
     pub(crate) zones: crate::route::Zones,
+    /// The extra length of a leg between two events ([`guarantee::detour`]).
+    pub(crate) detour: f64,
     /// The push radius `d_max + w_max` of the measure `M`.
     pub(crate) ball: f64,
     /// How much further the route's distance may grow in one step than without them:
-    /// `w_max + 2 W` (`W` the sum of their speeds).
+    /// `2 w_max + 2 W` (`W` the sum of their speeds).
     pub(crate) slack: f64,
+    /// `w_max`.
+    pub(crate) w_max: f64,
     /// Where the last action aimed (`x + u`) and the octagons' centres then.
     pub(crate) aimed: Option<(Vec2, Vec<Vec2>)>,
+    /// The centres the octagons in `zones` are at.
+    pub(crate) placed: Vec<Vec2>,
     /// The point this step's first leg is measured from ([`crate::route::Around::base`]).
     pub(crate) base: Option<Vec2>,
 }
@@ -292,20 +305,17 @@ impl Avoidance {
     /// The base point of this step from where the last action aimed: that point moved with
     /// the region to avoid next to it (within `2 w_max` of its octagon then), if the agent is
     /// within `r` of it and it is outside every octagon now; else `None`.
-    pub(crate) fn base_from_aim(
-        &self,
-        regions: &[Region],
-        centres: &[Vec2],
-        x: Vec2,
-    ) -> Option<Vec2> {
+    pub(crate) fn base_from_aim(&self, centres: &[Vec2], x: Vec2) -> Option<Vec2> {
         let (z, then) = self.aimed.as_ref()?;
-        let w_max = self.regions.iter().map(|&r| regions[r].v_max).fold(0.0f64, f64::max);
         let mut y = *z;
-        for (k, &r) in self.regions.iter().enumerate() {
-            let before = crate::route::Polygon::around(&regions[r].shape, then[k], self.grow[k]);
-            if before.signed_distance(*z) <= 2.0 * w_max {
-                y = *z + (centres[r] - then[k]);
-                break;
+        if self.w_max > 0.0 {
+            // (Past an edge line by at most 2 w_max: near the octagon; the regions to avoid are
+            // far apart, so at most one is.)
+            for (k, &r) in self.regions.iter().enumerate() {
+                if self.origin[k].depth(*z - then[k]) <= 2.0 * self.w_max {
+                    y = *z + (centres[r] - then[k]);
+                    break;
+                }
             }
         }
         let tol = 1e-9 * (1.0 + x.abs().max());
@@ -313,14 +323,29 @@ impl Avoidance {
     }
 
     /// The octagons at `centres`.
-    pub(crate) fn zones_at(&self, regions: &[Region], centres: &[Vec2]) -> crate::route::Zones {
-        crate::route::Zones {
-            polygons: self
-                .regions
-                .iter()
-                .zip(&self.grow)
-                .map(|(&r, &g)| crate::route::Polygon::around(&regions[r].shape, centres[r], g))
-                .collect(),
+    pub(crate) fn zones_at(&self, centres: &[Vec2]) -> crate::route::Zones {
+        crate::route::Zones::new(
+            self.regions.iter().zip(&self.origin).map(|(&r, o)| o.translated(centres[r])).collect(),
+        )
+    }
+
+    /// Moves the octagons to `centres`.
+    pub(crate) fn place(&mut self, centres: &[Vec2]) {
+        if self.placed.len() != self.regions.len() {
+            self.zones = self.zones_at(centres);
+            self.placed = self.regions.iter().map(|&r| centres[r]).collect();
+            return;
+        }
+        let mut moved = false;
+        for (k, &r) in self.regions.iter().enumerate() {
+            if self.placed[k] != centres[r] {
+                self.zones.polygons[k] = self.origin[k].translated(centres[r]);
+                self.placed[k] = centres[r];
+                moved = true;
+            }
+        }
+        if moved {
+            self.zones.moved();
         }
     }
 }
@@ -396,6 +421,10 @@ impl Shield {
         let closing = guarantee::closing_speed(&tasks, &regions, &config);
         let entry = regions.iter().map(|r| guarantee::entry_shape(&config, r)).collect();
         let avoid = guarantee::avoidance(&tasks, &regions, &config);
+        let detour = avoid.as_ref().map_or(0.0, |a| a.detour);
+        let has_untils = tasks.iter().any(|t| matches!(t.kind, TaskKind::Until { .. }));
+        let has_keeps = has_untils
+            || tasks.iter().any(|t| matches!(t.kind, TaskKind::Invariant { inside: false, .. }));
         Ok(Shield {
             tasks,
             regions,
@@ -410,6 +439,9 @@ impl Shield {
             entry,
             avoid,
             static_limitations: limitations.len(),
+            has_untils,
+            has_keeps,
+            detour,
             limitations,
         })
     }
@@ -499,13 +531,14 @@ impl Shield {
         &self.progress
     }
 
+    #[inline(always)]
     pub(crate) fn world(&self) -> World<'_> {
         World {
             regions: &self.regions,
             centres: &self.centres,
             closing: self.closing,
             entry: &self.entry,
-            detour: self.avoid.as_ref().map_or(0.0, |a| guarantee::detour(&a.zones)),
+            detour: self.detour,
             zones: self.avoid.as_ref().map(|a| crate::route::Around {
                 zones: &a.zones,
                 ball: a.ball,
@@ -533,12 +566,10 @@ impl Shield {
     }
 
     /// The octagons of the regions to avoid at the current centres.
+    #[inline]
     fn update_zones(&mut self) {
-        if let Some(a) = &self.avoid {
-            let zones = a.zones_at(&self.regions, &self.centres);
-            if let Some(a) = &mut self.avoid {
-                a.zones = zones;
-            }
+        if let Some(a) = &mut self.avoid {
+            a.place(&self.centres);
         }
     }
 
@@ -624,7 +655,7 @@ impl Shield {
     pub fn barrier_at(&self, x: Vec2, t: i64, centres: &[Vec2]) -> Result<f64> {
         self.check_count(centres.len())?;
         let Some(first) = self.plan.first() else { return Ok(f64::INFINITY) };
-        let zones = self.avoid.as_ref().map(|a| a.zones_at(&self.regions, centres));
+        let zones = self.avoid.as_ref().map(|a| a.zones_at(centres));
         let world = World {
             centres,
             zones: zones.as_ref().zip(self.avoid.as_ref()).map(|(z, a)| crate::route::Around {
@@ -768,16 +799,23 @@ impl Shield {
     }
 
     /// The chain of the current plan and engagement at the current time.
+    #[inline]
     fn current_chain(&self) -> Option<Chain> {
         self.plan.first()?;
         Some(chain(&self.plan, &self.world(), self.t, self.engagement, Lookahead::default()))
     }
 
     /// `b(x)` from the current plan's chain.
+    #[inline]
     fn barrier_from(&self, c: Option<&Chain>, x: Vec2) -> f64 {
         match (c, self.plan.first()) {
             (Some(c), Some(first)) => {
-                c.barrier(self.world().first_leg(first.region(), x), self.closing)
+                let r = first.region();
+                let d = match self.avoid {
+                    None => self.entry[r].signed_distance(self.centres[r], x),
+                    Some(_) => self.world().first_leg(r, x),
+                };
+                c.barrier(d, self.closing)
             }
             _ => f64::INFINITY,
         }
@@ -795,12 +833,11 @@ impl Shield {
         }
         let mut best = (current, self.plan[0].choice, chain_now);
         let closing = self.closing;
-        let keeps = self.keep_windows(&self.progress);
+        // Only alternatives inside every region a pending until keeps (few specs have one).
+        let keeps =
+            if self.has_untils { self.keep_windows(&self.progress) } else { SmallVec::new() };
         for k in 0..self.plan[0].regions.len() {
-            let r = self.plan[0].regions[k];
-            if k == best.1
-                || !keeps.iter().all(|w| guarantee::inside_keep(&self.world(), r, w, self.t))
-            {
+            if k == best.1 {
                 continue;
             }
             // The first event's own slack bounds the barrier from above: skip an alternative
@@ -810,7 +847,9 @@ impl Shield {
             let tau = self.plan.iter().map(|e| e.deadline).min().unwrap_or(e.deadline) - self.t;
             let dist = self.entry[r].signed_distance(self.centres[r], x);
             let arrive = (dist + self.regions[r].v_max * tau as f64) / closing;
-            if (e.deadline - self.t) as f64 - arrive <= best.0 {
+            if (e.deadline - self.t) as f64 - arrive <= best.0
+                || !keeps.iter().all(|w| guarantee::inside_keep(&self.world(), r, w, self.t))
+            {
                 continue;
             }
             self.plan[0].choice = k;
@@ -884,7 +923,7 @@ impl Shield {
         }
         self.t = t;
         if let Some(a) = &self.avoid {
-            let base = a.base_from_aim(&self.regions, &self.centres, agent);
+            let base = a.base_from_aim(&self.centres, agent);
             if let Some(a) = &mut self.avoid {
                 a.base = base;
             }

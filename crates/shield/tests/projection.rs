@@ -159,7 +159,7 @@ fn instance(rng: &mut Lcg) -> (Vec2, Vec<Constraint>) {
             4 => {
                 let r = rounded(rng);
                 let shape = shield::Shape::Rounded { half: r.half, radius: r.radius.max(0.01) };
-                Constraint::OutsidePolygon(Polygon::around(&shape, r.centre, 0.0))
+                Constraint::OutsidePolygon(Box::new(Polygon::around(&shape, r.centre, 0.0)))
             }
             _ => {
                 let a = rng.next() * std::f64::consts::TAU;

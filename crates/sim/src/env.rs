@@ -59,6 +59,7 @@ pub fn in_disc(rng: &mut Pcg64Mcg, r: f64) -> Vec2 {
 }
 
 /// Appends the membership of the agent at `x` in each target to its signal.
+#[inline]
 fn sample(signals: &mut [Vec<f64>], scenario: &Scenario, targets: &[TargetState], x: Vec2) {
     for ((column, target), state) in signals.iter_mut().zip(&scenario.targets).zip(targets) {
         column.push(target.region.shape.membership(state.position, x));

@@ -336,3 +336,44 @@ fn error_messages_say_each_cause_once() {
     let err = stderr(&o);
     assert_eq!(err.matches("no feasible start").count(), 1, "{err}");
 }
+
+#[test]
+fn a_region_to_avoid_that_can_reach_a_target_is_refused_unless_best_effort_is_asked_for() {
+    let path = repo().join("tests/fixtures/scenarios/obstacle_on_target.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let o = shieldsim(&["rollout", "--scenario", path.to_str().unwrap(), "--episodes", "10"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("'crate'") && err.contains("'dock'"), "{err}");
+    assert!(err.contains("best-effort"), "{err}");
+    // Asked for, it runs, and the summary says what is not covered.
+    let best = temp_csv(
+        "best_effort.toml",
+        &text.replace("[reward]", "[shield]\nguarantee = \"best-effort\"\n\n[reward]"),
+    );
+    let o =
+        shieldsim(&["rollout", "--scenario", best.to_str().unwrap(), "--episodes", "10", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(j["guarantee"], "best-effort");
+    let l = j["limitations"].as_array().unwrap();
+    assert!(
+        l.iter()
+            .any(|m| m.as_str().unwrap().contains("'crate'")
+                && m.as_str().unwrap().contains("'dock'")),
+        "{l:?}"
+    );
+    // The other modes prove nothing, and say so.
+    let o = shieldsim(&[
+        "rollout",
+        "--scenario",
+        best.to_str().unwrap(),
+        "--episodes",
+        "10",
+        "--shield",
+        "none",
+        "--json",
+    ]);
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(j["guarantee"], "none");
+}

@@ -160,3 +160,35 @@ fn until_with_a_disc_or_a_box_to_keep() {
         );
     }
 }
+
+#[test]
+fn keep_out_of_regions_in_the_way_of_visits() {
+    for boxed in [false, true] {
+        let kind = if boxed { "box" } else { "disc" };
+        let beacon = (
+            "beacon",
+            shape(boxed, 0.5),
+            0.0,
+            "{ type = \"static\", position = [8.5, 5.0] }".into(),
+        );
+        let rock =
+            ("rock", shape(boxed, 0.6), 0.0, "{ type = \"static\", position = [5.5, 5.0] }".into());
+        let post = (
+            "post",
+            shape(!boxed, 0.3),
+            0.002,
+            "{ type = \"pursue\", start = [3.0, 7.5], speed = 0.002 }".into(),
+        );
+        let home =
+            ("home", shape(false, 0.5), 0.0, "{ type = \"static\", position = [2.0, 4.0] }".into());
+        let near = "{ type = \"sample\", around = \"home\", radius = 0.3 }";
+        check(
+            &format!("keep out in the way ({kind})"),
+            scenario(
+                "G[0,200] F[0,80] beacon & G[0,299] !rock & G[0,299] !post & G[0,0] home",
+                near,
+                &[beacon, rock, post, home],
+            ),
+        );
+    }
+}

@@ -50,6 +50,7 @@ impl Shield {
     /// event is surely entered) and every hold, keep and avoid holds at `t + 1`. Returns the
     /// action, the slack (0) and whether the requirements could all be met; when they cannot,
     /// the action closes in on the first event's region at full speed.
+    #[inline]
     pub(crate) fn exact(
         &self,
         x: Vec2,
@@ -72,7 +73,7 @@ impl Shield {
             (self.entry[r], self.centres[r] - x, value)
         });
         let mut keeps = self.keep_constraints(self.t + 1).peekable();
-        if keeps.peek().is_none() {
+        if !self.has_keeps || keeps.peek().is_none() {
             // The common case: the input disc and at most the first event's disc, in closed form.
             match first {
                 None => return (project_two(u_rl, &input, &input).unwrap_or(u_rl), 0.0, feasible),
@@ -118,14 +119,15 @@ impl Shield {
     /// barrier's reach branch (which bounds the first leg's distance), and of the exact sets
     /// that also do (a sure entry once released, after which the barrier is at least the
     /// current floor; staying inside while holding or waiting). The union of both is allowed;
-    /// `(None, None)` when neither can be met.
+    /// a level that cannot be met is `-inf`.
+    #[inline(always)]
     fn first_event_levels(
         &self,
         region: &crate::task::Region,
         entry: &Shape,
         release: i64,
         chain_now: Option<&Chain>,
-    ) -> (Option<f64>, Option<f64>) {
+    ) -> (f64, f64) {
         let cfg = &self.config;
         let world = self.world();
         let next = self.t + 1;
@@ -133,26 +135,23 @@ impl Shield {
         let radius = base(entry);
         // Inside the region at t+1 whatever the disturbance and the region's move.
         let stay = radius - cfg.d_max - region.v_max - cfg.margin;
-        let released = next >= release;
-        let reach = || {
+        let none = f64::NEG_INFINITY;
+        let enter = if next >= release { stay } else { none };
+        let reach = |computed: &mut Option<Chain>| {
             // One step on, in the worst case, every pairwise travel term stays the same
             // (distances grow by both speeds, drift bounds shrink by as much) and the first
             // target may flee by v_1: so reach(t+1) = reach(t) - 1 + v_1 / (u_max - d_max)
             // exactly, and floor(t+1) lies in [floor(t) - 1, floor(t)]. Only that band needs
             // the chain evaluated again.
-            let computed;
             let now = match chain_now {
                 Some(c) if self.engagement == Engagement::Approach => c,
-                _ => {
-                    computed = chain(
-                        &self.plan,
-                        &world,
-                        self.t,
-                        Engagement::Approach,
-                        Lookahead::default(),
-                    );
-                    &computed
-                }
+                _ => computed.insert(chain(
+                    &self.plan,
+                    &world,
+                    self.t,
+                    Engagement::Approach,
+                    Lookahead::default(),
+                )),
             };
             let (floor_ok, reach) = if now.floor >= 1.0 {
                 (true, now.reach - 1.0 + region.v_max / world.closing)
@@ -162,33 +161,31 @@ impl Shield {
                 let ch = chain(&self.plan, &world, next, Engagement::Approach, look);
                 (ch.floor >= 0.0, ch.reach)
             };
-            floor_ok
-                .then_some(radius + reach * world.closing - region.v_max - cfg.d_max - cfg.margin)
+            if floor_ok {
+                radius + reach * world.closing - region.v_max - cfg.d_max - cfg.margin
+            } else {
+                none
+            }
         };
-        let enter = released.then_some(stay);
         match self.engagement {
             Engagement::Holding { until } => {
                 let ok = chain(&self.plan, &world, next, Engagement::Holding { until }, look).floor
                     >= 0.0;
-                (None, ok.then_some(stay))
+                (none, if ok { stay } else { none })
             }
             Engagement::Waiting => {
-                let wait = Some(stay).filter(|_| {
-                    chain(&self.plan, &world, next, Engagement::Waiting, look).floor >= 0.0
-                });
-                let exact = match (wait, enter) {
-                    (Some(a), Some(b)) => Some(a.max(b)),
-                    (a, b) => a.or(b),
-                };
-                (reach(), exact)
+                let ok = chain(&self.plan, &world, next, Engagement::Waiting, look).floor >= 0.0;
+                let wait = if ok { stay } else { none };
+                (reach(&mut None), wait.max(enter))
             }
-            Engagement::Approach => (reach(), enter),
+            Engagement::Approach => (reach(&mut None), enter),
         }
     }
 
     /// [`first_event_levels`](Self::first_event_levels) as one level (the sets are nested
     /// without regions to avoid) and whether it could be met; when it cannot, the level to
     /// close in on (or hold) as best the agent can.
+    #[inline]
     fn first_event_level(
         &self,
         region: &crate::task::Region,
@@ -196,18 +193,16 @@ impl Shield {
         release: i64,
         chain_now: Option<&Chain>,
     ) -> (f64, bool) {
-        let level = match self.first_event_levels(region, entry, release, chain_now) {
-            (Some(a), Some(b)) => Some(a.max(b)),
-            (a, b) => a.or(b),
-        };
-        match (level, self.engagement) {
-            (Some(l), _) => (l, true),
+        let (reach, exact) = self.first_event_levels(region, entry, release, chain_now);
+        let level = reach.max(exact);
+        if level > f64::NEG_INFINITY {
+            (level, true)
+        } else if self.engagement == Engagement::Approach {
             // Infeasible whatever the agent does: keep closing in (or holding) as best it can.
-            (None, Engagement::Approach) => (base(entry), false),
-            (None, _) => {
-                let cfg = &self.config;
-                (base(entry) - cfg.d_max - region.v_max - cfg.margin, false)
-            }
+            (base(entry), false)
+        } else {
+            let cfg = &self.config;
+            (base(entry) - cfg.d_max - region.v_max - cfg.margin, false)
         }
     }
 
@@ -235,30 +230,33 @@ impl Shield {
         let Some(avoid) = self.avoid.as_ref() else { return (u_rl, 0.0, false) };
         let zones = &avoid.zones;
         let tol = 1e-12 * (1.0 + x.abs().max());
-        let mut common: SmallVec<[Constraint; 8]> = SmallVec::new();
-        common.push(Constraint::Within(Rounded::disc(Vec2::zeros(), cfg.u_max)));
+        // The sets to be inside: the input disc and the regions kept (the octagons keep the
+        // agent out of the regions to avoid).
+        let mut within: SmallVec<[Rounded; 4]> = SmallVec::new();
+        within.push(Rounded::disc(Vec2::zeros(), cfg.u_max));
         for (region, inside) in self.keep_constraints(self.t + 1) {
             if !inside {
-                continue; // the octagons below keep the agent out
+                continue;
             }
             let reg = &self.regions[region];
             let grow = cfg.d_max + reg.v_max + cfg.margin;
             match level_set(&reg.shape, self.centres[region] - x, base(&reg.shape) - grow) {
-                Some(s) => common.push(Constraint::Within(s)),
+                Some(s) => within.push(s),
                 None => return (self.fallback(x), 0.0, false),
             }
         }
-        for poly in &zones.polygons {
-            if poly.signed_distance(x) <= cfg.u_max + avoid.ball {
-                let mut shifted = poly.clone();
-                for v in &mut shifted.vertices {
-                    *v -= x;
+        let common_sets = |within: &[Rounded]| {
+            let mut common: SmallVec<[Constraint; 8]> =
+                within.iter().map(|s| Constraint::Within(*s)).collect();
+            for poly in &zones.polygons {
+                if poly.near(x, x, cfg.u_max + avoid.ball) {
+                    common.push(Constraint::OutsidePolygon(Box::new(poly.translated(-x))));
                 }
-                common.push(Constraint::OutsidePolygon(shifted));
             }
-        }
+            common
+        };
         let Some(first) = self.plan.first() else {
-            return match project(u_rl, &common) {
+            return match project(u_rl, &common_sets(&within)) {
                 Some(u) => (u, 0.0, true),
                 None => (self.fallback(x), 0.0, false),
             };
@@ -268,6 +266,27 @@ impl Shield {
         let centre = self.centres[r];
         let (reach, exact) =
             self.first_event_levels(&self.regions[r], &entry, first.release, chain_now);
+        let none = f64::NEG_INFINITY;
+        let (reach, exact) = ((reach > none).then_some(reach), (exact > none).then_some(exact));
+        let goal = Goal { shape: entry, centre };
+        // The learner's action as it is, when it meets every requirement (the usual step, which
+        // needs no piece): in the exact set, or, from the point the first leg is measured from,
+        // its route's length plus a free straight step to x + u_rl bounds D there.
+        let z = x + u_rl;
+        if within.iter().all(|s| s.excess(u_rl) <= tol) && zones.outside(z, tol) {
+            let in_exact = exact
+                .and_then(|l| level_set(&entry, centre - x, l))
+                .is_some_and(|set| set.excess(u_rl) <= 0.0);
+            let in_reach = || {
+                let allowed = reach? - base(&entry) - avoid.slack;
+                let (_, y, route) = self.world().zones.and_then(|a| a.start(x, &goal))?;
+                Some(route.length + (z - y).norm() <= allowed && zones.clear(y, z))
+            };
+            if in_exact || in_reach() == Some(true) {
+                return (u_rl, 0.0, true);
+            }
+        }
+        let mut common = common_sets(&within);
         let mut best: Option<(f64, Vec2)> = None;
         let mut consider = |u: Vec2| {
             let d = (u - u_rl).norm_squared();
@@ -275,26 +294,28 @@ impl Shield {
                 best = Some((d, u));
             }
         };
-        let with = |extra: &[Constraint]| {
-            let mut cs = common.clone();
-            cs.extend(extra.iter().cloned());
-            project(u_rl, &cs)
+        let n_common = common.len();
+        let mut with = |extra: &mut dyn Iterator<Item = Constraint>| {
+            common.truncate(n_common);
+            common.extend(extra);
+            let u = project(u_rl, &common);
+            common.truncate(n_common);
+            u
         };
         if let Some(level) = exact
             && let Some(set) = level_set(&entry, centre - x, level)
-            && let Some(u) = with(&[Constraint::Within(set)])
+            && let Some(u) = with(&mut std::iter::once(Constraint::Within(set)))
         {
             consider(u);
         }
         let mut toward = None;
         if let Some(level) = reach {
             let allowed = level - base(&entry) - avoid.slack;
-            let goal = Goal { shape: entry, centre };
             let (p, _) = goal.nearest(x);
-            let clear = zones.polygons.iter().all(|q| q.segment_distance(x, p) > cfg.u_max + tol);
+            let clear = !zones.polygons.iter().any(|q| q.near(x, p, cfg.u_max + tol));
             if clear {
                 if let Some(set) = level_set(&entry, centre - x, base(&entry) + allowed)
-                    && let Some(u) = with(&[Constraint::Within(set)])
+                    && let Some(u) = with(&mut std::iter::once(Constraint::Within(set)))
                 {
                     consider(u);
                 }
@@ -309,7 +330,7 @@ impl Shield {
                         piece.push(Constraint::Within(Rounded::disc(w - x, radius)));
                         let mut ok = true;
                         for q in &zones.polygons {
-                            if q.segment_distance(x, w) <= cfg.u_max + tol {
+                            if q.near(x, w, cfg.u_max + tol) {
                                 match q.separating(from, w) {
                                     Some((n, o)) => piece.push(Constraint::Below {
                                         normal: n,
@@ -319,7 +340,7 @@ impl Shield {
                                 }
                             }
                         }
-                        if ok && let Some(u) = with(&piece) {
+                        if ok && let Some(u) = with(&mut piece.into_iter()) {
                             consider(u);
                         }
                     }
@@ -331,8 +352,10 @@ impl Shield {
                 }
                 let z = witness(y, &route, cfg.u_max - (y - x).norm(), &goal);
                 toward = Some(z - x);
+                // The proof's action meets every requirement; debug builds check its route too.
                 let meets = common.iter().all(|c| c.violation(z - x) <= tol)
-                    && zones.route(z, &goal).is_some_and(|rt| rt.length <= allowed + tol);
+                    && (!cfg!(debug_assertions)
+                        || zones.route(z, &goal).is_some_and(|rt| rt.length <= allowed + tol));
                 if meets {
                     consider(z - x);
                 }

@@ -133,7 +133,7 @@ pub enum Constraint {
         offset: f64,
     },
     /// Outside a convex polygon (its boundary included).
-    OutsidePolygon(crate::route::Polygon),
+    OutsidePolygon(Box<crate::route::Polygon>),
 }
 
 impl Constraint {
@@ -144,7 +144,8 @@ impl Constraint {
             Constraint::Within(s) => s.excess(u),
             Constraint::Outside(s) => -s.excess(u),
             Constraint::Below { normal, offset } => (normal.dot(&u) - offset) / normal.norm(),
-            Constraint::OutsidePolygon(p) => -p.signed_distance(u),
+            // The depth has the signed distance's sign, and equals it inside.
+            Constraint::OutsidePolygon(p) => -p.depth(u),
         }
     }
 
