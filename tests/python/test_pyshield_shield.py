@@ -118,3 +118,24 @@ def test_region_errors_say_what_is_wrong_with_the_region() -> None:
         pyshield.Shield("F[0,50] charger1", regions={"charger1": {"radius": -0.5, "v_max": 0.03}}, u_max=0.2, d_max=0.04)
     with pytest.raises(pyshield.ParameterError, match="v_max = -1 must be a non-negative speed"):
         pyshield.Shield("F[0,50] charger1", regions={"charger1": {"radius": 0.5, "v_max": -1.0}}, u_max=0.2, d_max=0.04)
+
+
+def test_a_spec_outside_the_proof_is_refused_unless_best_effort_is_asked_for() -> None:
+    """A crate to avoid that can drift onto the dock to visit: the exact shield cannot prove
+    both, says why (naming both regions), and runs it when asked for best effort."""
+    spec = "F[0,150] dock & G[0,199] !crate"
+    regions = {"dock": {"radius": 0.6}, "crate": {"radius": 0.8, "v_max": 0.01}}
+    shield = pyshield.Shield(spec, regions, u_max=0.25, d_max=0.05)
+    with pytest.raises(pyshield.SpecError) as err:
+        shield.reset([2.0, 2.0], [[7.0, 7.0], [6.0, 6.0]])
+    assert err.value.limitations and "'crate'" in err.value.limitations[0] and "'dock'" in err.value.limitations[0]
+    assert "best-effort" in str(err.value)
+    best = pyshield.Shield(spec, regions, u_max=0.25, d_max=0.05, guarantee="best-effort")
+    best.reset([2.0, 2.0], [[7.0, 7.0], [6.0, 6.0]])
+    assert best.guarantee == "best-effort" and best.limitations
+    # Far apart, it is proven.
+    proven = pyshield.Shield(spec, regions, u_max=0.25, d_max=0.05)
+    assert proven.reset([2.0, 2.0], [[7.0, 7.0], [2.0, 8.0]]) >= 0
+    assert proven.guarantee == "proven" and proven.limitations == []
+    with pytest.raises(pyshield.ParameterError, match="guarantee"):
+        pyshield.Shield(spec, regions, u_max=0.25, d_max=0.05, guarantee="sure")

@@ -1,5 +1,5 @@
 //! What the exact shield proves for a specification, and what it cannot
-//! (`docs/exact-shield.md`, "The guarantee").
+//! (`docs/exact-shield.md`, "The claim" and "What is refused").
 //!
 //! The claim of [`Mode::Exact`](crate::Mode::Exact): from a start the shield accepts, no
 //! episode violates the task, for every learner, every disturbance and every region motion
@@ -136,7 +136,7 @@ fn avoid_slack(tasks: &[Task], regions: &[Region]) -> f64 {
 pub const OCTAGON: f64 = 1.082_392_200_292_394;
 
 /// The regions to avoid in a specification that also visits regions, with the constants of
-/// the proof (`docs/exact-shield.md`, "Avoid regions"); `None` without either.
+/// the proof (`docs/exact-shield.md`, "Regions to avoid with visits"); `None` without either.
 pub(crate) fn avoidance(
     tasks: &[Task],
     regions: &[Region],

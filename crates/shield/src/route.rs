@@ -1,4 +1,4 @@
-//! Routes around the regions to avoid (`docs/exact-shield.md`, "Avoid regions").
+//! Routes around the regions to avoid (`docs/exact-shield.md`, "Regions to avoid with visits").
 //!
 //! Each region to avoid, grown by its clearance `d_max + w + margin`, is replaced by the
 //! octagon around it (eight supporting lines at multiples of 45°): a convex polygon that holds
@@ -166,6 +166,15 @@ impl Polygon {
             .iter()
             .zip(&self.offsets)
             .fold(f64::NEG_INFINITY, |m, (n, o)| m.max(n.dot(&p) - o))
+    }
+
+    /// Whether `p` is outside the polygon, up to `tol` (beyond one edge line): first against
+    /// the disc that holds it, then edge by edge until one says so.
+    #[inline]
+    pub fn holds_outside(&self, p: Vec2, tol: f64) -> bool {
+        let r = self.radius + tol;
+        (p - self.centre).norm_squared() > r * r
+            || self.normals.iter().zip(&self.offsets).any(|(n, o)| n.dot(&p) - o >= -tol)
     }
 
     /// The nearest point of the polygon's boundary to `p`.
@@ -341,6 +350,16 @@ pub struct Route {
 /// The last route computed, by its start and goal.
 type Memo = Option<(Vec2, Vec2, Shape, Option<Route>)>;
 
+/// Every vertex's distance to one goal along the graph (`inf` where none), and the next vertex
+/// on the way (`usize::MAX`: straight to the goal).
+#[derive(Debug, Clone)]
+struct ToGoal {
+    centre: Vec2,
+    shape: Shape,
+    dist: Vec<f64>,
+    next: Vec<usize>,
+}
+
 /// The regions to avoid at one time, as octagons.
 #[derive(Debug, Default)]
 pub struct Zones {
@@ -354,6 +373,9 @@ pub struct Zones {
     /// The last route computed: a step asks for the same route several times (the barrier,
     /// then the shield's pieces). A lock, uncontended, so that a shield can be shared.
     memo: std::sync::Mutex<Memo>,
+    /// Every vertex's distance to the last goal asked for, kept while neither moves (a route
+    /// is then the best tangent from the start plus that distance).
+    to_goal: std::sync::Mutex<Option<ToGoal>>,
 }
 
 impl Clone for Zones {
@@ -405,6 +427,35 @@ impl Zones {
     pub fn moved(&mut self) {
         self.build();
         *self.memo.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner) = None;
+        *self.to_goal.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner) = None;
+    }
+
+    /// Every vertex's distance to `goal` along the graph: a Dijkstra from the goal, the
+    /// vertices that see their nearest point of it first.
+    fn distances_to(&self, goal: &Goal) -> ToGoal {
+        let n = self.nodes.len();
+        let mut dist = vec![f64::INFINITY; n];
+        let mut next = vec![usize::MAX; n];
+        let mut done = vec![false; n];
+        for (k, &(p, _, _)) in self.nodes.iter().enumerate() {
+            let (q, sd) = goal.nearest(p);
+            if self.clear(p, q) {
+                dist[k] = sd;
+            }
+        }
+        while let Some(u) = (0..n)
+            .filter(|&i| !done[i] && dist[i].is_finite())
+            .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+        {
+            done[u] = true;
+            for &(v, cost) in &self.graph[u] {
+                if !done[v] && dist[u] + cost < dist[v] {
+                    dist[v] = dist[u] + cost;
+                    next[v] = u;
+                }
+            }
+        }
+        ToGoal { centre: goal.centre, shape: goal.shape, dist, next }
     }
 
     /// Whether `[a, b]` stays out of every polygon's interior.
@@ -414,7 +465,7 @@ impl Zones {
 
     /// Whether `p` is outside every polygon, up to `tol`.
     pub fn outside(&self, p: Vec2, tol: f64) -> bool {
-        self.polygons.iter().all(|q| q.depth(p) >= -tol)
+        self.polygons.iter().all(|q| q.holds_outside(p, tol))
     }
 
     /// The shortest route from `from` (outside every polygon) to `goal`; `None` when there is
@@ -441,66 +492,32 @@ impl Zones {
             points.push(p);
             return Some(Route { length: sd, points });
         }
-        // Dijkstra: node 0 is `from`, node `k + 1` the graph's vertex `k`.
-        let n = self.nodes.len() + 1;
-        let node = |u: usize| if u == 0 { from } else { self.nodes[u - 1].0 };
-        let mut dist = vec![f64::INFINITY; n];
-        let mut prev = vec![usize::MAX; n];
-        // The nodes reached but not settled: few at a time, so a list beats a heap.
-        let mut open: SmallVec<[usize; 16]> = SmallVec::new();
-        dist[0] = 0.0;
-        open.push(0);
-        // The best way to the goal found so far: through which node, and its total.
+        // The best tangent from the start to a vertex it sees, plus that vertex's distance to
+        // the goal along the graph (computed once per goal and polygon placement).
+        let mut cache = self.to_goal.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if cache.as_ref().is_none_or(|c| c.centre != goal.centre || c.shape != goal.shape) {
+            *cache = Some(self.distances_to(goal));
+        }
+        let to_goal = cache.as_ref()?;
         let mut best: Option<(f64, usize)> = None;
-        while let Some(i) = (0..open.len()).min_by(|&a, &b| dist[open[a]].total_cmp(&dist[open[b]]))
-        {
-            let u = open.swap_remove(i);
-            if best.is_some_and(|(b, _)| dist[u] >= b) {
-                break;
-            }
-            let pu = node(u);
-            // To the goal.
-            let (q, sdq) = goal.nearest(pu);
-            let total = dist[u] + sdq;
-            if best.is_none_or(|(b, _)| total < b) && self.clear(pu, q) {
-                best = Some((total, u));
-            }
-            let mut relax = |v: usize, d: f64, dist: &mut Vec<f64>| {
-                if d < dist[v] {
-                    if !dist[v].is_finite() {
-                        open.push(v);
-                    }
-                    dist[v] = d;
-                    prev[v] = u;
-                }
-            };
-            if u == 0 {
-                // From the start: to the vertices it sees along a tangent.
-                for (k, &(pv, vi, vk)) in self.nodes.iter().enumerate() {
-                    let cost = (pv - pu).norm();
-                    if cost < dist[k + 1]
-                        && self.polygons[vi].tangent_at(vk, pu)
-                        && self.clear(pu, pv)
-                    {
-                        relax(k + 1, cost, &mut dist);
-                    }
-                }
-            } else {
-                for &(v, cost) in &self.graph[u - 1] {
-                    let d = dist[u] + cost;
-                    relax(v + 1, d, &mut dist);
-                }
+        for (k, &(pv, vi, vk)) in self.nodes.iter().enumerate() {
+            let total = (pv - from).norm() + to_goal.dist[k];
+            if best.is_none_or(|(b, _)| total < b)
+                && self.polygons[vi].tangent_at(vk, from)
+                && self.clear(from, pv)
+            {
+                best = Some((total, k));
             }
         }
-        let (length, last) = best?;
+        let (length, first) = best?;
         let mut corners: SmallVec<[Vec2; 8]> = SmallVec::new();
-        let mut at = last;
-        while at != 0 && at != usize::MAX {
-            corners.push(node(at));
-            at = prev[at];
+        let mut at = first;
+        while at != usize::MAX {
+            corners.push(self.nodes[at].0);
+            at = to_goal.next[at];
         }
-        corners.reverse();
-        let (end, _) = goal.nearest(node(last));
+        let last = corners.last().copied().unwrap_or(from);
+        let (end, _) = goal.nearest(last);
         corners.push(end);
         Some(Route { length, points: corners })
     }

@@ -939,7 +939,10 @@ impl Shield {
             }
         };
         if let Some(a) = &mut self.avoid {
-            let then = a.regions.iter().map(|&r| self.centres[r]).collect();
+            // The octagons' centres now, in the storage of the last step's.
+            let mut then = a.aimed.take().map(|(_, v)| v).unwrap_or_default();
+            then.clear();
+            then.extend(a.regions.iter().map(|&r| self.centres[r]));
             a.aimed = Some((agent + action, then));
         }
         let u_cbf = action - u_rl;

@@ -41,14 +41,17 @@ class STLError(PyShieldError, ValueError):
 
 
 class SpecError(PyShieldError, ValueError):
-    """A specification the shield cannot enforce, or that names an unknown region.
+    """A specification the shield cannot enforce, or that names an unknown region, or that the
+    exact shield's proof does not cover (ask for ``guarantee="best-effort"`` to run it anyway).
 
     :attr:`start` and :attr:`end` locate the offending part of the specification text when
-    known, else they are ``None``.
+    known, else they are ``None``; :attr:`limitations` lists the conditions of the proof it
+    breaks (empty for the other errors).
     """
 
     start: int | None
     end: int | None
+    limitations: list[str] = []
 
 
 class ParameterError(PyShieldError, ValueError):

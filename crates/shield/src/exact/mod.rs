@@ -207,7 +207,7 @@ impl Shield {
     }
 
     /// [`exact`](Self::exact) around regions to avoid in a specification with visits
-    /// (`docs/exact-shield.md`, "Avoid regions"). The first leg's distance is the route's `D`
+    /// (`docs/exact-shield.md`, "Regions to avoid with visits"). The first leg's distance is the route's `D`
     /// around the octagons, so the reach branch asks for `D(x + u) <= s`. That set is not made
     /// of arcs and segments; the shield takes a union of pieces inside it, each the nearest
     /// allowed action in:

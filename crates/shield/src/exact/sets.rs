@@ -1,5 +1,5 @@
 //! The exact shield's one-step sets and the closest point of their intersection
-//! (`docs/exact-shield.md`, "The projection").
+//! (`docs/exact-shield.md`, "The one-step sets and the projection").
 //!
 //! Every requirement on the next action is a closed set of actions: inside a disc, a box or a
 //! rounded box (a box grown by a radius), outside one of those, or on one side of a line. The
