@@ -5,7 +5,7 @@
 use crate::error::Result;
 use crate::exact::Disc;
 use crate::geometry::Vec2;
-use crate::plan::{Chain, Engagement, chain_gradient};
+use crate::plan::{Chain, Engagement, chain_piece_gradient};
 use crate::qp::{self, Constraint};
 use crate::shield::{QpSolver, Shield, TargetState};
 
@@ -29,13 +29,25 @@ impl Shield {
             constraints.push(Constraint { a, beta });
         };
         if let (Some(first), Some(c)) = (self.plan.first(), chain_now) {
-            // The barrier of entries `qp_margin` inside the first region (the reported
-            // barrier itself when the margin is 0).
-            let g = chain_gradient(c, &self.plan, &world, x, self.engagement, cfg.qp_margin);
-            let drift: f64 =
-                g.dc.iter().zip(targets).map(|(d, s)| d.dot(&s.velocity)).sum::<f64>() + g.dt;
-            add(g.dx, drift, g.value);
-            if self.engagement != Engagement::Approach {
+            // While approaching, the barrier's reach piece, with entries `qp_margin` inside the
+            // first region: the part an action can change. (The other piece, from release
+            // times and holds, does not depend on `x`; constraining the least of the two left
+            // the QP idle while that piece was the least, and the reach piece could then fall
+            // below 0 in one step: docs/RESULTS.md, "The CBF-QP and release times".)
+            if self.engagement == Engagement::Approach {
+                let g = chain_piece_gradient(
+                    c,
+                    &self.plan,
+                    &world,
+                    x,
+                    self.engagement,
+                    cfg.qp_margin,
+                    true,
+                );
+                let drift: f64 =
+                    g.dc.iter().zip(targets).map(|(d, s)| d.dot(&s.velocity)).sum::<f64>() + g.dt;
+                add(g.dx, drift, g.value);
+            } else {
                 let r = first.region();
                 let shape = &self.regions[r].shape;
                 let n = shape.signed_distance_gradient(self.centres[r], x);
@@ -50,29 +62,19 @@ impl Shield {
             let sign = if inside { -1.0 } else { 1.0 };
             add(sign * n, -sign * n.dot(&targets[region].velocity), sign * sd - cfg.qp_margin);
         }
-        // A constraint with no gradient in x (the barrier while holding or waiting) cannot be
-        // met by any action: it only sets a floor under the slack, eps >= beta. Folding it in
-        // keeps a single constraint, and the closed form, in the common case.
-        let floor = constraints
-            .iter()
-            .filter(|c| c.a.norm_squared() == 0.0)
-            .fold(0.0f64, |m, c| m.max(c.beta));
+        // A constraint with no gradient in x cannot be met by any action (a keep at a region's
+        // very centre): dropped, not folded into the shared slack, where it would relax the
+        // others.
         constraints.retain(|c| c.a.norm_squared() > 0.0);
         let input = Disc { centre: -u_rl, radius: cfg.u_max };
         let mut feasible = true;
-        let mut sol = match (constraints.as_mut_slice(), cfg.solver) {
+        let sol = match (constraints.as_mut_slice(), cfg.solver) {
             ([], _) => {
                 let u = input.project(Vec2::zeros());
                 qp::Solution { u, eps: 0.0, objective: u.norm_squared() }
             }
-            ([c], QpSolver::ClosedForm) => {
-                c.beta -= floor;
-                qp::closed_form(u_rl, cfg.u_max, cfg.k_slack, c)
-            }
+            ([c], QpSolver::ClosedForm) => qp::closed_form(u_rl, cfg.u_max, cfg.k_slack, c),
             (cs, _) => {
-                for c in cs.iter_mut() {
-                    c.beta -= floor;
-                }
                 match qp::clarabel(u_rl, cfg.u_max, cfg.k_slack, cs) {
                     Ok(s) => s,
                     // The status is checked; without a solution, enforce the most violated
@@ -89,7 +91,6 @@ impl Shield {
                 }
             }
         };
-        sol.eps += floor;
         Ok((u_rl + sol.u, sol.eps, feasible))
     }
 }

@@ -254,7 +254,9 @@ pub fn chain_at(
             (beta, beta_dt) = if engagement == Engagement::Waiting {
                 (f64::NEG_INFINITY, 0.0)
             } else {
-                (s * v1 * tau[0], -s * v1)
+                // A target drifts for the time left, never for a negative one (past a
+                // deadline: the paper's remaining time is non-negative).
+                if tau[0] > 0.0 { (s * v1 * tau[0], -s * v1) } else { (0.0, 0.0) }
             };
             out.floor = d1 - alpha;
             out.reach = d1 - beta;
@@ -269,7 +271,7 @@ pub fn chain_at(
             (t_dep, t_dep_dt) = if engagement == Engagement::Waiting {
                 (dep_alpha, dep_alpha_dt)
             } else {
-                (tau[0].max(wait1) + h, -1.0)
+                drift_time(tau[0].max(wait1), h)
             };
         }
     }
@@ -286,8 +288,9 @@ pub fn chain_at(
             world.centres[rj],
         );
         let gap = if look.inflate { gap + vp + vj } else { gap } + world.detour;
-        let travel = s * (gap + vp * t_dep + vj * tau[j]);
-        let travel_dt = s * (vp * t_dep_dt - vj);
+        let (tj, tj_dt) = if tau[j] > 0.0 { (tau[j], -1.0) } else { (0.0, 0.0) };
+        let travel = s * (gap + vp * t_dep + vj * tj);
+        let travel_dt = s * (vp * t_dep_dt + vj * tj_dt);
         let release = e.release as f64 - tf;
         let arrive = dep_alpha + travel;
         let alpha_from;
@@ -318,13 +321,20 @@ pub fn chain_at(
             (alpha + 1.0 + h, alpha_dt, alpha_from)
         };
         dep_beta = beta + 1.0 + h;
-        (t_dep, t_dep_dt) = (tau[j].max(wait) + h, -1.0);
+        (t_dep, t_dep_dt) = drift_time(tau[j].max(wait), h);
         prev = e;
     }
     if engagement != Engagement::Approach {
         out.reach = f64::INFINITY;
     }
     out
+}
+
+/// How long the target being left may drift before the departure, `max(time, 0) + hold`, and
+/// its derivative in `t`.
+#[inline]
+fn drift_time(time: f64, hold: f64) -> (f64, f64) {
+    if time > 0.0 { (time + hold, -1.0) } else { (hold, 0.0) }
 }
 
 /// The barrier value and its gradients, for the CBF-QP.
@@ -365,6 +375,22 @@ pub fn chain_gradient(
     engagement: Engagement,
     shrink: f64,
 ) -> BarrierGradient {
+    chain_piece_gradient(c, events, world, x, engagement, shrink, false)
+}
+
+/// [`chain_gradient`], or with `reach`, the value and gradients of the reach piece
+/// `reach - (Dist(x, P_1) + shrink) / (u_max - d_max)` alone while approaching, whichever piece
+/// of the minimum is the least: the part of the barrier an action can change (the paper's
+/// barrier, eq. 8, which has no piece that does not depend on `x`).
+pub fn chain_piece_gradient(
+    c: &Chain,
+    events: &[Event],
+    world: &World<'_>,
+    x: Vec2,
+    engagement: Engagement,
+    shrink: f64,
+    reach_piece: bool,
+) -> BarrierGradient {
     let mut g = BarrierGradient {
         value: c.floor,
         dx: Vec2::zeros(),
@@ -394,7 +420,7 @@ pub fn chain_gradient(
     let distance = shape.signed_distance(world.centres[r1], x) + shrink;
     // As `Chain::barrier` computes it, so that the two agree to the bit.
     let reach = c.reach - distance / world.closing;
-    let via_reach = engagement == Engagement::Approach && reach < c.floor;
+    let via_reach = engagement == Engagement::Approach && (reach_piece || reach < c.floor);
     if via_reach {
         g.value = reach;
         g.dt = c.dt.1;

@@ -418,9 +418,19 @@ impl Shield {
         }
         let progress = tasks.iter().map(Progress::start).collect();
         let centres = vec![Vec2::zeros(); regions.len()];
-        let closing = guarantee::closing_speed(&tasks, &regions, &config);
+        // The exact shield's proof lowers the closing speed for untils and moving regions to
+        // avoid; the other modes keep the paper's u_max - d_max.
+        let closing = match config.mode {
+            Mode::Exact => guarantee::closing_speed(&tasks, &regions, &config),
+            Mode::CbfQp | Mode::None => config.u_max - config.d_max,
+        };
         let entry = regions.iter().map(|r| guarantee::entry_shape(&config, r)).collect();
-        let avoid = guarantee::avoidance(&tasks, &regions, &config);
+        // Only the exact shield routes around regions to avoid; the CBF-QP is the paper's
+        // method, its barrier the paper's and the regions to avoid linear CBFs of their own.
+        let avoid = match config.mode {
+            Mode::Exact => guarantee::avoidance(&tasks, &regions, &config),
+            Mode::CbfQp | Mode::None => None,
+        };
         let detour = avoid.as_ref().map_or(0.0, |a| a.detour);
         let has_untils = tasks.iter().any(|t| matches!(t.kind, TaskKind::Until { .. }));
         let has_keeps = has_untils

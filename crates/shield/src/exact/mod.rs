@@ -302,24 +302,30 @@ impl Shield {
             common.truncate(n_common);
             u
         };
-        if let Some(level) = exact
+        // Where no octagon comes within a step of the straight way to the target, the reach
+        // branch's set is a level set of the entry shape like the exact one: the two are
+        // nested and one projection onto the larger does.
+        let straight = reach.is_some() && {
+            let (p, _) = goal.nearest(x);
+            !zones.polygons.iter().any(|q| q.near(x, p, cfg.u_max + tol))
+        };
+        // (In the form of `base`: the allowed D, `level - base - slack`, plus `base`.)
+        let reach_level = reach.map(|level| base(&entry) + (level - base(&entry) - avoid.slack));
+        let exact_level = match (straight, exact, reach_level) {
+            (true, Some(a), Some(b)) => Some(a.max(b)),
+            (true, None, b) => b,
+            (_, a, _) => a,
+        };
+        if let Some(level) = exact_level
             && let Some(set) = level_set(&entry, centre - x, level)
             && let Some(u) = with(&mut std::iter::once(Constraint::Within(set)))
         {
             consider(u);
         }
         let mut toward = None;
-        if let Some(level) = reach {
+        if let Some(level) = reach.filter(|_| !straight) {
             let allowed = level - base(&entry) - avoid.slack;
-            let (p, _) = goal.nearest(x);
-            let clear = !zones.polygons.iter().any(|q| q.near(x, p, cfg.u_max + tol));
-            if clear {
-                if let Some(set) = level_set(&entry, centre - x, base(&entry) + allowed)
-                    && let Some(u) = with(&mut std::iter::once(Constraint::Within(set)))
-                {
-                    consider(u);
-                }
-            } else if let Some((_, y, route)) = self.world().zones.and_then(|a| a.start(x, &goal)) {
+            if let Some((_, y, route)) = self.world().zones.and_then(|a| a.start(x, &goal)) {
                 let mut from = y;
                 let mut walked = 0.0;
                 for &w in &route.points {
