@@ -158,18 +158,18 @@ pub(crate) fn avoidance(
             crate::route::Polygon::around(&regions[r].shape, Vec2::zeros(), g)
         })
         .collect();
-    let zones = crate::route::Zones::new(origin.clone());
+    let ball = config.d_max + w_max;
+    let zones = crate::route::Zones::with_ball(origin.clone(), ball);
     Some(crate::shield::Avoidance {
         regions: avoided,
         detour: detour(&zones),
         origin,
         zones,
-        ball: config.d_max + w_max,
+        ball,
         slack: avoid_slack(tasks, regions),
         w_max,
         aimed: None,
         placed: Vec::new(),
-        base: None,
     })
 }
 

@@ -27,7 +27,7 @@
 use smallvec::SmallVec;
 
 use crate::geometry::{Shape, Vec2, sup_inf, sup_inf_value};
-use crate::route::{Around, Goal};
+use crate::route::{Goal, Zones};
 use crate::task::Region;
 
 /// A pending visit of a plan.
@@ -111,7 +111,7 @@ pub struct World<'a> {
     pub detour: f64,
     /// The regions to avoid as the first leg's measure sees them ([`crate::route`]); `None`
     /// without regions to avoid in a specification with visits.
-    pub zones: Option<Around<'a>>,
+    pub zones: Option<&'a Zones>,
 }
 
 impl<'a> World<'a> {
@@ -131,8 +131,8 @@ impl<'a> World<'a> {
     pub fn first_leg(&self, r: usize, x: Vec2) -> f64 {
         match self.zones {
             None => self.entry[r].signed_distance(self.centres[r], x),
-            Some(around) => {
-                around.first_leg(x, &Goal { shape: self.entry[r], centre: self.centres[r] })
+            Some(zones) => {
+                zones.first_leg(x, &Goal { shape: self.entry[r], centre: self.centres[r] })
             }
         }
     }
@@ -224,7 +224,9 @@ pub fn chain_at(
     let mut m = look.later_deadline.map_or(f64::INFINITY, |d| d as f64 - tf);
     for j in (0..n).rev() {
         m = m.min(events[j].deadline as f64 - tf);
-        tau[j] = m;
+        // A target drifts for the time left, never for a negative one (past a deadline: the
+        // paper's remaining time is non-negative).
+        tau[j] = if m > 0.0 { m } else { 0.0 };
     }
     let speed = |e: &Event| world.regions[e.region()].v_max;
 
@@ -254,9 +256,7 @@ pub fn chain_at(
             (beta, beta_dt) = if engagement == Engagement::Waiting {
                 (f64::NEG_INFINITY, 0.0)
             } else {
-                // A target drifts for the time left, never for a negative one (past a
-                // deadline: the paper's remaining time is non-negative).
-                if tau[0] > 0.0 { (s * v1 * tau[0], -s * v1) } else { (0.0, 0.0) }
+                (s * v1 * tau[0], if tau[0] > 0.0 { -s * v1 } else { 0.0 })
             };
             out.floor = d1 - alpha;
             out.reach = d1 - beta;
@@ -288,9 +288,8 @@ pub fn chain_at(
             world.centres[rj],
         );
         let gap = if look.inflate { gap + vp + vj } else { gap } + world.detour;
-        let (tj, tj_dt) = if tau[j] > 0.0 { (tau[j], -1.0) } else { (0.0, 0.0) };
-        let travel = s * (gap + vp * t_dep + vj * tj);
-        let travel_dt = s * (vp * t_dep_dt + vj * tj_dt);
+        let travel = s * (gap + vp * t_dep + vj * tau[j]);
+        let travel_dt = s * (vp * t_dep_dt - if tau[j] > 0.0 { vj } else { 0.0 });
         let release = e.release as f64 - tf;
         let arrive = dep_alpha + travel;
         let alpha_from;

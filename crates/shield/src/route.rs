@@ -376,15 +376,27 @@ pub struct Zones {
     /// Every vertex's distance to the last goal asked for, kept while neither moves (a route
     /// is then the best tangent from the start plus that distance).
     to_goal: std::sync::Mutex<Option<ToGoal>>,
+    /// The push radius `r = d_max + w_max` of the measure `M`.
+    pub ball: f64,
+    /// Where the last step's action aimed, carried along by the region to avoid next to it:
+    /// a point outside every octagon within `r` of the agent whose `D + |y - x|` the last step
+    /// bounded (`docs/exact-shield.md`). `None` at a start or when the agent did not move as the
+    /// shield said (then `M` is searched for).
+    pub base: Option<Vec2>,
 }
 
 impl Clone for Zones {
     fn clone(&self) -> Zones {
-        Zones::new(self.polygons.clone())
+        Zones { ball: self.ball, base: self.base, ..Zones::new(self.polygons.clone()) }
     }
 }
 
 impl Zones {
+    /// The octagons `polygons`, with the measure's push radius `ball`.
+    pub fn with_ball(polygons: Vec<Polygon>, ball: f64) -> Zones {
+        Zones { ball, ..Zones::new(polygons) }
+    }
+
     /// The octagons `polygons`.
     pub fn new(polygons: Vec<Polygon>) -> Zones {
         let mut zones = Zones { polygons, ..Zones::default() };
@@ -421,6 +433,22 @@ impl Zones {
                 }
             }
         }
+    }
+
+    /// The point the first leg is measured from and its route: the base point, or the point
+    /// that gives `M(x)`; with `D + |y - x|`.
+    pub fn start(&self, x: Vec2, goal: &Goal) -> Option<(f64, Vec2, Route)> {
+        if let Some(y) = self.base
+            && let Some(route) = self.route(y, goal)
+        {
+            return Some((route.length + (y - x).norm(), y, route));
+        }
+        self.measure(x, self.ball, goal)
+    }
+
+    /// The first leg's measure from `x` (`+inf` without a route).
+    pub fn first_leg(&self, x: Vec2, goal: &Goal) -> f64 {
+        self.start(x, goal).map_or(f64::INFINITY, |(m, _, _)| m)
     }
 
     /// After the polygons moved: rebuilds the graph and forgets the last route.
@@ -581,39 +609,6 @@ impl Zones {
             }
         }
         best
-    }
-}
-
-/// The regions to avoid as the barrier sees them at one step: their octagons, the push radius
-/// `r` of the measure, and the point the measure is taken from when it is known.
-#[derive(Debug, Clone, Copy)]
-pub struct Around<'a> {
-    /// The octagons.
-    pub zones: &'a Zones,
-    /// `r = d_max + w_max`.
-    pub ball: f64,
-    /// Where the last step's action aimed, carried along by the region to avoid next to it:
-    /// a point outside every octagon within `r` of the agent whose `D + |y - x|` the last step
-    /// bounded (`docs/exact-shield.md`). `None` at a start or when the agent did not move as the
-    /// shield said (then `M` is searched for).
-    pub base: Option<Vec2>,
-}
-
-impl Around<'_> {
-    /// The point the first leg is measured from and its route: the base point, or the point
-    /// that gives `M(x)`; with `D + |y - x|`.
-    pub fn start(&self, x: Vec2, goal: &Goal) -> Option<(f64, Vec2, Route)> {
-        if let Some(y) = self.base
-            && let Some(route) = self.zones.route(y, goal)
-        {
-            return Some((route.length + (y - x).norm(), y, route));
-        }
-        self.zones.measure(x, self.ball, goal)
-    }
-
-    /// The first leg's measure from `x` (`+inf` without a route).
-    pub fn first_leg(&self, x: Vec2, goal: &Goal) -> f64 {
-        self.start(x, goal).map_or(f64::INFINITY, |(m, _, _)| m)
     }
 }
 

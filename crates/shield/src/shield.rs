@@ -297,8 +297,6 @@ pub(crate) struct Avoidance {
     pub(crate) aimed: Option<(Vec2, Vec<Vec2>)>,
     /// The centres the octagons in `zones` are at.
     pub(crate) placed: Vec<Vec2>,
-    /// The point this step's first leg is measured from ([`crate::route::Around::base`]).
-    pub(crate) base: Option<Vec2>,
 }
 
 impl Avoidance {
@@ -324,15 +322,17 @@ impl Avoidance {
 
     /// The octagons at `centres`.
     pub(crate) fn zones_at(&self, centres: &[Vec2]) -> crate::route::Zones {
-        crate::route::Zones::new(
-            self.regions.iter().zip(&self.origin).map(|(&r, o)| o.translated(centres[r])).collect(),
-        )
+        let polygons =
+            self.regions.iter().zip(&self.origin).map(|(&r, o)| o.translated(centres[r])).collect();
+        crate::route::Zones::with_ball(polygons, self.ball)
     }
 
     /// Moves the octagons to `centres`.
     pub(crate) fn place(&mut self, centres: &[Vec2]) {
         if self.placed.len() != self.regions.len() {
+            let base = self.zones.base;
             self.zones = self.zones_at(centres);
+            self.zones.base = base;
             self.placed = self.regions.iter().map(|&r| centres[r]).collect();
             return;
         }
@@ -549,11 +549,7 @@ impl Shield {
             closing: self.closing,
             entry: &self.entry,
             detour: self.detour,
-            zones: self.avoid.as_ref().map(|a| crate::route::Around {
-                zones: &a.zones,
-                ball: a.ball,
-                base: a.base,
-            }),
+            zones: self.avoid.as_ref().map(|a| &a.zones),
         }
     }
 
@@ -610,7 +606,7 @@ impl Shield {
         }
         if let Some(a) = &mut self.avoid {
             a.aimed = None;
-            a.base = None;
+            a.zones.base = None;
         }
         self.engagement = Engagement::Approach;
         self.plan = self.best_plan(&self.progress, agent, t).map(|c| c.events).unwrap_or_default();
@@ -666,15 +662,7 @@ impl Shield {
         self.check_count(centres.len())?;
         let Some(first) = self.plan.first() else { return Ok(f64::INFINITY) };
         let zones = self.avoid.as_ref().map(|a| a.zones_at(centres));
-        let world = World {
-            centres,
-            zones: zones.as_ref().zip(self.avoid.as_ref()).map(|(z, a)| crate::route::Around {
-                zones: z,
-                ball: a.ball,
-                base: None,
-            }),
-            ..self.world()
-        };
+        let world = World { centres, zones: zones.as_ref(), ..self.world() };
         let c = chain(&self.plan, &world, t, self.engagement, Lookahead::default());
         Ok(c.barrier(world.first_leg(first.region(), x), world.closing))
     }
@@ -935,7 +923,7 @@ impl Shield {
         if let Some(a) = &self.avoid {
             let base = a.base_from_aim(&self.centres, agent);
             if let Some(a) = &mut self.avoid {
-                a.base = base;
+                a.zones.base = base;
             }
         }
         out.hits.clear();

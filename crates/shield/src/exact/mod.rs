@@ -279,7 +279,7 @@ impl Shield {
                 .is_some_and(|set| set.excess(u_rl) <= 0.0);
             let in_reach = || {
                 let allowed = reach? - base(&entry) - avoid.slack;
-                let (_, y, route) = self.world().zones.and_then(|a| a.start(x, &goal))?;
+                let (_, y, route) = zones.start(x, &goal)?;
                 Some(route.length + (z - y).norm() <= allowed && zones.clear(y, z))
             };
             if in_exact || in_reach() == Some(true) {
@@ -325,7 +325,7 @@ impl Shield {
         let mut toward = None;
         if let Some(level) = reach.filter(|_| !straight) {
             let allowed = level - base(&entry) - avoid.slack;
-            if let Some((_, y, route)) = self.world().zones.and_then(|a| a.start(x, &goal)) {
+            if let Some((_, y, route)) = zones.start(x, &goal) {
                 let mut from = y;
                 let mut walked = 0.0;
                 for &w in &route.points {
