@@ -8,7 +8,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::builder::TypedValueParser as _;
+use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use sim::mcap_log::McapLog;
 use sim::rollout::RolloutConfig;
@@ -22,25 +23,11 @@ struct Cli {
     command: Command,
 }
 
-/// How the shield enforces the task.
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum ShieldArg {
-    /// The discrete-time robust shield.
-    Exact,
-    /// The paper's CBF-QP.
-    CbfQp,
-    /// No shield.
-    None,
-}
-
-impl From<ShieldArg> for shield::Mode {
-    fn from(s: ShieldArg) -> Self {
-        match s {
-            ShieldArg::Exact => shield::Mode::Exact,
-            ShieldArg::CbfQp => shield::Mode::CbfQp,
-            ShieldArg::None => shield::Mode::None,
-        }
-    }
+/// The shield modes by their names ([`shield::Mode`]'s, the one source for the CLI, the MCAP
+/// log and Python), listed in `--help`.
+fn shield_mode() -> impl clap::builder::TypedValueParser<Value = shield::Mode> {
+    clap::builder::PossibleValuesParser::new(shield::Mode::ALL.map(|m| m.name()))
+        .try_map(|s| s.parse::<shield::Mode>())
 }
 
 #[derive(Subcommand)]
@@ -91,9 +78,9 @@ struct RunArgs {
     /// A preset (`case1`, `case2`) or a scenario file.
     #[arg(long, default_value = "case1")]
     scenario: String,
-    /// The shield.
-    #[arg(long, value_enum, default_value = "exact")]
-    shield: ShieldArg,
+    /// The shield: the exact discrete-time shield, the paper's CBF-QP, or none.
+    #[arg(long, value_parser = shield_mode(), default_value = "exact")]
+    shield: shield::Mode,
     /// Worker threads, 1 to 256 (default: all cores).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_THREADS as u64))]
     threads: Option<u64>,
@@ -254,7 +241,7 @@ fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result<()> {
     let cfg = RolloutConfig {
         episodes,
         policy,
-        mode: shield.into(),
+        mode: shield,
         threads,
         seed,
         record_episodes: if mcap.is_some() { mcap_episodes } else { 0 },
@@ -357,7 +344,7 @@ fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
     let sc = Arc::new(scenario(&name)?);
     let threads = sim::rollout::threads_or_all(threads.map(|t| t as usize));
     let u_max = sc.u_max;
-    let mut b = Batch::new(Arc::clone(&sc), n as usize, shield.into(), seed, threads)?;
+    let mut b = Batch::new(Arc::clone(&sc), n as usize, shield, seed, threads)?;
     let mut out = Outputs::for_batch(&b);
     // A pool of random action batches, drawn before timing (as a learner's actions are given).
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
@@ -380,7 +367,7 @@ fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
     let rate = if wall > 0.0 { env_steps as f64 / wall } else { 0.0 };
     if json {
         let v = serde_json::json!({
-            "scenario": sc.name, "shield": rollout_mode_name(shield), "envs": n, "steps": steps,
+            "scenario": sc.name, "shield": shield.name(), "envs": n, "steps": steps,
             "threads": threads, "env_steps": env_steps, "wall_seconds": wall,
             "env_steps_per_second": rate, "episodes_finished": finished,
         });
@@ -391,14 +378,10 @@ fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
             "{} envs x {steps} steps of {} ({} shield, {threads} threads): {rate:.3e} env-steps/s",
             n,
             sc.name,
-            rollout_mode_name(shield)
+            shield.name()
         )?;
     }
     Ok(())
-}
-
-fn rollout_mode_name(s: ShieldArg) -> &'static str {
-    sim::rollout::mode_name(s.into())
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
