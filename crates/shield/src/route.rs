@@ -117,14 +117,21 @@ impl Polygon {
         self.centre += by;
     }
 
-    /// A lower bound on the distance from the segment `[a, b]` to the polygon: to the disc
-    /// that holds it.
+    /// The squared distance from the segment `[a, b]` to the holding disc's centre.
     #[inline]
-    fn far_from(&self, a: Vec2, b: Vec2) -> f64 {
+    fn centre_distance_squared(&self, a: Vec2, b: Vec2) -> f64 {
         let d = b - a;
         let t =
             ((self.centre - a).dot(&d) / d.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
-        (a + d * t - self.centre).norm() - self.radius
+        (a + d * t - self.centre).norm_squared()
+    }
+
+    /// Whether the segment `[a, b]` passes beyond `within` of the holding disc (then it is that
+    /// far from the polygon), without a square root.
+    #[inline]
+    fn clear_of_disc(&self, a: Vec2, b: Vec2, within: f64) -> bool {
+        let r = self.radius + within;
+        r < 0.0 || self.centre_distance_squared(a, b) > r * r
     }
 
     fn edge(&self, k: usize) -> (Vec2, Vec2) {
@@ -194,7 +201,7 @@ impl Polygon {
     /// Whether the segment `[a, b]` enters the polygon's interior (running along an edge or
     /// through a vertex does not).
     pub fn blocks(&self, a: Vec2, b: Vec2) -> bool {
-        if self.far_from(a, b) > 0.0 {
+        if self.clear_of_disc(a, b, 0.0) {
             return false;
         }
         let n = self.vertices.len();
@@ -267,7 +274,7 @@ impl Polygon {
     /// Whether the segment `[a, b]` comes within `within` of the polygon (a quick test on the
     /// disc that holds it first).
     pub fn near(&self, a: Vec2, b: Vec2, within: f64) -> bool {
-        self.far_from(a, b) <= within && self.segment_distance(a, b) <= within
+        !self.clear_of_disc(a, b, within) && self.segment_distance(a, b) <= within
     }
 
     /// A half-plane `normal . z <= offset` holding the segment `[a, b]` and none of the
@@ -311,7 +318,7 @@ impl Polygon {
         let d = v - from;
         let side = |p: Vec2| d.x * (p.y - v.y) - d.y * (p.x - v.x);
         let (a, b) = (side(self.vertices[(k + n - 1) % n]), side(self.vertices[(k + 1) % n]));
-        let tol = TOL * (1.0 + d.norm()) * (1.0 + v.abs().max());
+        let tol = TOL * (1.0 + d.abs().max()) * (1.0 + v.abs().max());
         !(a < -tol && b > tol || a > tol && b < -tol)
     }
 }
