@@ -286,7 +286,15 @@ impl Shield {
                 return (u_rl, 0.0, true);
             }
         }
-        let mut common = common_sets(&within);
+        // Every piece below keeps out of the octagons by itself when the proof's room holds
+        // (the sure entry and the straight way lie farther than a step from every octagon, and
+        // a corner's piece is cut by half-planes off every octagon near the way to it); only a
+        // best-effort run, where octagons may crowd, needs them as constraints too.
+        let mut common = if self.limitations().is_empty() {
+            within.iter().map(|s| Constraint::Within(*s)).collect()
+        } else {
+            common_sets(&within)
+        };
         let mut best: Option<(f64, Vec2)> = None;
         let mut consider = |u: Vec2| {
             let d = (u - u_rl).norm_squared();
