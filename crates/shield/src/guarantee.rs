@@ -131,9 +131,13 @@ fn avoid_slack(tasks: &[Task], regions: &[Region]) -> f64 {
     2.0 * speeds.clone().fold(0.0f64, f64::max) + 2.0 * speeds.sum::<f64>()
 }
 
-/// How far an octagon around a region grown by `g` reaches past the region, at most:
-/// `g / cos(22.5°)`, at its vertices.
-pub const OCTAGON: f64 = 1.082_392_200_292_394;
+/// How far the octagon around `shape` grown by `g` (`route::Polygon::around`) reaches past
+/// the region: the largest signed distance of its vertices. For a box it is `g / cos 22.5°`;
+/// a disc's octagon reaches further, `(R + g) / cos 22.5° - R`.
+pub fn octagon_reach(shape: &Shape, g: f64) -> f64 {
+    let octagon = crate::route::Polygon::around(shape, Vec2::zeros(), g);
+    octagon.vertices.iter().map(|&v| shape.signed_distance(Vec2::zeros(), v)).fold(g, f64::max)
+}
 
 /// The regions to avoid in a specification that also visits regions, with the constants of
 /// the proof (`docs/exact-shield.md`, "Regions to avoid with visits"); `None` without either.
@@ -328,14 +332,18 @@ pub fn motion_limitations(
                 + (r.v_max + k.v_max) * span
                 <= -rho
         };
-        if !targets.iter().any(|&p| inside(p)) {
-            let names: Vec<String> = targets.iter().map(|&p| regions[p].name.clone()).collect();
+        // Every alternative: the agent may enter any of them, and the shield then waits or
+        // holds there.
+        if !targets.iter().all(|&p| inside(p)) {
+            let names: Vec<String> =
+                targets.iter().filter(|&&p| !inside(p)).map(|&p| regions[p].name.clone()).collect();
             out.push(Limitation {
                 reason: format!(
                     "until: {} may not lie inside '{}' shrunk by d_max + v_max = {rho:.6} m at \
                      every step up to t = {deadline} (worst case of both motions from their \
-                     starts), so the visit could be impossible without leaving '{}'",
-                    names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(" or "),
+                     starts), so a visit there could need leaving '{}' (every alternative of an \
+                     until's target must stay inside what it keeps)",
+                    names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(" and "),
                     k.name,
                     k.name
                 ),
@@ -374,9 +382,10 @@ pub fn motion_limitations(
         out.extend(route_limitations(tasks, regions, config, centres, t));
     }
     let avoids = avoided(tasks);
-    for (i, &(r1, a1, b1)) in avoids.iter().enumerate() {
-        for &(r2, a2, b2) in &avoids[..i] {
-            if r1 == r2 || a1.max(a2) > b1.min(b2) {
+    for (i, &(r1, _, b1)) in avoids.iter().enumerate() {
+        for &(r2, _, b2) in &avoids[..i] {
+            // The shield keeps regions to avoid out from the start, whatever their windows.
+            if r1 == r2 {
                 continue;
             }
             let (p, q) = (&regions[r1], &regions[r2]);
@@ -436,7 +445,11 @@ fn route_limitations(
     let span = (last_step(tasks) - t).max(0) as f64;
     let room = 2.0 * (config.u_max + config.d_max + w_max);
     let reach = |r: usize| {
-        if avoided.contains(&r) { OCTAGON * clearance(config, &regions[r]) } else { 0.0 }
+        if avoided.contains(&r) {
+            octagon_reach(&regions[r].shape, clearance(config, &regions[r]))
+        } else {
+            0.0
+        }
     };
     let mut check = |a: usize, b: usize, what: &str| {
         let (p, q) = (&regions[a], &regions[b]);
@@ -459,6 +472,7 @@ fn route_limitations(
             });
         }
     };
+    let mut both = Vec::new();
     for (i, &a) in avoided.iter().enumerate() {
         for &b in &avoided[..i] {
             check(a, b, "the region to avoid");
@@ -466,8 +480,20 @@ fn route_limitations(
         for b in visited(tasks) {
             if b != a {
                 check(a, b, "the region to visit or keep");
+            } else {
+                both.push(a);
             }
         }
+    }
+    for a in both {
+        let name = &regions[a].name;
+        out.push(Limitation {
+            regions: vec![name.clone()],
+            reason: format!(
+                "region '{name}' is both to be avoided and to be visited or kept: the shield \
+                 routes around regions to avoid for the whole episode"
+            ),
+        });
     }
     out
 }

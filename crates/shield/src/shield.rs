@@ -487,7 +487,8 @@ impl Shield {
             let sd = reg.shape.signed_distance(c, x);
             if !inside && sd <= self.config.margin {
                 return Some(format!(
-                    "the start is inside region '{}', which is to be avoided",
+                    "the start is inside region '{}', which is to be avoided (the shield keeps \
+                     it out from the start, before its window opens too)",
                     reg.name
                 ));
             }
@@ -676,7 +677,11 @@ impl Shield {
         // Each pass completes an event or stops; the bound only guards against a logic error.
         for _ in 0..=self.plan.len() + self.tasks.len() {
             let Some(first) = self.plan.first() else { break };
-            let inside = first.regions.iter().position(|&r| self.inside(r, x));
+            // The plan's own choice first, where alternatives overlap.
+            let inside = match first.regions.iter().position(|&r| self.inside(r, x)) {
+                Some(k) if k < first.choice && self.inside(first.region(), x) => Some(first.choice),
+                other => other,
+            };
             if let Engagement::Holding { until } = self.engagement {
                 if inside == Some(first.choice) {
                     if t >= until {
@@ -698,6 +703,12 @@ impl Shield {
             }
             match inside {
                 Some(k) if t >= first.release => {
+                    // A hit in another alternative than the plan's is taken only if it leaves
+                    // the barrier non-negative (or no lower): the plan it replaces is valid,
+                    // while holding, waiting or going on from there may not be.
+                    let other = (k != first.choice).then(|| {
+                        (self.plan.clone(), self.progress.clone(), hits.len(), self.barrier(x))
+                    });
                     self.plan[0].choice = k;
                     let e = &self.plan[0];
                     let (hold, periodic) = (e.hold, e.periodic);
@@ -708,19 +719,34 @@ impl Shield {
                         lateness: (t - e.deadline).max(0),
                         completed: false,
                     };
+                    let mut stop = false;
                     if hold > 0 {
                         self.engagement = Engagement::Holding { until: t + hold };
                         hits.push(hit);
-                        break;
-                    }
-                    if periodic && !self.count_visit(x, t) {
+                        stop = true;
+                    } else if periodic && !self.count_visit(x, t) {
                         self.engagement = Engagement::Waiting;
                         hits.push(hit);
-                        break;
+                        stop = true;
+                    } else {
+                        hits.push(Hit { completed: true, ..hit });
+                        if !periodic {
+                            self.complete(x, t);
+                        }
                     }
-                    hits.push(Hit { completed: true, ..hit });
-                    if !periodic {
-                        self.complete(x, t);
+                    if let Some((plan, progress, n, before)) = other {
+                        let after = self.barrier(x);
+                        if after < 0.0 && after < before {
+                            // Not inside the plan's choice: approach it.
+                            self.plan = plan;
+                            self.progress = progress;
+                            self.engagement = Engagement::Approach;
+                            hits.truncate(n);
+                            break;
+                        }
+                    }
+                    if stop {
+                        break;
                     }
                 }
                 Some(k) => {
@@ -964,10 +990,12 @@ impl Shield {
     /// Regions the agent must be in (`true`) or out of (`false`) at time `t`.
     pub(crate) fn keep_constraints(&self, t: i64) -> impl Iterator<Item = (usize, bool)> + '_ {
         self.tasks.iter().zip(&self.progress).filter_map(move |(task, p)| match task.kind {
-            // Staying inside is a held visit (`task_events`), kept by the hold. Regions the
-            // barrier routes around are avoided for the whole episode.
-            TaskKind::Invariant { region, inside: false, from, to }
-                if self.avoid.is_some() || (from..=to).contains(&t) =>
+            // Staying inside is a held visit (`task_events`), kept by the hold. A region to
+            // avoid is kept out from the start, not only from its window's opening: an agent
+            // let in before it opens might not get out in time (docs/exact-shield.md). Regions
+            // the barrier routes around are avoided for the whole episode.
+            TaskKind::Invariant { region, inside: false, to, .. }
+                if self.avoid.is_some() || t <= to =>
             {
                 Some((region, false))
             }

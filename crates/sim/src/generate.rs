@@ -50,7 +50,17 @@ pub struct Generated {
     pub toml: String,
     /// The task kinds its spec holds.
     pub kinds: Vec<Kind>,
+    /// The harder variants it holds, by name (see [`FEATURES`]).
+    pub features: Vec<&'static str>,
 }
+
+/// Variants of the task kinds that are easy to get wrong, named in [`Generated::features`].
+pub const FEATURES: [&str; 4] = [
+    "alternatives with a hold",
+    "alternatives in an until",
+    "a region to avoid whose window opens later",
+    "a large disc to avoid",
+];
 
 #[derive(Debug, Clone, Copy)]
 enum Shape {
@@ -198,6 +208,7 @@ pub fn scenario(seed: u64) -> Generated {
     let cross = g.crossing();
     let mut conjuncts: Vec<String> = Vec::new();
     let mut kinds: Vec<Kind> = Vec::new();
+    let mut features: Vec<&'static str> = Vec::new();
     // Where a start must lie: inside a region kept from t = 0.
     let mut start_in: Option<usize> = None;
     let tasks = g.int(1, 3);
@@ -220,7 +231,12 @@ pub fn scenario(seed: u64) -> Generated {
                 }
                 let b = g.int((0.5 * cross) as i64, (1.6 * cross) as i64);
                 let a = g.int(0, b / 2);
-                if kind == Kind::ReachHold {
+                // Alternatives with a hold too: the agent may enter either, and the shield must
+                // only take a hold that leaves the rest of the plan in time.
+                if kind == Kind::ReachHold || (kind == Kind::Disjunction && g.chance(0.4)) {
+                    if kind == Kind::Disjunction {
+                        features.push(FEATURES[0]);
+                    }
                     let c = g.int(2, 15);
                     format!("F[{a},{b}] G[0,{c}] {names}")
                 } else {
@@ -253,7 +269,12 @@ pub fn scenario(seed: u64) -> Generated {
                 let v = g.speed(0.15);
                 let r = g.region(shape, v, None);
                 let b = g.int((0.5 * cross) as i64, (2.0 * cross) as i64);
-                format!("G[0,{b}] !{}", g.regions[r].name)
+                // Now and then a window that opens later (kept out from the start all the same).
+                let a = if g.chance(0.3) { g.int(1, (b / 2).max(1)) } else { 0 };
+                if a > 0 {
+                    features.push(FEATURES[2]);
+                }
+                format!("G[{a},{b}] !{}", g.regions[r].name)
             }
             Kind::Until => {
                 // A big region to keep, and most of the time a target well inside it.
@@ -274,11 +295,21 @@ pub fn scenario(seed: u64) -> Generated {
                 let vp =
                     if g.chance(0.5) { 0.0 } else { r3((room / 4.0 / b.max(1) as f64).max(0.0)) };
                 let p = g.region(inner, vp, Some((px, py)));
+                let mut target = g.regions[p].name.clone();
+                // Sometimes two alternatives, each placed like the first.
+                if g.regions.len() < 4 && g.chance(0.3) {
+                    let off = g.uniform(0.0, (room / 2.0).max(0.0));
+                    let a = g.uniform(0.0, std::f64::consts::TAU);
+                    let q =
+                        g.region(inner, vp, Some((r3(cx + off * a.cos()), r3(cy + off * a.sin()))));
+                    target = format!("({target} | {})", g.regions[q].name);
+                    features.push(FEATURES[1]);
+                }
                 if start_in.is_none() {
                     start_in = Some(k);
                 }
                 let a = g.int(0, b / 3);
-                format!("{} U[{a},{b}] {}", g.regions[k].name, g.regions[p].name)
+                format!("{} U[{a},{b}] {target}", g.regions[k].name)
             }
         };
         kinds.push(kind);
@@ -324,6 +355,30 @@ pub fn scenario(seed: u64) -> Generated {
             let until = stl::parse(&conjuncts.join(" & ")).map_or(100, |f| f.horizon()).max(1);
             conjuncts.push(format!("G[0,{until}] !{}", g.regions[r].name));
             kinds.push(Kind::KeepOut);
+        }
+    }
+    // Sometimes a large static disc to avoid (its octagon reaches well past it), where there
+    // is room for it: as large as the regions' worst-case drift over the task leaves.
+    if !g.regions.is_empty() && g.regions.len() < 5 && g.chance(0.25) {
+        let until = stl::parse(&conjuncts.join(" & ")).map_or(100, |f| f.horizon()).max(1);
+        for _ in 0..20 {
+            let (x, y) = g.point(0.5);
+            let free = g
+                .regions
+                .iter()
+                .map(|r| {
+                    (x - r.start.0).hypot(y - r.start.1) - r.shape.outer() - r.v_max * until as f64
+                })
+                .fold(f64::INFINITY, f64::min);
+            let radius = ((free - 1.2) / 1.1).min(2.5);
+            if radius >= 0.8 {
+                let shape = Shape::Disc(r3(g.uniform(0.8, radius)));
+                let r = g.region(shape, 0.0, Some((x, y)));
+                conjuncts.push(format!("G[0,{until}] !{}", g.regions[r].name));
+                kinds.push(Kind::KeepOut);
+                features.push(FEATURES[3]);
+                break;
+            }
         }
     }
     let spec = conjuncts.join(" & ");
@@ -374,5 +429,7 @@ pub fn scenario(seed: u64) -> Generated {
     }
     kinds.sort();
     kinds.dedup();
-    Generated { toml, kinds }
+    features.sort_unstable();
+    features.dedup();
+    Generated { toml, kinds, features }
 }

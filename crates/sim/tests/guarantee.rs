@@ -22,11 +22,16 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
     let mut generated_by_kind: BTreeMap<Kind, usize> = BTreeMap::new();
     let (mut accepted, mut no_start, mut refused, mut episodes) = (0, 0, 0, 0);
     let mut avoid_and_visit = 0;
+    let mut accepted_by_feature: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut generated_by_feature: BTreeMap<&str, usize> = BTreeMap::new();
     let mut refusals: BTreeMap<String, usize> = BTreeMap::new();
     for seed in 0..SCENARIOS {
         let g = generate::scenario(seed);
         for k in &g.kinds {
             *generated_by_kind.entry(*k).or_default() += 1;
+        }
+        for f in &g.features {
+            *generated_by_feature.entry(f).or_default() += 1;
         }
         let sc = match Scenario::from_toml(&g.toml, &format!("<generated {seed}>"), "generated") {
             Ok(sc) => Arc::new(sc),
@@ -93,6 +98,9 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
             for k in &g.kinds {
                 *accepted_by_kind.entry(*k).or_default() += 1;
             }
+            for f in &g.features {
+                *accepted_by_feature.entry(f).or_default() += 1;
+            }
         } else {
             no_start += 1;
         }
@@ -109,6 +117,13 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
             generated_by_kind.get(&k).copied().unwrap_or(0)
         );
     }
+    for f in generate::FEATURES {
+        eprintln!(
+            "  {f}: {} of {} accepted",
+            accepted_by_feature.get(f).copied().unwrap_or(0),
+            generated_by_feature.get(f).copied().unwrap_or(0)
+        );
+    }
     for (why, n) in &refusals {
         eprintln!("  refused {n}: {why}...");
     }
@@ -118,6 +133,12 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
         assert!(
             accepted_by_kind.get(&k).copied().unwrap_or(0) > 0,
             "no accepted scenario with {k:?}"
+        );
+    }
+    for f in generate::FEATURES {
+        assert!(
+            accepted_by_feature.get(f).copied().unwrap_or(0) > 0,
+            "no accepted scenario with {f}"
         );
     }
 }

@@ -96,17 +96,9 @@ impl Shield {
             }
         }
         for (region, inside) in keeps {
-            let reg = &self.regions[region];
-            let grow = cfg.d_max + reg.v_max + cfg.margin;
-            let centre = self.centres[region] - x;
-            let b = base(&reg.shape);
-            if inside {
-                match level_set(&reg.shape, centre, b - grow) {
-                    Some(s) => constraints.push(Constraint::Within(s)),
-                    None => return (self.fallback(x), 0.0, false),
-                }
-            } else if let Some(s) = level_set(&reg.shape, centre, b + grow) {
-                constraints.push(Constraint::Outside(s));
+            match self.keep_set(region, inside, x) {
+                Ok(set) => constraints.extend(set),
+                Err(()) => return (self.fallback(x), 0.0, false),
             }
         }
         match project(u_rl, &constraints) {
@@ -238,11 +230,9 @@ impl Shield {
             if !inside {
                 continue;
             }
-            let reg = &self.regions[region];
-            let grow = cfg.d_max + reg.v_max + cfg.margin;
-            match level_set(&reg.shape, self.centres[region] - x, base(&reg.shape) - grow) {
-                Some(s) => within.push(s),
-                None => return (self.fallback(x), 0.0, false),
+            match self.keep_set(region, true, x) {
+                Ok(Some(Constraint::Within(s))) => within.push(s),
+                _ => return (self.fallback(x), 0.0, false),
             }
         }
         let common_sets = |within: &[Rounded]| {
@@ -382,9 +372,53 @@ impl Shield {
         }
     }
 
-    /// The action when no action meets every requirement: close in on the first event's region
-    /// (else the first region to keep) at full speed, or flee the nearest region to avoid.
+    /// The actions that keep the agent at `x` inside `region` (`inside`) or out of it at
+    /// `t + 1`, whatever the disturbance and the region's move: `Ok(None)` when every action
+    /// does, `Err(())` when none does.
+    fn keep_set(&self, region: usize, inside: bool, x: Vec2) -> Result<Option<Constraint>, ()> {
+        let cfg = &self.config;
+        let reg = &self.regions[region];
+        let grow = cfg.d_max + reg.v_max + cfg.margin;
+        let centre = self.centres[region] - x;
+        let b = base(&reg.shape);
+        if inside {
+            level_set(&reg.shape, centre, b - grow).map(|s| Some(Constraint::Within(s))).ok_or(())
+        } else {
+            Ok(level_set(&reg.shape, centre, b + grow).map(Constraint::Outside))
+        }
+    }
+
+    /// The action when no action meets every requirement: the nearest to [`Self::heading`]
+    /// that still keeps every region to keep and out of every region to avoid at `t + 1`
+    /// (a missed deadline is then all that goes wrong), else the heading itself.
     fn fallback(&self, x: Vec2) -> Vec2 {
+        let heading = self.heading(x);
+        let cfg = &self.config;
+        let mut safety: SmallVec<[Constraint; 8]> = SmallVec::new();
+        safety.push(Constraint::Within(Rounded::disc(Vec2::zeros(), cfg.u_max)));
+        for (region, inside) in self.keep_constraints(self.t + 1) {
+            // In route mode the octagons below keep the regions to avoid out.
+            if !inside && self.avoid.is_some() {
+                continue;
+            }
+            match self.keep_set(region, inside, x) {
+                Ok(set) => safety.extend(set),
+                Err(()) => return heading,
+            }
+        }
+        if let Some(avoid) = &self.avoid {
+            for poly in &avoid.zones.polygons {
+                if poly.near(x, x, cfg.u_max + avoid.ball) {
+                    safety.push(Constraint::OutsidePolygon(Box::new(poly.translated(-x))));
+                }
+            }
+        }
+        project(heading, &safety).unwrap_or(heading)
+    }
+
+    /// Close in on the first event's region (else the first region to keep) at full speed, or
+    /// flee the nearest region to avoid.
+    fn heading(&self, x: Vec2) -> Vec2 {
         let u_max = self.config.u_max;
         let toward = |d: Vec2| {
             let n = d.norm();
