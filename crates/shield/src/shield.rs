@@ -807,6 +807,7 @@ impl Shield {
             self.progress = progress;
             self.plan = counted.map(|c| c.events).unwrap_or_default();
             self.engagement = Engagement::Approach;
+            self.forget_base();
         }
         take
     }
@@ -820,6 +821,17 @@ impl Shield {
         };
         self.engagement = Engagement::Approach;
         self.plan = self.best_plan(&self.progress, x, t).map(|c| c.events).unwrap_or_default();
+        self.forget_base();
+    }
+
+    /// After a re-plan the first leg goes to another goal: measure it afresh (`M(x)`, which
+    /// counts `x` itself, as the chain's legs from the whole region do) rather than from the
+    /// point carried for the old goal, which could be up to `2 (d_max + w_max)` longer
+    /// (docs/exact-shield.md, "Regions to avoid with visits").
+    fn forget_base(&mut self) {
+        if let Some(a) = &mut self.avoid {
+            a.zones.base = None;
+        }
     }
 
     /// The chain of the current plan and engagement at the current time.

@@ -356,8 +356,11 @@ impl Shield {
                 }
                 let z = witness(y, &route, cfg.u_max - (y - x).norm(), &goal);
                 toward = Some(z - x);
-                // The proof's action meets every requirement; debug builds check its route too.
+                // The proof's action meets every requirement: it walks `u_max - |y - x|` of the
+                // route, which bounds D there (debug builds check its own route too).
+                let rest = (route.length - (cfg.u_max - (y - x).norm())).max(0.0);
                 let meets = common.iter().all(|c| c.violation(z - x) <= tol)
+                    && rest <= allowed + tol
                     && (!cfg!(debug_assertions)
                         || zones.route(z, &goal).is_some_and(|rt| rt.length <= allowed + tol));
                 if meets {
@@ -365,9 +368,9 @@ impl Shield {
                 }
             }
         }
-        let feasible = reach.is_some() || exact.is_some();
+        // Every piece meets the first event's requirement, so an action found is feasible.
         match best {
-            Some((_, u)) => (u, 0.0, feasible),
+            Some((_, u)) => (u, 0.0, true),
             None => (toward.unwrap_or_else(|| self.fallback(x)), 0.0, false),
         }
     }
