@@ -101,9 +101,12 @@ pub fn entry_shape(config: &Config, region: &Region) -> Shape {
     }
 }
 
-/// The worst-case closing speed of the chain: `u_max - d_max`, less `d_max + v_K + 2 margin`
-/// for the fastest region an until keeps (the agent may have to undo the disturbance's push
-/// out of it before it closes in; `docs/exact-shield.md`).
+/// The worst-case closing speed `kappa` of the exact shield's chain: `u_max - d_max`, less
+/// `d_max + v_K + 2 margin` for the fastest region an until keeps (the agent may have to undo
+/// the disturbance's push out of it before it closes in), and less `2 w_max + 2 W` for the
+/// regions to avoid in a specification with visits (`w_max` the fastest of them, `W` the sum of
+/// their speeds: how much more a route around them may grow in a step). With both, both are
+/// subtracted (`docs/exact-shield.md`).
 pub fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config) -> f64 {
     let keep = tasks
         .iter()
@@ -115,6 +118,16 @@ pub fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config) -> f64
         })
         .fold(0.0, f64::max);
     config.u_max - config.d_max - keep - avoid_slack(tasks, regions)
+}
+
+/// What reduces the closing speed below `u_max - d_max`, for a refusal's message.
+fn closing_cause(tasks: &[Task], regions: &[Region]) -> &'static str {
+    let until = tasks.iter().any(|t| matches!(t.kind, TaskKind::Until { .. }));
+    match (until, avoid_slack(tasks, regions) > 0.0) {
+        (true, true) => "keeping a region for an until and going around moving regions to avoid,",
+        (true, false) => "while keeping a region for an until",
+        _ => "going around moving regions to avoid,",
+    }
 }
 
 /// `2 w_max + 2 W` for the regions to avoid in a specification with visits (0 without).
@@ -228,7 +241,8 @@ fn avoided(tasks: &[Task]) -> Vec<(usize, i64, i64)> {
 }
 
 /// The conditions that do not depend on where the regions are: sizes against the clearance,
-/// boxes that could not be held from a corner, avoid regions in a specification with visits.
+/// boxes that could not be held from a corner, regions to visit or keep no slower than the
+/// reduced closing speed ([`closing_speed`]).
 pub fn static_limitations(tasks: &[Task], regions: &[Region], config: &Config) -> Vec<Limitation> {
     let mut out = Vec::new();
     for r in visited(tasks) {
@@ -269,9 +283,11 @@ pub fn static_limitations(tasks: &[Task], regions: &[Region], config: &Config) -
                 out.push(Limitation {
                     regions: vec![region.name.clone()],
                     reason: format!(
-                        "region '{}' moves at up to {} m/step, but while keeping a region for an \
-                         until the agent closes in at only {closing:.6} m/step",
-                        region.name, region.v_max
+                        "region '{}' moves at up to {} m/step, but {} the agent closes in at \
+                         only {closing:.6} m/step",
+                        region.name,
+                        region.v_max,
+                        closing_cause(tasks, regions)
                     ),
                 });
             }
@@ -304,9 +320,12 @@ fn gap(a: &Shape, ca: Vec2, b: &Shape, cb: Vec2) -> f64 {
     (boxes - ra - rb).max(0.0)
 }
 
-/// The conditions that depend on where the regions start (`centres`, at time `t`): an until's
-/// target that could leave the region to keep before its deadline, two untils whose regions to
-/// keep could part, avoid regions that could close in on the agent together.
+/// The conditions that depend on where the regions start (`centres`, at time `t`): an until
+/// with an alternative of its target that could leave the region to keep before its deadline,
+/// two untils whose regions to keep could part, regions to avoid that could close in on the
+/// agent together (whatever their windows: the shield keeps them out from the start), and in a
+/// specification with visits the room around regions to avoid and a region both avoided and
+/// visited (`route_limitations`).
 pub fn motion_limitations(
     tasks: &[Task],
     regions: &[Region],
@@ -426,10 +445,12 @@ fn last_step(tasks: &[Task]) -> i64 {
 }
 
 /// Around regions to avoid in a specification with visits, the proof needs room: each region
-/// to avoid (its octagon) must stay, in the worst case of the motions up to the specification's
-/// last step, `2 (u_max + d_max + w_max)` clear of every other one, of every region to visit
-/// or hold, and of every region an until keeps. Then one region to avoid at most is near the
-/// agent, a target is never partly covered, and routes never need a gap that could close.
+/// to avoid's octagon (the region grown by its [`octagon_reach`]) must stay, in the worst case
+/// of the motions up to the specification's last step, `2 (u_max + d_max + w_max)` clear of
+/// every other one's octagon, of every region to visit or hold, and of every region an until
+/// keeps. Then one region to avoid at most is near the agent, a target is never partly covered,
+/// and routes never need a gap that could close. A region both to avoid and to visit or keep is
+/// refused by name (the routes avoid it for the whole episode).
 fn route_limitations(
     tasks: &[Task],
     regions: &[Region],

@@ -1,9 +1,10 @@
 //! Pending events and the sequential barrier over them (paper eqs. 8-9, DESIGN §4.3).
 //!
 //! A sequence orders the pending visit events. Simulating it forward from the agent's state at
-//! time `t` with the worst-case closing speed `u_max - d_max` gives each event a worst-case
-//! entry time `E_j`: the first event is reached after `Dist_wc(x, P_1, tau_bar_1) /
-//! (u_max - d_max)`, each later one after the pairwise worst-case travel from the previous one;
+//! time `t` with the worst-case closing speed `kappa` ([`World::closing`]: `u_max - d_max`, less
+//! the exact shield's reductions for untils and moving regions to avoid) gives each event a
+//! worst-case entry time `E_j`: the first event is reached after `Dist_wc(x, P_1, tau_bar_1) /
+//! kappa`, each later one after the pairwise worst-case travel from the previous one;
 //! an event whose release has not come waits for it, a held event adds its hold, and a periodic
 //! visit that a later visit of the same task follows is left at its deadline (the plan counts
 //! each visit as late as possible, so later deadlines stay where the plan put them). Visits
@@ -11,18 +12,24 @@
 //! step later (exact for an agent already inside). The slack of an event is its deadline minus
 //! `E_j`, and the barrier is the least slack.
 //!
-//! Every `E_j` has the form `max(alpha_j, Dist(x, P_1) / (u_max - d_max) + beta_j)`: the
-//! recursion `max(release, previous + travel)` preserves that form. So the whole chain reduces
-//! to two numbers, and
+//! Every `E_j` has the form `max(alpha_j, Dist(x, P_1) / kappa + beta_j)`: the recursion
+//! `max(release, previous + travel)` preserves that form. So the whole chain reduces to two
+//! numbers, and
 //!
 //! ```text
-//! b(x, t) = min(floor, reach - Dist(x, P_1) / (u_max - d_max))
+//! b(x, t) = min(floor, reach - Dist(x, P_1) / kappa)
 //! floor   = min_j (D_j - t - alpha_j)        (what no motion of the agent can change)
 //! reach   = min_j (D_j - t - beta_j)         (the paper's eq. 8 chain, holds included)
 //! ```
 //!
-//! `b` depends on `x` only through `Dist(x, P_1)`, and every term falls at most as fast as the
-//! agent closes in at `u_max - d_max`: moving straight at the first target never lowers `b`.
+//! `b` depends on `x` only through `Dist(x, P_1)`. One step on, in the worst case of the
+//! targets' motion and while every drift bound is at least a step, `reach` falls by exactly
+//! `1 - v_1 / kappa`, so an action that brings `Dist` down by `kappa - v_1` keeps the reach
+//! branch where it was. The floor is not kept: its terms that start at the first event's own
+//! entry fall by one step per step once that event is released (the others stay), and each such
+//! term `floor_j` is at least its reach counterpart, so `b >= 0` gives
+//! `Dist(x, P_1) <= kappa floor_j`: when such a term nears 0, the agent is within a step of the
+//! first target (`docs/exact-shield.md`, "Key property").
 
 use smallvec::SmallVec;
 
@@ -100,7 +107,9 @@ pub struct World<'a> {
     pub regions: &'a [Region],
     /// Current centre of each region.
     pub centres: &'a [Vec2],
-    /// Worst-case closing speed `u_max - d_max` (m per step), positive.
+    /// Worst-case closing speed `kappa` (m per step), positive: `u_max - d_max` for the CBF-QP,
+    /// [`crate::guarantee::closing_speed`] for the exact shield (less for untils and moving
+    /// regions to avoid).
     pub closing: f64,
     /// The shape the chain aims at inside each region (what `Shield` calls its entry shape:
     /// the region itself for a disc, the box with its corners rounded by the clearance for a
@@ -378,7 +387,7 @@ pub fn chain_gradient(
 }
 
 /// [`chain_gradient`], or with `reach`, the value and gradients of the reach piece
-/// `reach - (Dist(x, P_1) + shrink) / (u_max - d_max)` alone while approaching, whichever piece
+/// `reach - (Dist(x, P_1) + shrink) / world.closing` alone while approaching, whichever piece
 /// of the minimum is the least: the part of the barrier an action can change (the paper's
 /// barrier, eq. 8, which has no piece that does not depend on `x`).
 pub fn chain_piece_gradient(

@@ -9,13 +9,15 @@
 //! `D`. The barrier's first leg uses
 //!
 //! ```text
-//! M(x) = min { D(y) + |y - x| : y outside every octagon, |y - x| <= r }
+//! M(x) = D(y) + |y - x|   for a point y outside every octagon with |y - x| <= r
 //! ```
 //!
 //! with `r` the most the disturbance and a region's move can push the agent into an octagon in
-//! one step: a point inside an octagon is credited with the push it can undo. [`Zones::measure`]
-//! computes `M` and the minimising `y`, and [`witness`] the point a step of `u_max` takes
-//! along the route from it: the action the guarantee's proof exhibits.
+//! one step: a point inside an octagon is credited with the push it can undo. The shield
+//! carries `y` over from the last step's aim ([`Zones::base`]); without it, [`Zones::measure`]
+//! takes the least `D(y) + |y - x|` over finitely many candidates, an upper bound on the least
+//! over all such `y` (any valid `y` serves the proof). [`witness`] gives the point a step of
+//! `u_max` takes along the route from `y`: the action the guarantee's proof exhibits.
 
 use smallvec::SmallVec;
 
@@ -557,14 +559,14 @@ impl Zones {
         Some(Route { length, points: corners })
     }
 
-    /// `M(x)`: the least `D(y) + |y - x|` over the points `y` outside every polygon within `r`
-    /// of `x`, with that `y` and its route; `None` when no such point has a route.
+    /// `M(x)`: the least `D(y) + |y - x|` over finitely many points `y` outside every polygon
+    /// within `r` of `x`, with that `y` and its route; `None` when no such point has a route.
     ///
-    /// The least is at `x` itself when `x` is outside and no segment from it within `r` cuts a
-    /// polygon; otherwise it is at one of finitely many points: `x`, the vertices within `r`,
-    /// the points where the circle of radius `r` crosses an edge, the nearest boundary point,
-    /// and the points `r` from `x` toward each vertex (along a polygon's edges `D + |y - x|` is
-    /// linear plus convex, so its least on an edge is at an end or where the circle cuts it).
+    /// The candidates are `x`, the vertices within `r`, the points where the circle of radius
+    /// `r` crosses an edge, the nearest boundary point, and the points `r` from `x` toward each
+    /// vertex. They need not include the minimiser over all such `y` (for example where the
+    /// segment from `x` to the goal's nearest point leaves a polygon), so the result is an
+    /// upper bound on it.
     pub fn measure(&self, x: Vec2, r: f64, goal: &Goal) -> Option<(f64, Vec2, Route)> {
         let tol = TOL * (1.0 + x.abs().max());
         let near: SmallVec<[&Polygon; 4]> =

@@ -706,6 +706,14 @@ impl Shield {
                     // A hit in another alternative than the plan's is taken only if it leaves
                     // the barrier non-negative (or no lower): the plan it replaces is valid,
                     // while holding, waiting or going on from there may not be.
+                    if k != first.choice
+                        && (first.hold > 0 || first.periodic)
+                        && !self.keeps_allow(first.regions[k], t)
+                    {
+                        // A hold or wait outside what a pending until keeps: not taken.
+                        self.engagement = Engagement::Approach;
+                        break;
+                    }
                     let other = (k != first.choice).then(|| {
                         (self.plan.clone(), self.progress.clone(), hits.len(), self.barrier(x))
                     });
@@ -754,6 +762,10 @@ impl Shield {
                     // another alternative than the plan's and waiting in it would leave less
                     // time than going on to the plan's (the agent only passes through).
                     let planned = self.plan[0].choice;
+                    if k != planned && !self.keeps_allow(first.regions[k], t) {
+                        self.engagement = Engagement::Approach;
+                        break;
+                    }
                     if k != planned && self.engagement == Engagement::Approach {
                         let before = self.barrier(x);
                         self.plan[0].choice = k;
@@ -775,6 +787,17 @@ impl Shield {
                 }
             }
         }
+    }
+
+    /// Whether `region` lies inside every region a pending until keeps, as the plan search
+    /// asks of the alternatives it chooses (`guarantee::inside_keep`): waiting or holding there
+    /// never asks the agent to leave what it keeps.
+    fn keeps_allow(&self, region: usize, t: i64) -> bool {
+        !self.has_untils
+            || self
+                .keep_windows(&self.progress)
+                .iter()
+                .all(|w| guarantee::inside_keep(&self.world(), region, w, t))
     }
 
     /// A periodic visit at `(x, t)`: counts it (re-planning from it) if the plan that counts it

@@ -145,3 +145,17 @@ fn a_region_both_avoided_and_visited_is_refused() {
     let names = refused("G[0,5] !A & F[10,20] A", &[disc("A", 1.0)], &[Vec2::zeros()], config);
     assert_eq!(names, ["A"]);
 }
+
+/// A hold entered in an alternative that straddles the region a pending until keeps: holding
+/// there would ask the agent to leave it, so the shield does not take the hold.
+#[test]
+fn a_hold_outside_what_an_until_keeps_is_not_taken() {
+    let config = Config::new(1.0, 0.1);
+    let spec = "K U[0,30] P & F[0,20] G[0,5] (A | B)";
+    let regions = [disc("K", 5.0), disc("P", 0.5), disc("A", 1.0), disc("B", 1.0)];
+    let centres = [Vec2::zeros(), Vec2::new(-3.0, 0.0), Vec2::new(0.0, 3.0), Vec2::new(5.85, 0.0)];
+    let learner = |_: i64, x: Vec2| toward(Vec2::new(4.88, 0.0), x, 1.0);
+    let (ok, infeasible, log) =
+        run(spec, &regions, &centres, config, Vec2::new(2.0, 0.0), 32, learner);
+    assert!(ok && infeasible == 0, "{infeasible} infeasible steps\n{log}");
+}

@@ -132,9 +132,9 @@ impl Shield {
         let reach = |computed: &mut Option<Chain>| {
             // One step on, in the worst case, every pairwise travel term stays the same
             // (distances grow by both speeds, drift bounds shrink by as much) and the first
-            // target may flee by v_1: so reach(t+1) = reach(t) - 1 + v_1 / (u_max - d_max)
-            // exactly, and floor(t+1) lies in [floor(t) - 1, floor(t)]. Only that band needs
-            // the chain evaluated again.
+            // target may flee by v_1: so reach(t+1) = reach(t) - 1 + v_1 / kappa exactly (kappa
+            // the closing speed, `World::closing`), and floor(t+1) lies in
+            // [floor(t) - 1, floor(t)]. Only that band needs the chain evaluated again.
             let now = match chain_now {
                 Some(c) if self.engagement == Engagement::Approach => c,
                 _ => computed.insert(chain(
