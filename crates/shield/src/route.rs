@@ -32,9 +32,11 @@ const TOL: f64 = 1e-12;
 pub struct Polygon {
     /// Vertices, counter-clockwise.
     pub vertices: SmallVec<[Vec2; 8]>,
-    /// Edge `k` (from vertex `k` to `k + 1`): `normals[k] . y <= offsets[k]` inside.
-    normals: SmallVec<[Vec2; 8]>,
-    offsets: SmallVec<[f64; 8]>,
+    /// Edge `k` (from vertex `k` to `k + 1`): `normals[k] . y <= offsets[k]` inside (the
+    /// first `vertices.len()` entries; fixed arrays, which the hot loops index without the
+    /// inline-or-heap test of a `SmallVec`).
+    normals: [Vec2; 8],
+    offsets: [f64; 8],
     /// The centre and radius of a disc that holds it.
     centre: Vec2,
     radius: f64,
@@ -84,13 +86,14 @@ impl Polygon {
     /// The polygon of these vertices (convex, counter-clockwise).
     fn from_vertices(vertices: SmallVec<[Vec2; 8]>) -> Polygon {
         let m = vertices.len();
-        let (mut normals, mut offsets) = (SmallVec::new(), SmallVec::new());
+        assert!(m <= 8, "a polygon of the routes has at most eight vertices");
+        let (mut normals, mut offsets) = ([Vec2::zeros(); 8], [0.0; 8]);
         for k in 0..m {
             let (a, b) = (vertices[k], vertices[(k + 1) % m]);
             let d = b - a;
             let n = Vec2::new(d.y, -d.x) / d.norm();
-            normals.push(n);
-            offsets.push(n.dot(&a));
+            normals[k] = n;
+            offsets[k] = n.dot(&a);
         }
         let centre = vertices.iter().fold(Vec2::zeros(), |s, v| s + v) / m.max(1) as f64;
         let radius = vertices.iter().fold(0.0f64, |r, v| r.max((v - centre).norm()));
@@ -101,8 +104,8 @@ impl Polygon {
     pub fn translated(&self, by: Vec2) -> Polygon {
         Polygon {
             vertices: self.vertices.iter().map(|v| v + by).collect(),
-            normals: self.normals.clone(),
-            offsets: self.normals.iter().zip(&self.offsets).map(|(n, o)| o + n.dot(&by)).collect(),
+            normals: self.normals,
+            offsets: std::array::from_fn(|k| self.offsets[k] + self.normals[k].dot(&by)),
             centre: self.centre + by,
             radius: self.radius,
         }
@@ -140,6 +143,13 @@ impl Polygon {
         (self.vertices[k], self.vertices[(k + 1) % self.vertices.len()])
     }
 
+    /// Every edge's outward unit normal and offset.
+    #[inline]
+    fn planes(&self) -> impl Iterator<Item = (&Vec2, &f64)> {
+        let m = self.vertices.len();
+        self.normals[..m].iter().zip(&self.offsets[..m])
+    }
+
     /// The outward unit normal of edge `k` and its offset (`n . y <= offset` inside).
     #[inline]
     fn half_plane(&self, k: usize) -> (Vec2, f64) {
@@ -171,10 +181,7 @@ impl Polygon {
     /// on it outside (with the same sign), without a square root.
     #[inline]
     pub fn depth(&self, p: Vec2) -> f64 {
-        self.normals
-            .iter()
-            .zip(&self.offsets)
-            .fold(f64::NEG_INFINITY, |m, (n, o)| m.max(n.dot(&p) - o))
+        self.planes().fold(f64::NEG_INFINITY, |m, (n, o)| m.max(n.dot(&p) - o))
     }
 
     /// Whether `p` is outside the polygon, up to `tol` (beyond one edge line): first against
@@ -183,7 +190,7 @@ impl Polygon {
     pub fn holds_outside(&self, p: Vec2, tol: f64) -> bool {
         let r = self.radius + tol;
         (p - self.centre).norm_squared() > r * r
-            || self.normals.iter().zip(&self.offsets).any(|(n, o)| n.dot(&p) - o >= -tol)
+            || self.planes().any(|(n, o)| n.dot(&p) - o >= -tol)
     }
 
     /// The nearest point of the polygon's boundary to `p`.
@@ -206,17 +213,20 @@ impl Polygon {
         if self.clear_of_disc(a, b, 0.0) {
             return false;
         }
-        let n = self.vertices.len();
         let d = b - a;
         let scale = 1.0 + a.abs().max() + b.abs().max();
         let tol = TOL * scale;
+        let flat = f64::EPSILON * d.norm();
         let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for k in 0..n {
-            let (nk, o) = self.half_plane(k);
+        for (nk, o) in self.planes() {
             // f(t) = nk . (a + t d) - o must be < 0 strictly inside.
             let f0 = nk.dot(&a) - o;
             let slope = nk.dot(&d);
-            if slope.abs() <= f64::EPSILON * d.norm() {
+            if f0 >= 0.0 && f0 + slope >= 0.0 {
+                // Both ends on or beyond this edge's line: the segment stays out.
+                return false;
+            }
+            if slope.abs() <= flat {
                 if f0 >= -tol {
                     return false;
                 }
@@ -251,32 +261,62 @@ impl Polygon {
             .sum()
     }
 
-    /// The distance from the segment `[a, b]` to the polygon (0 when they meet).
-    pub fn segment_distance(&self, a: Vec2, b: Vec2) -> f64 {
-        if self.blocks(a, b) || self.depth(a) <= 0.0 {
-            return 0.0;
+    /// Whether the segment `[a, b]` comes within `within` of the polygon: a quick test on the
+    /// disc that holds it and on the polygon with its edge lines moved out by `within` first,
+    /// then the distances between the segment's ends and the edges and between the vertices
+    /// and the segment (squared, stopping at the first that is near enough), and last whether
+    /// the segment crosses the polygon.
+    pub fn near(&self, a: Vec2, b: Vec2, within: f64) -> bool {
+        if within < 0.0 || self.clear_of_disc(a, b, within) || !self.meets_grown(a, b, within) {
+            return false;
         }
-        let point_segment = |p: Vec2, s: Vec2, e: Vec2| {
+        let near_sq = |p: Vec2, s: Vec2, e: Vec2| {
             let d = e - s;
             let t = ((p - s).dot(&d) / d.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
-            (s + d * t - p).norm()
+            (s + d * t - p).norm_squared() <= within * within
         };
-        let m = self.vertices.len();
-        let mut best = f64::INFINITY;
-        for k in 0..m {
-            let (s, e) = self.edge(k);
-            best = best
-                .min(point_segment(s, a, b))
-                .min(point_segment(a, s, e))
-                .min(point_segment(b, s, e));
+        if self.depth(a) <= 0.0 {
+            return true;
         }
-        best
+        for k in 0..self.vertices.len() {
+            let (s, e) = self.edge(k);
+            if near_sq(s, a, b) || near_sq(a, s, e) || near_sq(b, s, e) {
+                return true;
+            }
+        }
+        self.blocks(a, b)
     }
 
-    /// Whether the segment `[a, b]` comes within `within` of the polygon (a quick test on the
-    /// disc that holds it first).
-    pub fn near(&self, a: Vec2, b: Vec2, within: f64) -> bool {
-        !self.clear_of_disc(a, b, within) && self.segment_distance(a, b) <= within
+    /// Whether the segment `[a, b]` meets the polygon with every edge line moved out by
+    /// `within` (plus a rounding allowance): a polygon with sharp corners that holds every
+    /// point within `within` of this one, so `false` means the segment is farther than that.
+    /// A clipping of the segment against the moved half-planes, without square roots beyond
+    /// one.
+    fn meets_grown(&self, a: Vec2, b: Vec2, within: f64) -> bool {
+        let d = b - a;
+        let slack = within + 1e-9 * (1.0 + a.abs().max() + b.abs().max() + within.abs());
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for (n, o) in self.planes() {
+            // g(t) = n . (a + t d) - o - slack <= 0 in the moved half-plane.
+            let g0 = n.dot(&a) - o - slack;
+            let slope = n.dot(&d);
+            if slope == 0.0 {
+                if g0 > 0.0 {
+                    return false;
+                }
+                continue;
+            }
+            let t = -g0 / slope;
+            if slope > 0.0 {
+                hi = hi.min(t);
+            } else {
+                lo = lo.max(t);
+            }
+            if lo > hi {
+                return false;
+            }
+        }
+        true
     }
 
     /// A half-plane `normal . z <= offset` holding the segment `[a, b]` and none of the
@@ -348,7 +388,7 @@ impl Goal {
 
 /// A shortest route: its length and its corners (polygon vertices), then the point of the
 /// goal it ends at.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub struct Route {
     /// The geodesic distance `D` (the signed distance to the goal where it is in view).
     pub length: f64,
@@ -356,8 +396,23 @@ pub struct Route {
     pub points: SmallVec<[Vec2; 8]>,
 }
 
+impl Clone for Route {
+    /// One copy of the points (`SmallVec`'s own `clone` pushes them one by one; a step
+    /// clones the route it measured for the pieces that follow it).
+    fn clone(&self) -> Route {
+        Route { length: self.length, points: SmallVec::from_slice(&self.points) }
+    }
+}
+
 /// The last route computed, by its start and goal.
-type Memo = Option<(Vec2, Vec2, Shape, Option<Route>)>;
+#[derive(Debug, Default)]
+struct Memo {
+    /// The start and the goal's centre and shape; `None` before the first route.
+    key: Option<(Vec2, Vec2, Shape)>,
+    /// Whether a route was found, and it (its storage is reused by the next search).
+    found: bool,
+    route: Route,
+}
 
 /// Every vertex's distance to one goal along the graph (`inf` where none), and the next vertex
 /// on the way (`usize::MAX`: straight to the goal).
@@ -455,15 +510,26 @@ impl Zones {
         self.measure(x, self.ball, goal)
     }
 
+    /// [`start`](Self::start) without a copy of the route: `D(y) + |y - x|`, `y` and `D(y)`.
+    pub fn start_point(&self, x: Vec2, goal: &Goal) -> Option<(f64, Vec2, f64)> {
+        if let Some(y) = self.base
+            && let Some(length) = self.route_length(y, goal)
+        {
+            return Some((length + (y - x).norm(), y, length));
+        }
+        self.measure(x, self.ball, goal).map(|(m, y, route)| (m, y, route.length))
+    }
+
     /// The first leg's measure from `x` (`+inf` without a route).
     pub fn first_leg(&self, x: Vec2, goal: &Goal) -> f64 {
-        self.start(x, goal).map_or(f64::INFINITY, |(m, _, _)| m)
+        self.start_point(x, goal).map_or(f64::INFINITY, |(m, _, _)| m)
     }
 
     /// After the polygons moved: rebuilds the graph and forgets the last route.
     pub fn moved(&mut self) {
         self.build();
-        *self.memo.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner) = None;
+        let memo = self.memo.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner);
+        memo.key = None;
         *self.to_goal.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner) = None;
     }
 
@@ -508,26 +574,34 @@ impl Zones {
     /// The shortest route from `from` (outside every polygon) to `goal`; `None` when there is
     /// none (the goal is walled in).
     pub fn route(&self, from: Vec2, goal: &Goal) -> Option<Route> {
-        let mut memo = self.memo.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        if let Some((f, c, shape, route)) = &*memo
-            && *f == from
-            && *c == goal.centre
-            && *shape == goal.shape
-        {
-            return route.clone();
-        }
-        let route = self.search(from, goal);
-        *memo = Some((from, goal.centre, goal.shape, route.clone()));
-        route
+        self.with_route(from, goal, |route| route.cloned())
     }
 
-    /// [`route`](Self::route), computed.
-    fn search(&self, from: Vec2, goal: &Goal) -> Option<Route> {
+    /// The length of [`route`](Self::route).
+    pub fn route_length(&self, from: Vec2, goal: &Goal) -> Option<f64> {
+        self.with_route(from, goal, |route| route.map(|r| r.length))
+    }
+
+    /// `f` of the route from `from` to `goal`, searched for unless it is the last one asked
+    /// for. `f` must not ask the zones for another route (the memo is locked meanwhile).
+    fn with_route<T>(&self, from: Vec2, goal: &Goal, f: impl FnOnce(Option<&Route>) -> T) -> T {
+        let mut memo = self.memo.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let memo = &mut *memo;
+        if memo.key != Some((from, goal.centre, goal.shape)) {
+            memo.found = self.search(from, goal, &mut memo.route);
+            memo.key = Some((from, goal.centre, goal.shape));
+        }
+        f(memo.found.then_some(&memo.route))
+    }
+
+    /// [`route`](Self::route), computed into `out`; `false` when there is none.
+    fn search(&self, from: Vec2, goal: &Goal, out: &mut Route) -> bool {
+        out.points.clear();
         let (p, sd) = goal.nearest(from);
         if self.clear(from, p) {
-            let mut points = SmallVec::new();
-            points.push(p);
-            return Some(Route { length: sd, points });
+            out.points.push(p);
+            out.length = sd;
+            return true;
         }
         // The best tangent from the start to a vertex it sees, plus that vertex's distance to
         // the goal along the graph (computed once per goal and polygon placement).
@@ -535,7 +609,7 @@ impl Zones {
         if cache.as_ref().is_none_or(|c| c.centre != goal.centre || c.shape != goal.shape) {
             *cache = Some(self.distances_to(goal));
         }
-        let to_goal = cache.as_ref()?;
+        let Some(to_goal) = cache.as_ref() else { return false };
         let mut best: Option<(f64, usize)> = None;
         for (k, &(pv, vi, vk)) in self.nodes.iter().enumerate() {
             let total = (pv - from).norm() + to_goal.dist[k];
@@ -546,17 +620,17 @@ impl Zones {
                 best = Some((total, k));
             }
         }
-        let (length, first) = best?;
-        let mut corners: SmallVec<[Vec2; 8]> = SmallVec::new();
+        let Some((length, first)) = best else { return false };
         let mut at = first;
         while at != usize::MAX {
-            corners.push(self.nodes[at].0);
+            out.points.push(self.nodes[at].0);
             at = to_goal.next[at];
         }
-        let last = corners.last().copied().unwrap_or(from);
+        let last = out.points.last().copied().unwrap_or(from);
         let (end, _) = goal.nearest(last);
-        corners.push(end);
-        Some(Route { length, points: corners })
+        out.points.push(end);
+        out.length = length;
+        true
     }
 
     /// `M(x)`: the least `D(y) + |y - x|` over finitely many points `y` outside every polygon

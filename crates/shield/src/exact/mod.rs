@@ -216,6 +216,7 @@ impl Shield {
     ///
     /// The last is always allowed when the barrier is non-negative (the proof), so the union is
     /// never empty then; the answer is the nearest of the pieces' nearest actions.
+    #[inline(never)]
     fn exact_routed(&self, x: Vec2, u_rl: Vec2, chain_now: Option<&Chain>) -> (Vec2, f64, bool) {
         use crate::route::{Goal, witness};
         let cfg = &self.config;
@@ -246,6 +247,14 @@ impl Shield {
             common
         };
         let Some(first) = self.plan.first() else {
+            // Nothing left to visit: the learner's action as it is when it keeps every set with
+            // room to spare for rounding (then the projection below would return it too).
+            let z = x + u_rl;
+            if within.iter().all(|s| s.excess(u_rl) <= 0.0)
+                && zones.polygons.iter().all(|q| q.depth(z) > tol)
+            {
+                return (u_rl, 0.0, true);
+            }
             return match project(u_rl, &common_sets(&within)) {
                 Some(u) => (u, 0.0, true),
                 None => (self.fallback(x), 0.0, false),
@@ -269,8 +278,8 @@ impl Shield {
                 .is_some_and(|set| set.excess(u_rl) <= 0.0);
             let in_reach = || {
                 let allowed = reach? - base(&entry) - avoid.slack;
-                let (_, y, route) = zones.start(x, &goal)?;
-                Some(route.length + (z - y).norm() <= allowed && zones.clear(y, z))
+                let (_, y, length) = zones.start_point(x, &goal)?;
+                Some(length + (z - y).norm() <= allowed && zones.clear(y, z))
             };
             if in_exact || in_reach() == Some(true) {
                 return (u_rl, 0.0, true);

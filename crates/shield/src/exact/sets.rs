@@ -356,6 +356,14 @@ fn circle_circle(c1: Vec2, r1: f64, c2: Vec2, r2: f64, out: &mut SmallVec<[Vec2;
 /// The answer meets every constraint to a relative tolerance of about `1e-12` of the sizes
 /// involved (it lies on their boundaries, up to rounding); the shield's margin covers that.
 pub fn project(p: Vec2, constraints: &[Constraint]) -> Option<Vec2> {
+    // Two discs (the input disc and a disc to reach, the common case): the closed form.
+    if let [Constraint::Within(a), Constraint::Within(b)] = constraints
+        && a.half == Vec2::zeros()
+        && b.half == Vec2::zeros()
+    {
+        let disc = |s: &Rounded| Disc { centre: s.centre, radius: s.radius };
+        return project_two(p, &disc(a), &disc(b));
+    }
     let scale = constraints.iter().fold(1.0 + p.abs().max(), |m, c| m.max(c.scale()));
     let tol = TOL * scale;
     let allowed = |u: Vec2| constraints.iter().all(|c| c.violation(u) <= tol);

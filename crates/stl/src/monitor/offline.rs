@@ -9,7 +9,7 @@ use super::plan::{Lin, LinAtom, Node};
 
 /// An empty column, for constant sides of a predicate.
 const ZEROS: [f64; 0] = [];
-use super::value::{Direction, Max, Min, Value};
+use super::value::{Direction, Max, Min, Value, vmax, vmin};
 use crate::error::{Error, Result};
 
 /// Work buffers kept between evaluations: a first touch of fresh memory costs more than the
@@ -188,6 +188,7 @@ impl Evaluator<'_, '_> {
             Node::Or(cs) => self.first_fold::<V, Max>(cs)?,
             Node::Always { lo, hi, child } => self.first_window::<V, Min>(child, *lo, *hi)?,
             Node::Eventually { lo, hi, child } => self.first_window::<V, Max>(child, *lo, *hi)?,
+            Node::Until { lo, hi, lhs, rhs } => self.first_until::<V>(lhs, rhs, *lo, *hi)?,
             _ => {
                 let v = self.eval::<V>(node)?;
                 let first = v[0];
@@ -222,6 +223,31 @@ impl Evaluator<'_, '_> {
         let out = v.get(lo..=last).unwrap_or(&[]).iter().fold(D::empty(), |m, &x| D::pick(m, x));
         self.give(v);
         Ok(out)
+    }
+
+    /// `lhs U[lo,hi] rhs` at sample 0, in one pass over its operands' samples up to `hi`:
+    /// `min(G[0,lo] p, V(lo))` with `V(a) = max over s in [a, hi] of min(q(s), min of p over
+    /// [a, s])`, windows cut at `n - 1`, and `V` the bottom value when `lo` is past the
+    /// trace (the terms of [`blocks::until`] at its first start).
+    fn first_until<V: Value>(&mut self, lhs: &Node, rhs: &Node, lo: u64, hi: u64) -> Result<V> {
+        let p = self.eval::<V>(lhs)?;
+        let q = self.eval::<V>(rhs)?;
+        let last = p.len().saturating_sub(1);
+        let a = usize::try_from(lo).unwrap_or(usize::MAX);
+        let b = usize::try_from(hi).unwrap_or(usize::MAX).min(last);
+        let hold = p.get(..=a.min(last)).unwrap_or(&[]).iter().fold(V::TOP, |m, &x| vmin(m, x));
+        let mut reach = V::BOTTOM;
+        if a <= last {
+            let mut m = V::TOP;
+            let (ps, qs) = (p.get(a..=b).unwrap_or(&[]), q.get(a..=b).unwrap_or(&[]));
+            for (&ps, &qs) in ps.iter().zip(qs) {
+                m = vmin(m, ps);
+                reach = vmax(reach, vmin(qs, m));
+            }
+        }
+        self.give(q);
+        self.give(p);
+        Ok(vmin(hold, reach))
     }
 
     /// The extremum `D` of the children, sample by sample (`&` keeps the minimum, `|` the
