@@ -367,7 +367,10 @@ def test_sb3_adapter_follows_vecenv_conventions() -> None:
     for info in infos:
         assert info["TimeLimit.truncated"] is True
         assert info["terminal_observation"][-1] == 0.0
-        assert info["episode"]["l"] == 300 and info["satisfied"] in (True, False)
+        assert info["episode"]["l"] == 300
+        # The monitor's verdict, consistent with the sign of its robustness.
+        rho = info["robustness"]
+        assert bool(info["satisfied"]) == (rho > 0.0) or rho == 0.0
     # Same-step reset: the returned observations start the next episodes.
     np.testing.assert_array_equal(obs[:, -1], 1.0)
     assert venv.core.episode(0) == 1

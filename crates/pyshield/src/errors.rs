@@ -170,9 +170,7 @@ impl Failure {
             Failure::Syntax { error, source } => {
                 let start = char_index(&source, error.span.start);
                 let end = char_index(&source, error.span.end);
-                let before: String = source.chars().take(start).collect();
-                let line = before.matches('\n').count() + 1;
-                let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+                let (line, column) = stl::line_column(&source, error.span.start);
                 let reason = error.to_string();
                 Raise::new("STLSyntaxError", error.render(&source))
                     .with("source", Attr::Str(source))
@@ -201,7 +199,7 @@ impl Failure {
                     context(env_error(error), format!("environment {index}"))
                 }
                 BatchError::Shape { .. } => Raise::new("InputError", e.to_string()),
-                BatchError::Pool(_) | BatchError::Config(_) => {
+                BatchError::Pool(_) | BatchError::Count(_) => {
                     Raise::new("ParameterError", e.to_string())
                 }
             },
@@ -209,7 +207,7 @@ impl Failure {
                 RolloutError::Env { episode, error } => {
                     context(env_error(error), format!("episode {episode}"))
                 }
-                RolloutError::Pool(_) | RolloutError::Config(_) => {
+                RolloutError::Pool(_) | RolloutError::Count(_) => {
                     Raise::new("ParameterError", e.to_string())
                 }
                 RolloutError::Records(_) => Raise::new("PyShieldError", e.to_string()),

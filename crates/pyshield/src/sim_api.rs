@@ -11,6 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use shield::{Shape, Vec2};
 use sim::batch::{Batch, InfoBuffers, StepBuffers, observe};
+use sim::metrics::Stat;
 use sim::{EpisodeStats, Policy, RolloutConfig};
 
 use crate::arrays::{expect_shape, f64_array, finite, point};
@@ -127,7 +128,7 @@ impl Scenario {
     /// Values per observation: agent `x, y`; per target `x, y, vx, vy`; time left.
     #[getter]
     fn obs_dim(&self) -> usize {
-        3 + 4 * self.inner.targets.len()
+        self.inner.obs_dim()
     }
 
     /// The shield's parameters of the `[shield]` table: `gamma`, `k_slack`, `margin`,
@@ -171,18 +172,14 @@ impl Scenario {
 /// Episode statistics as a dict.
 fn stats_dict<'py>(py: Python<'py>, s: &EpisodeStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("satisfied", s.satisfied)?;
-    d.set_item("robustness", s.robustness)?;
-    d.set_item("return", s.ret)?;
-    d.set_item("length", s.steps)?;
-    d.set_item("max_lateness", s.max_lateness)?;
-    d.set_item("min_barrier", s.min_barrier)?;
-    d.set_item("total_slack", s.total_slack)?;
-    d.set_item("interventions", s.interventions)?;
-    let rate = if s.steps > 0 { s.interventions as f64 / s.steps as f64 } else { 0.0 };
-    d.set_item("intervention_rate", rate)?;
-    d.set_item("infeasible_steps", s.infeasible_steps)?;
-    d.set_item("start_draws", s.start_draws)?;
+    for (key, value) in s.fields() {
+        match value {
+            Stat::Bool(b) => d.set_item(key, b)?,
+            Stat::Real(x) => d.set_item(key, x)?,
+            Stat::Int(n) => d.set_item(key, n)?,
+            Stat::Count(n) => d.set_item(key, n)?,
+        }
+    }
     Ok(d)
 }
 
@@ -200,7 +197,7 @@ pub(crate) struct Env {
 
 impl Env {
     fn obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let mut o = vec![0.0; 3 + 4 * self.inner.scenario().targets.len()];
+        let mut o = vec![0.0; self.inner.scenario().obs_dim()];
         observe(&self.inner, &mut o);
         PyArray1::from_vec(py, o)
     }

@@ -4,7 +4,6 @@
 mod cbf_qp;
 mod error;
 pub mod exact;
-mod feasible;
 pub mod geometry;
 pub mod guarantee;
 pub mod plan;
@@ -15,7 +14,6 @@ mod shield;
 mod task;
 
 pub use error::{Error, Result};
-pub use feasible::{Start, StartRegion, sample_start};
 pub use geometry::{Shape, Vec2, robust_norm};
 pub use guarantee::{Guarantee, Limitation};
 pub use plan::{Engagement, Event};

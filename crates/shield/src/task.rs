@@ -78,18 +78,6 @@ pub struct Task {
     pub text: String,
 }
 
-impl Task {
-    /// The region alternatives the task visits (empty for invariants).
-    pub fn targets(&self) -> &[usize] {
-        match &self.kind {
-            TaskKind::Reach { regions, .. }
-            | TaskKind::Periodic { regions, .. }
-            | TaskKind::Until { regions, .. } => regions,
-            TaskKind::Invariant { .. } => &[],
-        }
-    }
-}
-
 /// What a region formula can be: alternatives, or one negated region.
 enum RegionFormula {
     Any(Vec<usize>),

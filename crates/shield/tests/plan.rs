@@ -3,10 +3,7 @@
 mod common;
 
 use common::{Lcg, case1, case2, shield};
-use rand::SeedableRng;
-use shield::{
-    Config, Error, Mode, Region, Shape, Shield, StartRegion, TargetState, Vec2, sample_start,
-};
+use shield::{Config, Error, Mode, Region, Shape, Shield, TargetState, Vec2};
 
 /// DESIGN §5 / issue: a feasible sequence exists from at least 95 % of the starts drawn
 /// uniformly within 3 m of the first target.
@@ -49,20 +46,15 @@ fn plans_follow_each_task_order_and_plan_periodic_visits_late() {
     assert_eq!(sh.plan()[0].region(), 0);
 }
 
+/// A start is feasible (paper Def. 2) where its barrier is non-negative: at the first target,
+/// but not far outside the world, from where no plan meets the deadlines. (The simulator draws
+/// starts until one is feasible: `sim::Env::reset`.)
 #[test]
-fn sampling_feasible_starts() {
+fn feasible_and_infeasible_starts() {
     let case = case2();
     let mut sh = shield(&case, Mode::Exact);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-    let near = StartRegion::Disc { centre: case.starts[0], radius: 3.0 };
-    let start = sample_start(&mut sh, &case.starts, 0, near, 100, &mut rng).unwrap();
-    assert!(start.barrier >= 0.0 && start.draws >= 1);
-    assert!((start.position - case.starts[0]).norm() <= 3.0);
-    // Far outside the world nothing is feasible: a clear error, after the bounded draws.
-    let far = StartRegion::Rect { min: Vec2::new(500.0, 500.0), max: Vec2::new(600.0, 600.0) };
-    let err = sample_start(&mut sh, &case.starts, 0, far, 50, &mut rng).unwrap_err();
-    assert!(matches!(err, Error::InfeasibleStart { draws: 50, .. }), "{err}");
-    assert!(err.to_string().starts_with("no feasible start found in 50 draws"));
+    assert!(sh.reset(case.starts[0], &case.starts, 0).unwrap() >= 0.0);
+    assert!(sh.reset(Vec2::new(550.0, 550.0), &case.starts, 0).unwrap() < 0.0);
 }
 
 #[test]

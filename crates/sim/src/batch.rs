@@ -88,8 +88,8 @@ pub enum BatchError {
     #[error("thread pool: {0}")]
     Pool(rayon::ThreadPoolBuildError),
     /// A count out of range (environments, threads).
-    #[error("{0}")]
-    Config(String),
+    #[error(transparent)]
+    Count(#[from] crate::CountError),
 }
 
 /// Output buffers of one batched step (one entry per environment; `obs` holds `obs_dim` values
@@ -231,9 +231,9 @@ impl Batch {
         seed: u64,
         threads: usize,
     ) -> Result<Batch, BatchError> {
-        crate::check_count("environments", n as u64, crate::MAX_ENVS as u64)
-            .and_then(|()| crate::check_count("threads", threads as u64, crate::MAX_THREADS as u64))
-            .map_err(BatchError::Config)?;
+        crate::check_count("environments", n as u64, crate::MAX_ENVS as u64).and_then(|()| {
+            crate::check_count("threads", threads as u64, crate::MAX_THREADS as u64)
+        })?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -249,7 +249,7 @@ impl Batch {
                 finished: None,
             })
             .collect();
-        Ok(Batch { slots, seed, pool, obs_dim: 3 + 4 * scenario.targets.len() })
+        Ok(Batch { slots, seed, pool, obs_dim: scenario.obs_dim() })
     }
 
     /// Number of environments.

@@ -22,13 +22,21 @@ pub const MAX_EPISODES: u64 = 100_000_000;
 /// The most environments one batch may hold.
 pub const MAX_ENVS: usize = 1 << 20;
 
-/// `Ok` when `value` is in `1..=max`, else the message that says so.
-pub(crate) fn check_count(what: &str, value: u64, max: u64) -> Result<(), String> {
-    if (1..=max).contains(&value) {
-        Ok(())
-    } else {
-        Err(format!("{what} = {value} must be in [1, {max}]"))
-    }
+/// A count out of range: episodes, environments or threads.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{what} = {value} must be in [1, {max}]")]
+pub struct CountError {
+    /// What was counted.
+    pub what: &'static str,
+    /// The count asked for.
+    pub value: u64,
+    /// The largest allowed.
+    pub max: u64,
+}
+
+/// `Ok` when `value` is in `1..=max`, else which count is out of range.
+pub(crate) fn check_count(what: &'static str, value: u64, max: u64) -> Result<(), CountError> {
+    if (1..=max).contains(&value) { Ok(()) } else { Err(CountError { what, value, max }) }
 }
 pub use metrics::{EpisodeStats, Summary};
 pub use policy::Policy;

@@ -10,7 +10,7 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde_json::{Value, json};
@@ -18,6 +18,25 @@ use shield::{Shape, Vec2};
 
 use crate::env::StepRecord;
 use crate::scenario::Scenario;
+
+/// Why a log could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The file could not be created.
+    #[error("{}: {error}", path.display())]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// The MCAP writer failed (writing to the file, most often).
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// A message could not be encoded.
+    #[error("JSON: {0}")]
+    Json(#[from] serde_json::Error),
+}
 
 /// Log time of one step.
 pub const STEP_NS: u64 = 100_000_000;
@@ -150,8 +169,9 @@ fn region_entity(id: &str, shape: &Shape, centre: Vec2, ns: u64, rgba: Value) ->
 
 impl McapLog {
     /// Creates the file and its channels.
-    pub fn create(path: &Path, scenario: &Scenario) -> anyhow::Result<McapLog> {
-        let file = File::create(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    pub fn create(path: &Path, scenario: &Scenario) -> Result<McapLog, LogError> {
+        let file = File::create(path)
+            .map_err(|error| LogError::Create { path: path.to_owned(), error })?;
         let options = mcap::WriteOptions::new()
             .profile("")
             .library(concat!("shieldsim ", env!("CARGO_PKG_VERSION")));
@@ -178,7 +198,7 @@ impl McapLog {
         Ok(McapLog { writer, channels, sequence: 0, episodes: 0, tasks })
     }
 
-    fn write(&mut self, channel: usize, ns: u64, value: &Value) -> anyhow::Result<()> {
+    fn write(&mut self, channel: usize, ns: u64, value: &Value) -> Result<(), LogError> {
         self.sequence += 1;
         let header = mcap::records::MessageHeader {
             channel_id: self.channels[channel],
@@ -198,7 +218,7 @@ impl McapLog {
         episode: u64,
         records: &[StepRecord],
         stop: &AtomicBool,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), LogError> {
         let base = self.episodes * (u64::from(scenario.horizon) + 10) * STEP_NS;
         self.episodes += 1;
         let goal = &scenario.reward;
@@ -266,7 +286,7 @@ impl McapLog {
     }
 
     /// Writes the summary and closes the file.
-    pub fn finish(mut self) -> anyhow::Result<()> {
+    pub fn finish(mut self) -> Result<(), LogError> {
         self.writer.finish()?;
         Ok(())
     }

@@ -2,15 +2,15 @@
 
 use serde::Serialize;
 
-/// What one episode did.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// What one episode did. Its statistics by name ([`fields`](Self::fields)) are the one list
+/// that serde and the Python binding's dicts both read.
+#[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeStats {
     /// The STL monitor's verdict at t = 0 on the real trajectory.
     pub satisfied: bool,
     /// Robustness at t = 0.
     pub robustness: f64,
     /// Sum of rewards.
-    #[serde(rename = "return")]
     pub ret: f64,
     /// Steps taken.
     pub steps: u64,
@@ -26,6 +26,67 @@ pub struct EpisodeStats {
     pub infeasible_steps: u64,
     /// Draws needed for a feasible start.
     pub start_draws: usize,
+}
+
+/// The value of one episode statistic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stat {
+    /// A verdict.
+    Bool(bool),
+    /// A real number.
+    Real(f64),
+    /// A signed count (steps late).
+    Int(i64),
+    /// A count.
+    Count(u64),
+}
+
+impl EpisodeStats {
+    /// The statistics by name, in order: `satisfied`, `robustness`, `return`, `length` (steps),
+    /// `max_lateness`, `min_barrier`, `total_slack`, `interventions`, `intervention_rate`,
+    /// `infeasible_steps`, `start_draws`.
+    pub fn fields(&self) -> [(&'static str, Stat); 11] {
+        [
+            ("satisfied", Stat::Bool(self.satisfied)),
+            ("robustness", Stat::Real(self.robustness)),
+            ("return", Stat::Real(self.ret)),
+            ("length", Stat::Count(self.steps)),
+            ("max_lateness", Stat::Int(self.max_lateness)),
+            ("min_barrier", Stat::Real(self.min_barrier)),
+            ("total_slack", Stat::Real(self.total_slack)),
+            ("interventions", Stat::Count(self.interventions)),
+            ("intervention_rate", Stat::Real(self.intervention_rate())),
+            ("infeasible_steps", Stat::Count(self.infeasible_steps)),
+            ("start_draws", Stat::Count(self.start_draws as u64)),
+        ]
+    }
+
+    /// The names of [`fields`](Self::fields).
+    pub fn keys() -> [&'static str; 11] {
+        EpisodeStats::default().fields().map(|(k, _)| k)
+    }
+
+    /// The fraction of steps where the shield changed the action (0 for an empty episode).
+    pub fn intervention_rate(&self) -> f64 {
+        if self.steps > 0 { self.interventions as f64 / self.steps as f64 } else { 0.0 }
+    }
+}
+
+impl Serialize for EpisodeStats {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let fields = self.fields();
+        let mut map = serializer.serialize_map(Some(fields.len()))?;
+        for (key, value) in fields {
+            match value {
+                Stat::Bool(b) => map.serialize_entry(key, &b)?,
+                Stat::Real(x) => map.serialize_entry(key, &x)?,
+                Stat::Int(n) => map.serialize_entry(key, &n)?,
+                Stat::Count(n) => map.serialize_entry(key, &n)?,
+            }
+        }
+        map.end()
+    }
 }
 
 impl Default for EpisodeStats {

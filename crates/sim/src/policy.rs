@@ -5,7 +5,7 @@ use shield::{Engagement, TaskKind, Vec2, search::Progress};
 use crate::env::{Env, in_disc};
 
 /// A built-in policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Policy {
     /// Always `u = 0`.
     Zero,

@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use shield::Mode;
 
 use crate::env::{Env, EnvError, StepRecord};
+use crate::mcap_log::LogError;
 use crate::metrics::{EpisodeStats, Summary};
 use crate::policy::Policy;
 use crate::scenario::Scenario;
@@ -59,11 +60,11 @@ pub enum RolloutError {
     #[error("thread pool: {0}")]
     Pool(rayon::ThreadPoolBuildError),
     /// A count out of range (episodes, threads).
-    #[error("{0}")]
-    Config(String),
+    #[error(transparent)]
+    Count(#[from] crate::CountError),
     /// The records callback failed (writing a log).
-    #[error("writing records: {0:#}")]
-    Records(anyhow::Error),
+    #[error("writing records: {0}")]
+    Records(LogError),
 }
 
 /// The worker threads to use: `requested`, or every core the process may use (at most
@@ -72,11 +73,6 @@ pub fn threads_or_all(requested: Option<usize>) -> usize {
     requested.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, |n| n.get().min(crate::MAX_THREADS))
     })
-}
-
-/// Short name of a shield mode ([`Mode::name`]).
-pub fn mode_name(mode: Mode) -> &'static str {
-    mode.name()
 }
 
 /// One episode of environment index `k`.
@@ -91,6 +87,9 @@ fn episode(env: &mut Env, cfg: &RolloutConfig, k: u64) -> Result<EpisodeStats, E
     }
 }
 
+/// What receives the step records of the recorded episodes (`k`, its records), for a log.
+pub type OnRecords<'a> = dyn FnMut(u64, &[StepRecord]) -> Result<(), LogError> + 'a;
+
 /// Runs the rollout. `on_progress(done)` is called from worker threads after each episode;
 /// `on_records(k, records)` gets the step records of recorded episodes, in episode order;
 /// `stop` ends the run early (between waves), with `summary.interrupted` set.
@@ -98,12 +97,12 @@ pub fn run(
     scenario: Arc<Scenario>,
     cfg: &RolloutConfig,
     on_progress: &(dyn Fn(u64) + Sync),
-    on_records: &mut dyn FnMut(u64, &[StepRecord]) -> anyhow::Result<()>,
+    on_records: &mut OnRecords<'_>,
     stop: &AtomicBool,
 ) -> Result<Rollout, RolloutError> {
-    crate::check_count("episodes", cfg.episodes, crate::MAX_EPISODES)
-        .and_then(|()| crate::check_count("threads", cfg.threads as u64, crate::MAX_THREADS as u64))
-        .map_err(RolloutError::Config)?;
+    crate::check_count("episodes", cfg.episodes, crate::MAX_EPISODES).and_then(|()| {
+        crate::check_count("threads", cfg.threads as u64, crate::MAX_THREADS as u64)
+    })?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.threads)
         .build()
@@ -171,7 +170,7 @@ pub fn run(
     summary.threads = cfg.threads;
     summary.seed = cfg.seed;
     summary.scenario = scenario.name.clone();
-    summary.shield = mode_name(cfg.mode).to_owned();
+    summary.shield = cfg.mode.to_string();
     summary.policy = cfg.policy.name().to_owned();
     if cfg.mode == Mode::Exact {
         summary.guarantee =

@@ -57,10 +57,25 @@ fn batched_steps_are_bit_identical_for_1_2_and_4_threads() {
 
 #[test]
 fn a_batch_split_does_not_change_an_environment() {
-    // Environment i of a batch of 130 and of a batch of 10 sees the same stream.
-    let big = batch_bits("case2", 10, 2, 50);
-    let small = batch_bits("case2", 10, 1, 50);
-    assert_eq!(big, small);
+    // Environment i of a batch of 130 and of a batch of 10 sees the same stream: the first 10
+    // environments' observations and rewards agree at every step.
+    let first_ten = |n: usize, threads: usize| {
+        let sc = Arc::new(Scenario::preset("case2").unwrap());
+        let mut b = Batch::new(sc, n, Mode::Exact, 7, threads).unwrap();
+        let dim = b.obs_dim();
+        let mut out = Outputs::for_batch(&b);
+        b.reset(Some(7), &mut out.obs).unwrap();
+        let mut bits: Vec<u64> = out.obs[..10 * dim].iter().map(|v| v.to_bits()).collect();
+        for k in 0..50 {
+            let actions: Vec<f64> =
+                (0..2 * n).map(|i| (((i * 31 + k * 17) % 41) as f64 / 20.0 - 1.0) * 0.2).collect();
+            b.step(&actions, out.buffers(true)).unwrap();
+            let (obs, rewards) = (&out.obs[..10 * dim], &out.rewards[..10]);
+            bits.extend(obs.iter().chain(rewards).map(|v| v.to_bits()));
+        }
+        bits
+    };
+    assert_eq!(first_ten(130, 2), first_ten(10, 1));
     let sc = Arc::new(Scenario::preset("case2").unwrap());
     let mut a = Batch::new(Arc::clone(&sc), 130, Mode::Exact, 3, 2).unwrap();
     let mut b = Batch::new(sc, 5, Mode::Exact, 3, 2).unwrap();

@@ -20,9 +20,9 @@ pub fn render(source: &str, span: Span, message: &str) -> String {
     let end = floor_char_boundary(source, span.end.clamp(start, source.len()));
     let line_start = source[..start].rfind('\n').map_or(0, |i| i + 1);
     let line_end = source[start..].find('\n').map_or(source.len(), |i| start + i);
-    let line_no = source[..start].matches('\n').count() + 1;
+    let (line_no, column) = line_column(source, start);
+    let column = column - 1;
     let line = source[line_start..line_end].trim_end_matches('\r');
-    let column = source[line_start..start].chars().count();
     let width = source[start..end.min(line_end)].chars().count().max(1);
     let gutter = line_no.to_string().len();
 
@@ -34,6 +34,17 @@ pub fn render(source: &str, span: Span, message: &str) -> String {
     let _ = writeln!(out, "{line_no} | {line}");
     let _ = write!(out, "{pad} | {}{}", " ".repeat(column), "^".repeat(width));
     out
+}
+
+/// The 1-based line and column (in characters) of byte `offset` of `source`: the one place that
+/// turns a byte offset into a position a person reads, for formulas, scenario files and Python.
+/// An offset past the end, or inside a character, counts as the character it falls in.
+pub fn line_column(source: &str, offset: usize) -> (usize, usize) {
+    let at = floor_char_boundary(source, offset.min(source.len()));
+    let before = &source[..at];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
 }
 
 fn floor_char_boundary(s: &str, mut i: usize) -> usize {

@@ -11,7 +11,7 @@ mod span;
 mod trace;
 
 pub use ast::{Formula, FormulaKind};
-pub use diagnostic::render;
+pub use diagnostic::{line_column, render};
 pub use error::{Error, Result};
 pub use monitor::{Mode, Monitor, OnlineMonitor, Verdict};
 pub use parser::{MAX_DEPTH, MAX_PARENS, ParseError, ParseErrorKind, parse, parse_bytes};

@@ -10,8 +10,10 @@ __version__: str
 MAX_THREADS: int
 MAX_EPISODES: int
 MAX_ENVS: int
+EPISODE_KEYS: tuple[str, ...]
 
 __all__ = [
+    "EPISODE_KEYS",
     "MAX_ENVS",
     "MAX_EPISODES",
     "MAX_THREADS",

@@ -11,21 +11,13 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from . import _spaces
+from . import _pyshield, _spaces
 from ._errors import InputError, integer
 from ._pyshield import Scenario
 
-#: Per-episode statistics reported when an episode ends (keys of ``info["episode_stats"]``).
-EPISODE_KEYS = (
-    "satisfied",
-    "robustness",
-    "return",
-    "length",
-    "max_lateness",
-    "min_barrier",
-    "total_slack",
-    "intervention_rate",
-)
+#: Per-episode statistics reported when an episode ends (keys of ``info["episode_stats"]``),
+#: as the native module names them.
+EPISODE_KEYS: tuple[str, ...] = _pyshield.EPISODE_KEYS
 
 
 class VectorEnv(_spaces.BatchBacked, gym.vector.VectorEnv):

@@ -11,7 +11,7 @@ use anyhow::Context;
 use clap::builder::TypedValueParser as _;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use sim::mcap_log::McapLog;
+use sim::mcap_log::{LogError, McapLog};
 use sim::rollout::RolloutConfig;
 use sim::{Policy, Scenario};
 use stl::Mode;
@@ -25,6 +25,12 @@ struct Cli {
 
 /// The shield modes by their names ([`shield::Mode`]'s, the one source for the CLI, the MCAP
 /// log and Python), listed in `--help`.
+/// `--policy`: the names of [`Policy`], parsed by its `FromStr` (the one source of its names).
+fn policy() -> impl clap::builder::TypedValueParser<Value = Policy> {
+    clap::builder::PossibleValuesParser::new(Policy::ALL.map(|p| p.name()))
+        .try_map(|s| s.parse::<Policy>())
+}
+
 fn shield_mode() -> impl clap::builder::TypedValueParser<Value = shield::Mode> {
     clap::builder::PossibleValuesParser::new(shield::Mode::ALL.map(|m| m.name()))
         .try_map(|s| s.parse::<shield::Mode>())
@@ -100,7 +106,7 @@ struct RolloutArgs {
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_EPISODES))]
     episodes: u64,
     /// The learner.
-    #[arg(long, value_enum, default_value = "random")]
+    #[arg(long, value_parser = policy(), default_value = "random")]
     policy: Policy,
     /// Write an MCAP log (Foxglove) of the first episodes to this file.
     #[arg(long, value_name = "FILE")]
@@ -275,7 +281,7 @@ fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result<()> {
     };
     let progress = |n: u64| bar.set_position(n);
     let sc2 = Arc::clone(&sc);
-    let mut on_records = |k: u64, records: &[sim::env::StepRecord]| -> anyhow::Result<()> {
+    let mut on_records = |k: u64, records: &[sim::env::StepRecord]| -> Result<(), LogError> {
         if let Some(log) = &mut log {
             log.episode(&sc2, k, records, &stop)?;
         }
@@ -390,14 +396,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Rollout(args) => rollout(&mut out, args)?,
         Command::Batch(args) => batch(&mut out, args)?,
-        Command::Check { formula: Some(formula), .. } => {
+        Command::Check { scenario: Some(name), seed, .. } => check_scenario(&mut out, &name, seed)?,
+        // Without --scenario clap requires the formula.
+        Command::Check { formula, .. } => {
+            let formula = formula.unwrap_or_default();
             let f = parse(&formula)?;
             writeln!(out, "formula: {f}")?;
             writeln!(out, "horizon: {}", f.horizon())?;
             writeln!(out, "signals: {}", f.signals().join(", "))?;
         }
-        Command::Check { scenario: Some(name), seed, .. } => check_scenario(&mut out, &name, seed)?,
-        Command::Check { .. } => anyhow::bail!("give a formula or --scenario"),
         Command::Robustness { formula, trace, at, truncate } => {
             let f = parse(&formula)?;
             let trace = sim::trace_csv::read(&trace)?;

@@ -139,12 +139,9 @@ fn exact_probe(
     shield::Shield::new(spec, regions.to_vec(), config.with_mode(shield::Mode::Exact))
 }
 
-/// 1-based line and column of byte `offset` in `text`.
+/// 1-based line and column of byte `offset` in `text` ([`stl::line_column`]).
 fn position(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, column)
+    stl::line_column(text, offset)
 }
 
 /// Where the spec's text starts in the file, given the span of its TOML string: after the
@@ -175,6 +172,12 @@ impl Ctx<'_> {
 }
 
 impl Scenario {
+    /// Values per observation ([`batch::observe`](crate::batch::observe)): the agent's `x, y`,
+    /// then each target's `x, y, vx, vy`, then the time left.
+    pub fn obs_dim(&self) -> usize {
+        3 + 4 * self.targets.len()
+    }
+
     /// A built-in preset by name (`case1`, `case2`).
     pub fn preset(name: &str) -> Option<Scenario> {
         Scenario::from_preset(name)?.ok()

@@ -4,6 +4,7 @@ mod blocks;
 mod offline;
 mod online;
 mod plan;
+mod pools;
 mod until;
 mod value;
 mod window;
@@ -13,8 +14,8 @@ pub use online::{OnlineMonitor, Verdict};
 use crate::ast::Formula;
 use crate::error::{Error, Result};
 use crate::trace::Trace;
-use offline::Pools;
 use plan::{Binder, Node};
+use pools::Pools;
 use std::sync::Mutex;
 use value::Value;
 

@@ -6,30 +6,12 @@
 
 use super::blocks;
 use super::plan::{Lin, LinAtom, Node};
+use super::pools::Pools;
 
 /// An empty column, for constant sides of a predicate.
 const ZEROS: [f64; 0] = [];
 use super::value::{Direction, Max, Min, Value, vmax, vmin};
 use crate::error::{Error, Result};
-
-/// Work buffers kept between evaluations: a first touch of fresh memory costs more than the
-/// passes that use it (page faults), so a [`Monitor`](super::Monitor) keeps its buffers.
-#[derive(Debug, Default)]
-pub(crate) struct Pools {
-    pub(crate) f64s: Vec<Vec<f64>>,
-    pub(crate) bools: Vec<Vec<bool>>,
-}
-
-impl Pools {
-    /// Adds the buffers of `other`, keeping at most a few of each kind.
-    pub(crate) fn merge(&mut self, other: Pools) {
-        const KEEP: usize = 8;
-        self.f64s.extend(other.f64s);
-        self.f64s.truncate(KEEP);
-        self.bools.extend(other.bools);
-        self.bools.truncate(KEEP);
-    }
-}
 
 /// The value of `root` at every sample `0..n` of `columns` (windows cut at `n - 1`).
 pub(crate) fn eval<V: Value>(

@@ -1,7 +1,7 @@
 //! The two semantics share every algorithm: robustness over `f64` and Boolean satisfaction
 //! over `bool`, both totally ordered lattices (`false < true`).
 
-use super::offline::Pools;
+use super::pools::Pools;
 use crate::ast::Cmp;
 
 /// A value domain of the monitors.
