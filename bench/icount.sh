@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Instructions per env-step (DESIGN §8: the measure that does not drift with the host):
+# Instructions per env-step (docs/DESIGN.md §6: the measure that does not drift with the host):
 # callgrind of two rollouts of one thread, A and B episodes, the difference of their
 # instruction totals divided by the steps between them, so that start-up cancels.
 # Build with a plain `cargo build --release -p sim --bin shieldsim` (not the test script's

@@ -2,8 +2,8 @@
 
 Loads the final model of every seed of a `cbf-qp` configuration and runs it, with stochastic
 actions as during training, on its scenario with the `[shield]` parameters `qp_margin` and
-`gamma` replaced (`shield_params=`), for each value given. Satisfaction is the STL monitor's verdict, as in
-training. This is the study behind the CBF-QP margin in `docs/RESULTS.md`:
+`gamma` replaced (`shield_params=`), for each value given. Satisfaction is the STL monitor's
+verdict, as in training. This is the study behind the CBF-QP margin in `docs/RESULTS.md`:
 
     .venv/bin/python examples/margin_study.py --results results/qp-margin-0 --scenario case1 \\
         --margins 0,0.01,0.02,0.05 --episodes 320
@@ -23,8 +23,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def evaluate(model_path: Path, scenario: str, params: dict[str, float], episodes: int,
-             num_envs: int, seed: int, algo: str) -> tuple[int, list[float]]:
+def evaluate(
+    model_path: Path,
+    scenario: str,
+    params: dict[str, float],
+    episodes: int,
+    num_envs: int,
+    seed: int,
+    algo: str,
+) -> tuple[int, list[float]]:
     """Violated episodes and every episode's return of one model, the scenario's shield
     parameters replaced by `params`."""
     from pyshield.sb3 import VecEnvAdapter
@@ -33,8 +40,9 @@ def evaluate(model_path: Path, scenario: str, params: dict[str, float], episodes
         from sbx import SAC
     else:
         from stable_baselines3 import SAC
-    env = VecEnvAdapter(scenario, num_envs=num_envs, seed=seed, shield="cbf-qp",
-                        shield_params=params)
+    env = VecEnvAdapter(
+        scenario, num_envs=num_envs, seed=seed, shield="cbf-qp", shield_params=params
+    )
     model = SAC.load(model_path, env=env)
     obs = env.reset()
     running = np.zeros(num_envs)
@@ -56,8 +64,12 @@ def evaluate(model_path: Path, scenario: str, params: dict[str, float], episodes
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--results", type=Path, default=ROOT / "results",
-                    help="folder with <scenario>-cbf-qp-s<seed>/model.zip")
+    ap.add_argument(
+        "--results",
+        type=Path,
+        default=ROOT / "results",
+        help="folder with <scenario>-cbf-qp-s<seed>/model.zip",
+    )
     ap.add_argument("--scenario", default="case1", help="preset name or scenario file")
     ap.add_argument("--margins", default="0,0.01,0.02,0.05", help="qp_margin values (m)")
     ap.add_argument("--gammas", default="0.5", help="gamma values (per step)")
@@ -78,21 +90,29 @@ def main(argv: list[str] | None = None) -> int:
             params = {"gamma": gamma, "qp_margin": margin}
             violated, returns = 0, []
             for k, model in enumerate(models):
-                v, r = evaluate(model, args.scenario, params, args.episodes, args.num_envs,
-                                777 + k, args.algo)
+                v, r = evaluate(
+                    model, args.scenario, params, args.episodes, args.num_envs, 777 + k, args.algo
+                )
                 violated += v
                 returns += r
             row = {
-                "scenario": name, "gamma": gamma, "qp_margin": margin,
-                "seeds": len(models), "episodes": len(returns), "violated": violated,
+                "scenario": name,
+                "gamma": gamma,
+                "qp_margin": margin,
+                "seeds": len(models),
+                "episodes": len(returns),
+                "violated": violated,
                 "satisfied": 1.0 - violated / len(returns),
                 "mean_return": float(np.mean(returns)),
             }
             rows.append(row)
-            print(f"{name} gamma={gamma} qp_margin={margin}: "
-                  f"{violated} of {len(returns)} violated "
-                  f"({100 * row['satisfied']:.2f} % satisfied), "
-                  f"mean return {row['mean_return']:.1f}", flush=True)
+            print(
+                f"{name} gamma={gamma} qp_margin={margin}: "
+                f"{violated} of {len(returns)} violated "
+                f"({100 * row['satisfied']:.2f} % satisfied), "
+                f"mean return {row['mean_return']:.1f}",
+                flush=True,
+            )
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
     return 0

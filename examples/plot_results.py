@@ -48,15 +48,18 @@ def load(results: Path) -> dict[tuple[str, str], dict[int, dict[str, np.ndarray]
     return runs
 
 
-def curve(seeds: dict[int, dict[str, np.ndarray]], bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def curve(
+    seeds: dict[int, dict[str, np.ndarray]], bins: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean and standard deviation over seeds of each seed's mean return per step bin."""
     top = min(s["env_steps"].max() for s in seeds.values())
     edges = np.linspace(0, top, bins + 1)
     per_seed = []
     for s in seeds.values():
         idx = np.digitize(s["env_steps"], edges[1:-1])
-        means = np.array([s["return"][idx == b].mean() if (idx == b).any() else np.nan
-                          for b in range(bins)])
+        means = np.array(
+            [s["return"][idx == b].mean() if (idx == b).any() else np.nan for b in range(bins)]
+        )
         per_seed.append(means)
     m = np.array(per_seed)
     centres = 0.5 * (edges[1:] + edges[:-1])
@@ -75,21 +78,27 @@ def summary(runs) -> list[dict]:
             k = max(n // 10, 1)
             first.append(s["return"][:k].mean())
             # The plateau check: the tenth before the last.
-            previous.append(s["return"][-2 * k:-k].mean())
+            previous.append(s["return"][-2 * k : -k].mean())
             last.append(s["return"][-k:].mean())
         wall = sum(s["wall_seconds"].max() for s in seeds.values())
-        rows.append({
-            "scenario": scenario, "shield": shield, "seeds": len(seeds),
-            "episodes": int(sat.size), "violations": int(sat.size - sat.sum()),
-            "satisfaction": float(sat.mean()),
-            "steps_per_seed": int(min(s["env_steps"].max() for s in seeds.values())),
-            "return_first_10pct": float(np.mean(first)), "return_last_10pct": float(np.mean(last)),
-            "return_last_10pct_std": float(np.std(last)),
-            "max_lateness": int(max(s["max_lateness"].max() for s in seeds.values())),
-            "wall_seconds": float(wall),
-            "return_previous_10pct": float(np.mean(previous)),
-            "env_steps_total": int(sum(s["env_steps"].max() for s in seeds.values())),
-        })
+        rows.append(
+            {
+                "scenario": scenario,
+                "shield": shield,
+                "seeds": len(seeds),
+                "episodes": int(sat.size),
+                "violations": int(sat.size - sat.sum()),
+                "satisfaction": float(sat.mean()),
+                "steps_per_seed": int(min(s["env_steps"].max() for s in seeds.values())),
+                "return_first_10pct": float(np.mean(first)),
+                "return_last_10pct": float(np.mean(last)),
+                "return_last_10pct_std": float(np.std(last)),
+                "max_lateness": int(max(s["max_lateness"].max() for s in seeds.values())),
+                "wall_seconds": float(wall),
+                "return_previous_10pct": float(np.mean(previous)),
+                "env_steps_total": int(sum(s["env_steps"].max() for s in seeds.values())),
+            }
+        )
     return rows
 
 
@@ -97,37 +106,49 @@ def plateau_table(rows: list[dict], num_envs: int) -> str:
     """The last tenth of each run against the tenth before it, and the wall time per SAC
     update (one update per vector step of `num_envs` environments, environment steps
     included)."""
-    out = ["| configuration | previous tenth | last tenth | ms per update |",
-           "|---|---:|---:|---:|"]
+    out = [
+        "| configuration | previous tenth | last tenth | ms per update |",
+        "|---|---:|---:|---:|",
+    ]
     for r in rows:
         ms = 1000 * r["wall_seconds"] / (r["env_steps_total"] / num_envs)
-        out.append(f"| {r['scenario']}-{r['shield']} | {r['return_previous_10pct']:.1f} | "
-                   f"{r['return_last_10pct']:.1f} | {ms:.0f} |")
+        out.append(
+            f"| {r['scenario']}-{r['shield']} | {r['return_previous_10pct']:.1f} | "
+            f"{r['return_last_10pct']:.1f} | {ms:.0f} |"
+        )
     return "\n".join(out)
 
 
 def table(rows: list[dict]) -> str:
-    out = ["| scenario | shield | seeds | steps/seed | episodes | satisfied | paper | violations | "
-           "max lateness | return, first 10 % | return, last 10 % (± std over seeds) | wall (s, all seeds) |",
-           "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    out = [
+        "| scenario | shield | seeds | steps/seed | episodes | satisfied | paper | violations | "
+        "max lateness | return, first 10 % | return, last 10 % (± std over seeds) | "
+        "wall (s, all seeds) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in rows:
         paper = f"{100 * PAPER[r['scenario']]:.2f} %" if r["shield"] == "cbf-qp" else "—"
         out.append(
-            f"| {r['scenario']} | {r['shield']} | {r['seeds']} | {r['steps_per_seed']} | {r['episodes']} | "
-            f"{100 * r['satisfaction']:.2f} % | {paper} | {r['violations']} | {r['max_lateness']} | "
-            f"{r['return_first_10pct']:.1f} | {r['return_last_10pct']:.1f} ± {r['return_last_10pct_std']:.1f} | "
-            f"{r['wall_seconds']:.0f} |")
+            f"| {r['scenario']} | {r['shield']} | {r['seeds']} | {r['steps_per_seed']} | "
+            f"{r['episodes']} | {100 * r['satisfaction']:.2f} % | {paper} | {r['violations']} | "
+            f"{r['max_lateness']} | {r['return_first_10pct']:.1f} | "
+            f"{r['return_last_10pct']:.1f} ± {r['return_last_10pct_std']:.1f} | "
+            f"{r['wall_seconds']:.0f} |"
+        )
     return "\n".join(out)
 
 
 def plot_curves(plt, runs, docs: Path, bins: int) -> Path:
     modes = [m for m in ("exact", "cbf-qp") if any(k[1] == m for k in runs)]
-    fig, axes = plt.subplots(1, max(len(modes), 1), figsize=(6.2 * max(len(modes), 1), 4.2),
-                             sharey=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1, max(len(modes), 1), figsize=(6.2 * max(len(modes), 1), 4.2), sharey=True, squeeze=False
+    )
     for ax, mode in zip(axes[0], modes):
-        series = [("unconstrained", ("case1", "none"), COLOURS["none"]),
-                  (f"case 1 ({mode})", ("case1", mode), COLOURS["case1"]),
-                  (f"case 2 ({mode})", ("case2", mode), COLOURS["case2"])]
+        series = [
+            ("unconstrained", ("case1", "none"), COLOURS["none"]),
+            (f"case 1 ({mode})", ("case1", mode), COLOURS["case1"]),
+            (f"case 2 ({mode})", ("case2", mode), COLOURS["case2"]),
+        ]
         for label, key, colour in series:
             if key not in runs:
                 continue
@@ -155,8 +176,13 @@ def plot_satisfaction(plt, rows: list[dict], docs: Path) -> Path:
     for b, v in zip(bars, values):
         ax.text(b.get_x() + b.get_width() / 2, v + 1, f"{v:.2f} %", ha="center", fontsize=8)
     for scenario, p in PAPER.items():
-        ax.axhline(100 * p, color=COLOURS[scenario], linestyle="--", linewidth=1,
-                   label=f"paper, {scenario}: {100 * p:.2f} %")
+        ax.axhline(
+            100 * p,
+            color=COLOURS[scenario],
+            linestyle="--",
+            linewidth=1,
+            label=f"paper, {scenario}: {100 * p:.2f} %",
+        )
     ax.set_ylim(0, 108)
     ax.set_ylabel("episodes satisfying the STL task (%)")
     ax.set_title("STL satisfaction over every training episode (judged by the monitor)")
@@ -217,9 +243,11 @@ def plot_trajectories(plt, results: Path, docs: Path, algo: str) -> Path | None:
         ax.set_xlim(min(x0, agent[:, 0].min()) - 0.3, max(x1, agent[:, 0].max()) + 0.3)
         ax.set_ylim(min(y0, agent[:, 1].min()) - 0.3, max(y1, agent[:, 1].max()) + 0.3)
         verdict = "satisfied" if info["satisfied"] else "violated"
-        ax.set_title(f"{case}, exact shield, final policy: {verdict} "
-                     f"(robustness {info['robustness']:.3f}), return {info['episode_stats']['return']:.0f}",
-                     fontsize=9)
+        ax.set_title(
+            f"{case}, exact shield, final policy: {verdict} "
+            f"(robustness {info['robustness']:.3f}), return {info['episode_stats']['return']:.0f}",
+            fontsize=9,
+        )
         ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     path = docs / "trajectories.png"
@@ -236,8 +264,12 @@ def main() -> int:
     ap.add_argument("--algo", default="sbx", choices=["sbx", "sb3"])
     ap.add_argument("--table", type=Path, help="also write the Markdown table here")
     ap.add_argument("--json", type=Path, help="also write the numbers here")
-    ap.add_argument("--num-envs", type=int, default=8,
-                    help="environments per SAC update in the runs (for the time per update)")
+    ap.add_argument(
+        "--num-envs",
+        type=int,
+        default=8,
+        help="environments per SAC update in the runs (for the time per update)",
+    )
     args = ap.parse_args()
     runs = load(args.results)
     if not runs:
@@ -250,7 +282,10 @@ def main() -> int:
 
     args.docs.mkdir(parents=True, exist_ok=True)
     rows = summary(runs)
-    written = [plot_curves(plt, runs, args.docs, args.bins), plot_satisfaction(plt, rows, args.docs)]
+    written = [
+        plot_curves(plt, runs, args.docs, args.bins),
+        plot_satisfaction(plt, rows, args.docs),
+    ]
     traj = plot_trajectories(plt, args.results, args.docs, args.algo)
     if traj:
         written.append(traj)

@@ -2,7 +2,7 @@
 """Soft Actor-Critic under the STL shield, on the paper's case studies (Sec. VI).
 
     .venv/bin/python examples/train_sac.py --scenario case1 --shield exact --seeds 0 1 2
-    .venv/bin/python examples/train_sac.py --scenario case1 --shield none --seeds 0   # unconstrained
+    .venv/bin/python examples/train_sac.py --scenario case1 --shield none --seeds 0  # no shield
     .venv/bin/python examples/train_sac.py --scenario case2 --shield cbf-qp --total-steps 200000
 
 What it does, as the paper's Algorithm 1:
@@ -63,8 +63,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--batch-size", type=int, default=256)
     ap.add_argument("--gamma", type=float, default=0.99)
     ap.add_argument("--algo", default="sbx", choices=["sbx", "sb3"])
-    ap.add_argument("--store", default="executed", choices=["executed", "policy"],
-                    help="the action the replay buffer stores")
+    ap.add_argument(
+        "--store",
+        default="executed",
+        choices=["executed", "policy"],
+        help="the action the replay buffer stores",
+    )
     ap.add_argument("--hidden", type=int, nargs="+", default=[256, 256, 256, 256])
     ap.add_argument("--threads", type=int, default=1, help="Rust threads stepping the envs")
     ap.add_argument("--checkpoint-every", type=int, default=25_000)
@@ -129,9 +133,8 @@ class EpisodeLog:
 
 
 def run_seed(args: argparse.Namespace, seed: int) -> Path:
-    from stable_baselines3.common.callbacks import BaseCallback
-
     from pyshield.sb3 import VecEnvAdapter
+    from stable_baselines3.common.callbacks import BaseCallback
 
     name = Path(args.scenario).stem
     folder = args.out / f"{name}-{args.shield}-s{seed}"
@@ -142,17 +145,30 @@ def run_seed(args: argparse.Namespace, seed: int) -> Path:
     if args.fresh:
         for p in (state_path, model_path, buffer_path, log_path):
             p.unlink(missing_ok=True)
-    state = json.loads(state_path.read_text()) if state_path.exists() else {
-        "env_steps": 0, "episodes": 0, "wall_seconds": 0.0, "resumes": 0, "done": False,
-    }
+    state = (
+        json.loads(state_path.read_text())
+        if state_path.exists()
+        else {
+            "env_steps": 0,
+            "episodes": 0,
+            "wall_seconds": 0.0,
+            "resumes": 0,
+            "done": False,
+        }
+    )
     if state["env_steps"] >= args.total_steps:
         print(f"{folder}: already done ({state['env_steps']} steps)", file=sys.stderr)
         return folder
     if log_path.exists() and state["episodes"] == 0 and not model_path.exists():
         log_path.unlink()  # a run cut before its first checkpoint starts over
     # A resumed run draws new episodes: its environments get another seed.
-    env = VecEnvAdapter(args.scenario, num_envs=args.num_envs, seed=seed * 1000 + state["resumes"],
-                        shield=args.shield, threads=args.threads)
+    env = VecEnvAdapter(
+        args.scenario,
+        num_envs=args.num_envs,
+        seed=seed * 1000 + state["resumes"],
+        shield=args.shield,
+        threads=args.threads,
+    )
     SAC = sac_class(args.algo, args.store)
     if model_path.exists() and state["env_steps"] > 0:
         model = SAC.load(model_path, env=env)
@@ -205,22 +221,30 @@ def run_seed(args: argparse.Namespace, seed: int) -> Path:
         def checkpoint(self) -> None:
             self.model.save(model_path)
             self.model.save_replay_buffer(buffer_path)
-            state.update(env_steps=int(self.num_timesteps), episodes=log.episodes,
-                         wall_seconds=log.elapsed())
+            state.update(
+                env_steps=int(self.num_timesteps), episodes=log.episodes, wall_seconds=log.elapsed()
+            )
             state_path.write_text(json.dumps(state))
             if not args.quiet and self.recent:
                 ret = np.mean([r["return"] for r in self.recent])
                 sat = np.mean([r["satisfied"] for r in self.recent])
-                print(f"{folder.name}: {self.num_timesteps} steps, {log.episodes} episodes, "
-                      f"mean return {ret:.1f}, satisfied {sat:.3f}, {log.elapsed():.0f} s",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"{folder.name}: {self.num_timesteps} steps, {log.episodes} episodes, "
+                    f"mean return {ret:.1f}, satisfied {sat:.3f}, {log.elapsed():.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
             self.recent = []
 
     callback = Callback()
     remaining = args.total_steps - state["env_steps"]
     if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=callback,
-                    reset_num_timesteps=state["env_steps"] == 0, progress_bar=False)
+        model.learn(
+            total_timesteps=remaining,
+            callback=callback,
+            reset_num_timesteps=state["env_steps"] == 0,
+            progress_bar=False,
+        )
     callback.checkpoint()
     state["done"] = True
     state_path.write_text(json.dumps(state))
@@ -232,8 +256,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.algo == "sbx":
         # One core per run: runs go in parallel, and XLA's thread pool would fight them.
-        os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
-                                           "intra_op_parallelism_threads=1")
+        os.environ.setdefault(
+            "XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+        )
         os.environ.setdefault("JAX_PLATFORMS", "cpu")
     else:
         import torch

@@ -6,7 +6,8 @@
 #   3. the Python tests, in a virtual environment of their own (.venv), against the pyshield
 #      wheel installed there with `pip install ./crates/pyshield`, the built `shieldsim`
 #      binary and the reference tools they compare with (RTAMT, Gymnasium's and
-#      Stable-Baselines3's env checkers, mypy.stubtest).
+#      Stable-Baselines3's env checkers, mypy.stubtest), after ruff and mypy --strict over the
+#      Python sources.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -47,6 +48,11 @@ step "pip install ./crates/pyshield (the wheel the Python tests import)"
 # The README's install command (pip rebuilds and reinstalls a local directory every time).
 .venv/bin/python -m pip install --quiet ./crates/pyshield
 .venv/bin/python -c "import pyshield; print('pyshield', pyshield.__version__)"
+
+step "ruff and mypy --strict (the Python package, its tests and the examples)"
+.venv/bin/python -m ruff check crates/pyshield/python tests/python examples
+.venv/bin/python -m ruff format --check crates/pyshield/python tests/python examples
+(cd crates/pyshield/python && ../../../.venv/bin/python -m mypy --strict pyshield)
 
 step "pytest"
 cargo build --release --locked -p sim --bin shieldsim

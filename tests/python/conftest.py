@@ -11,7 +11,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def find_shieldsim() -> Path | None:
-    """`$SHIELDSIM`, else `<repo>/target/debug/shieldsim`, else `<repo>/target/release/shieldsim`."""
+    """`$SHIELDSIM`, else `<repo>/target/debug/shieldsim`, else
+    `<repo>/target/release/shieldsim`."""
     env = os.environ.get("SHIELDSIM")
     if env:
         p = Path(env)

@@ -9,7 +9,6 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import REPO
 
 TRAIN = REPO / "examples" / "train_sac.py"
@@ -17,8 +16,23 @@ PLOT = REPO / "examples" / "plot_results.py"
 
 
 def train(out, *args: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, str(TRAIN), "--out", str(out), "--num-envs", "2", "--learning-starts",
-           "100", "--batch-size", "32", "--hidden", "16", "16", "--quiet", *args]
+    cmd = [
+        sys.executable,
+        str(TRAIN),
+        "--out",
+        str(out),
+        "--num-envs",
+        "2",
+        "--learning-starts",
+        "100",
+        "--batch-size",
+        "32",
+        "--hidden",
+        "16",
+        "16",
+        "--quiet",
+        *args,
+    ]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
 
 
@@ -28,9 +42,22 @@ def rows(path) -> list[dict]:
 
 
 @pytest.mark.parametrize(("algo", "scenario"), [("sbx", "case1"), ("sb3", "case2")])
-def test_training_runs_logs_every_episode_and_keeps_the_task(tmp_path, algo: str, scenario: str) -> None:
-    run = train(tmp_path, "--algo", algo, "--scenario", scenario, "--shield", "exact",
-                "--total-steps", "1200", "--checkpoint-every", "600")
+def test_training_runs_logs_every_episode_and_keeps_the_task(
+    tmp_path, algo: str, scenario: str
+) -> None:
+    run = train(
+        tmp_path,
+        "--algo",
+        algo,
+        "--scenario",
+        scenario,
+        "--shield",
+        "exact",
+        "--total-steps",
+        "1200",
+        "--checkpoint-every",
+        "600",
+    )
     assert run.returncode == 0, run.stderr
     log = tmp_path / f"{scenario}-exact-s0" / "episodes.csv"
     episodes = rows(log)
@@ -43,15 +70,33 @@ def test_training_runs_logs_every_episode_and_keeps_the_task(tmp_path, algo: str
 
 
 def test_a_cut_run_resumes_from_its_checkpoint(tmp_path) -> None:
-    first = train(tmp_path, "--algo", "sb3", "--shield", "none", "--total-steps", "600",
-                  "--checkpoint-every", "300")
+    first = train(
+        tmp_path,
+        "--algo",
+        "sb3",
+        "--shield",
+        "none",
+        "--total-steps",
+        "600",
+        "--checkpoint-every",
+        "300",
+    )
     assert first.returncode == 0, first.stderr
     folder = tmp_path / "case1-none-s0"
     state = json.loads((folder / "progress.json").read_text())
     assert state["env_steps"] == 600
     # Asking for more steps continues the same run.
-    more = train(tmp_path, "--algo", "sb3", "--shield", "none", "--total-steps", "1200",
-                 "--checkpoint-every", "300")
+    more = train(
+        tmp_path,
+        "--algo",
+        "sb3",
+        "--shield",
+        "none",
+        "--total-steps",
+        "1200",
+        "--checkpoint-every",
+        "300",
+    )
     assert more.returncode == 0, more.stderr
     assert "resuming at 600 steps" in more.stderr
     episodes = rows(folder / "episodes.csv")
@@ -59,8 +104,17 @@ def test_a_cut_run_resumes_from_its_checkpoint(tmp_path) -> None:
     assert [int(r["episode"]) for r in episodes] == list(range(4))
     # Without its replay buffer a run still extends: it refills the buffer before updating.
     (folder / "replay_buffer.pkl").unlink()
-    again = train(tmp_path, "--algo", "sb3", "--shield", "none", "--total-steps", "1800",
-                  "--checkpoint-every", "300")
+    again = train(
+        tmp_path,
+        "--algo",
+        "sb3",
+        "--shield",
+        "none",
+        "--total-steps",
+        "1800",
+        "--checkpoint-every",
+        "300",
+    )
     assert again.returncode == 0, again.stderr
     assert len(rows(folder / "episodes.csv")) == 6
 
@@ -71,8 +125,23 @@ def test_plots_and_table_come_from_the_logs(tmp_path) -> None:
         run = train(results, "--algo", "sb3", "--shield", shield, "--total-steps", "600")
         assert run.returncode == 0, run.stderr
     docs = tmp_path / "docs"
-    out = subprocess.run([sys.executable, str(PLOT), "--results", str(results), "--docs", str(docs),
-                          "--algo", "sb3", "--bins", "2"], capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(PLOT),
+            "--results",
+            str(results),
+            "--docs",
+            str(docs),
+            "--algo",
+            "sb3",
+            "--bins",
+            "2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr
     for name in ("learning_curves.png", "satisfaction.png", "trajectories.png"):
         assert (docs / name).stat().st_size > 10_000
@@ -84,10 +153,25 @@ def test_the_margin_study_replays_trained_policies(tmp_path) -> None:
     assert run.returncode == 0, run.stderr
     rows_path = tmp_path / "study.json"
     out = subprocess.run(
-        [sys.executable, str(REPO / "examples" / "margin_study.py"), "--results", str(tmp_path),
-         "--scenario", "case1", "--margins", "0,0.05", "--episodes", "4", "--num-envs", "2",
-         "--json", str(rows_path)],
-        capture_output=True, text=True, timeout=600,
+        [
+            sys.executable,
+            str(REPO / "examples" / "margin_study.py"),
+            "--results",
+            str(tmp_path),
+            "--scenario",
+            "case1",
+            "--margins",
+            "0,0.05",
+            "--episodes",
+            "4",
+            "--num-envs",
+            "2",
+            "--json",
+            str(rows_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert out.returncode == 0, out.stderr
     study = json.loads(rows_path.read_text())
@@ -96,6 +180,14 @@ def test_the_margin_study_replays_trained_policies(tmp_path) -> None:
     assert all(0.0 <= r["satisfied"] <= 1.0 and r["violated"] <= 4 for r in study)
     assert "case1 gamma=0.5 qp_margin=0.05:" in out.stdout
     # Without models it says so, and fails.
-    none = subprocess.run([sys.executable, str(REPO / "examples" / "margin_study.py"),
-                           "--results", str(tmp_path / "empty")], capture_output=True, text=True)
+    none = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "examples" / "margin_study.py"),
+            "--results",
+            str(tmp_path / "empty"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert none.returncode == 2 and "no case1-cbf-qp-s*/model.zip" in none.stderr

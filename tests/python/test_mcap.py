@@ -19,7 +19,19 @@ TOPICS = {
 def test_rollout_writes_an_mcap_file_foxglove_can_open(shieldsim: Path, tmp_path: Path) -> None:
     out = tmp_path / "run.mcap"
     subprocess.run(
-        [str(shieldsim), "rollout", "--scenario", "case2", "--episodes", "5", "--mcap", str(out), "--mcap-episodes", "2", "--json"],
+        [
+            str(shieldsim),
+            "rollout",
+            "--scenario",
+            "case2",
+            "--episodes",
+            "5",
+            "--mcap",
+            str(out),
+            "--mcap-episodes",
+            "2",
+            "--json",
+        ],
         check=True,
         capture_output=True,
     )
@@ -39,7 +51,7 @@ def test_rollout_writes_an_mcap_file_foxglove_can_open(shieldsim: Path, tmp_path
         scene = None
         episodes = set()
         last_time = -1
-        for schema, channel, message in reader.iter_messages(topics=["/scene", "/shield"]):
+        for _schema, channel, message in reader.iter_messages(topics=["/scene", "/shield"]):
             assert message.log_time >= last_time
             last_time = message.log_time
             data = json.loads(message.data)
@@ -57,19 +69,32 @@ def test_rollout_writes_an_mcap_file_foxglove_can_open(shieldsim: Path, tmp_path
         assert len(cylinders) == 4  # the goal and three discs
 
 
-def test_an_interrupted_log_is_readable_up_to_its_last_chunk(shieldsim: Path, tmp_path: Path) -> None:
+def test_an_interrupted_log_is_readable_up_to_its_last_chunk(
+    shieldsim: Path, tmp_path: Path
+) -> None:
     """A file cut short (a killed run) still yields its complete chunks to a streaming reader."""
     out = tmp_path / "full.mcap"
     subprocess.run(
-        [str(shieldsim), "rollout", "--scenario", "case1", "--episodes", "8", "--mcap", str(out), "--mcap-episodes", "8"],
+        [
+            str(shieldsim),
+            "rollout",
+            "--scenario",
+            "case1",
+            "--episodes",
+            "8",
+            "--mcap",
+            str(out),
+            "--mcap-episodes",
+            "8",
+        ],
         check=True,
         capture_output=True,
     )
     data = out.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) * 2 // 3])
-    from mcap.stream_reader import StreamReader
     from mcap.records import Message
+    from mcap.stream_reader import StreamReader
 
     messages = 0
     with cut.open("rb") as f:
@@ -92,7 +117,16 @@ def test_the_scene_track_holds_the_last_300_steps(shieldsim: Path, tmp_path: Pat
     scenario.write_text(case1.replace("horizon = 300", "horizon = 450"))
     out = tmp_path / "long.mcap"
     subprocess.run(
-        [str(shieldsim), "rollout", "--scenario", str(scenario), "--episodes", "1", "--mcap", str(out)],
+        [
+            str(shieldsim),
+            "rollout",
+            "--scenario",
+            str(scenario),
+            "--episodes",
+            "1",
+            "--mcap",
+            str(out),
+        ],
         check=True,
         capture_output=True,
     )

@@ -8,10 +8,9 @@ import time
 
 import gymnasium as gym
 import numpy as np
+import pyshield
 import pytest
 from gymnasium.utils.env_checker import check_env
-
-import pyshield
 
 PRESETS = ["pyshield/Case1-v0", "pyshield/Case2-v0"]
 MODES = ["exact", "cbf-qp", "none"]
@@ -103,18 +102,51 @@ def test_bad_actions_raise_value_errors() -> None:
 @pytest.mark.parametrize(
     ("make", "message"),
     [
-        (lambda: pyshield.VectorEnv("case1", num_envs=2, threads=100_000), r"threads = 100000 must be in \[1, 256\]"),
-        (lambda: pyshield.VectorEnv("case1", num_envs=2, threads=0), r"threads = 0 must be in \[1, 256\]"),
-        (lambda: pyshield.VectorEnv("case1", num_envs=10**12), r"num_envs = 1000000000000 must be in \[1, 1048576\]"),
+        (
+            lambda: pyshield.VectorEnv("case1", num_envs=2, threads=100_000),
+            r"threads = 100000 must be in \[1, 256\]",
+        ),
+        (
+            lambda: pyshield.VectorEnv("case1", num_envs=2, threads=0),
+            r"threads = 0 must be in \[1, 256\]",
+        ),
+        (
+            lambda: pyshield.VectorEnv("case1", num_envs=10**12),
+            r"num_envs = 1000000000000 must be in \[1, 1048576\]",
+        ),
         (lambda: pyshield.VectorEnv("case1", num_envs=2, seed=-1), r"seed = -1 must be in \[0, "),
-        (lambda: pyshield.VectorEnv("case1", num_envs=2, seed=1.5), "seed: expected an integer, got float"),
-        (lambda: pyshield.rollout("case1", episodes=0), r"episodes = 0 must be in \[1, 100000000\]"),
-        (lambda: pyshield.rollout("case1", episodes=2**64 - 1), "episodes = 18446744073709551615 must be in"),
-        (lambda: pyshield.rollout("case1", episodes=2, threads=10**6), "threads = 1000000 must be in"),
-        (lambda: gym.make("pyshield/Case1-v0").reset(seed=2**64), r"seed = 18446744073709551616 must be in \[0, "),
-        (lambda: pyshield.make_env("case1", render_size=0), r"render_size = 0 must be in \[16, 16384\]"),
-        (lambda: pyshield.sb3.VecEnvAdapter("case1", num_envs=-1), r"num_envs = -1 must be in \[1, "),
-        (lambda: pyshield.make_env("case1", shield_params={"gamma": "x"}), r"shield_params\['gamma'\]: expected a number"),
+        (
+            lambda: pyshield.VectorEnv("case1", num_envs=2, seed=1.5),
+            "seed: expected an integer, got float",
+        ),
+        (
+            lambda: pyshield.rollout("case1", episodes=0),
+            r"episodes = 0 must be in \[1, 100000000\]",
+        ),
+        (
+            lambda: pyshield.rollout("case1", episodes=2**64 - 1),
+            "episodes = 18446744073709551615 must be in",
+        ),
+        (
+            lambda: pyshield.rollout("case1", episodes=2, threads=10**6),
+            "threads = 1000000 must be in",
+        ),
+        (
+            lambda: gym.make("pyshield/Case1-v0").reset(seed=2**64),
+            r"seed = 18446744073709551616 must be in \[0, ",
+        ),
+        (
+            lambda: pyshield.make_env("case1", render_size=0),
+            r"render_size = 0 must be in \[16, 16384\]",
+        ),
+        (
+            lambda: pyshield.sb3.VecEnvAdapter("case1", num_envs=-1),
+            r"num_envs = -1 must be in \[1, ",
+        ),
+        (
+            lambda: pyshield.make_env("case1", shield_params={"gamma": "x"}),
+            r"shield_params\['gamma'\]: expected a number",
+        ),
     ],
 )
 def test_counts_and_seeds_out_of_range_are_parameter_errors(make, message: str) -> None:
@@ -176,8 +208,9 @@ def test_the_qp_margin_changes_what_the_cbf_qp_does() -> None:
     """Same seed, same actions: only the margin differs, and so do the executed actions."""
     runs = []
     for margin in (0.0, 0.05):
-        env = pyshield.VectorEnv("case1", num_envs=4, seed=3, shield="cbf-qp",
-                                 shield_params={"qp_margin": margin})
+        env = pyshield.VectorEnv(
+            "case1", num_envs=4, seed=3, shield="cbf-qp", shield_params={"qp_margin": margin}
+        )
         env.reset(seed=3)
         away = np.tile(np.array([[1.0, 1.0]], dtype=np.float32), (4, 1))
         executed = [env.step(away)[4]["u"] for _ in range(120)]
@@ -279,7 +312,9 @@ def test_a_buffer_rust_cannot_write_is_a_state_error() -> None:
 def test_vector_env_rejects_bad_actions_with_the_expected_shape() -> None:
     venv = pyshield.VectorEnv("case1", num_envs=4, seed=0)
     venv.reset()
-    with pytest.raises(pyshield.InputError, match=r"expected an array of shape \(4, 2\), got shape \(4, 3\)"):
+    with pytest.raises(
+        pyshield.InputError, match=r"expected an array of shape \(4, 2\), got shape \(4, 3\)"
+    ):
         venv.step(np.zeros((4, 3)))
     bad = np.zeros((4, 2))
     bad[2, 1] = np.inf
@@ -331,9 +366,28 @@ def test_rollout_returns_the_cli_summary(shieldsim) -> None:
     import json
     import subprocess
 
-    args = ["--scenario", "case2", "--episodes", "40", "--policy", "goal", "--shield", "cbf-qp", "--seed", "3", "--threads", "2"]
-    cli = json.loads(subprocess.run([str(shieldsim), "rollout", *args, "--json"], capture_output=True, text=True, check=True).stdout)
-    py = pyshield.rollout("case2", episodes=40, policy="goal", shield="cbf-qp", seed=3, threads=2, per_episode=True)
+    args = [
+        "--scenario",
+        "case2",
+        "--episodes",
+        "40",
+        "--policy",
+        "goal",
+        "--shield",
+        "cbf-qp",
+        "--seed",
+        "3",
+        "--threads",
+        "2",
+    ]
+    cli = json.loads(
+        subprocess.run(
+            [str(shieldsim), "rollout", *args, "--json"], capture_output=True, text=True, check=True
+        ).stdout
+    )
+    py = pyshield.rollout(
+        "case2", episodes=40, policy="goal", shield="cbf-qp", seed=3, threads=2, per_episode=True
+    )
     timing = {"steps_per_second", "wall_seconds"}
     assert set(py) - {"episodes_stats"} == set(cli)
     assert {k: v for k, v in py.items() if k not in timing | {"episodes_stats"}} == {
@@ -349,9 +403,8 @@ def test_rollout_returns_the_cli_summary(shieldsim) -> None:
 
 
 def test_sb3_adapter_follows_vecenv_conventions() -> None:
-    from stable_baselines3.common.vec_env import VecEnv
-
     from pyshield.sb3 import VecEnvAdapter
+    from stable_baselines3.common.vec_env import VecEnv
 
     venv = VecEnvAdapter("case1", num_envs=3, seed=5)
     assert isinstance(venv, VecEnv)

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
 import pyshield
+import pytest
 
 SPEC = "G[0,210] F[0,90] (charger1 | charger2)"
 REGIONS = {
@@ -32,7 +31,10 @@ def test_a_greedy_learner_keeps_the_task_under_the_shield(mode: str) -> None:
     the STL monitor judges the real trajectory."""
     rng = np.random.default_rng(3)
     shield = make(mode)
-    ends = [(np.array([1.0, 1.5]), np.array([9.0, 1.5])), (np.array([8.5, 9.0]), np.array([8.5, 1.0]))]
+    ends = [
+        (np.array([1.0, 1.5]), np.array([9.0, 1.5])),
+        (np.array([8.5, 9.0]), np.array([8.5, 1.0])),
+    ]
     centres = lambda t: np.array([shuttle(t, a, b, 0.03) for a, b in ends])  # noqa: E731
     x = np.array([2.0, 2.0])
     assert shield.reset(x, centres(0)) >= 0
@@ -57,8 +59,9 @@ def test_a_greedy_learner_keeps_the_task_under_the_shield(mode: str) -> None:
     signals = {
         name: 0.5 - np.linalg.norm(xs_a - cs_a[:, k], axis=1) for k, name in enumerate(REGIONS)
     }
-    assert pyshield.parse(SPEC.replace("charger1", "charger1 > 0").replace(
-        "charger2)", "charger2 > 0)")).satisfied_at(signals, 0)
+    assert pyshield.parse(
+        SPEC.replace("charger1", "charger1 > 0").replace("charger2)", "charger2 > 0)")
+    ).satisfied_at(signals, 0)
 
 
 def test_info_names_the_current_event() -> None:
@@ -98,14 +101,19 @@ def test_shield_errors_are_typed() -> None:
     with pytest.raises(pyshield.ParameterError, match="leaves nothing of region"):
         pyshield.Shield(SPEC, REGIONS, u_max=0.2, d_max=0.04, qp_margin=5.0)
     with pytest.raises(pyshield.InputError, match="unknown key 'radus'"):
-        pyshield.Shield(SPEC, {"charger1": {"radus": 1}, "charger2": {"radius": 1}}, u_max=0.2, d_max=0.0)
+        pyshield.Shield(
+            SPEC, {"charger1": {"radus": 1}, "charger2": {"radius": 1}}, u_max=0.2, d_max=0.0
+        )
     with pytest.raises(pyshield.STLSyntaxError):
         pyshield.Shield("F[0,5 charger1", REGIONS, u_max=0.2, d_max=0.04)
 
 
 def test_a_step_back_in_time_is_a_state_error() -> None:
     s = pyshield.Shield(
-        "F[0,50] charger1", regions={"charger1": {"radius": 0.5, "v_max": 0.03}}, u_max=0.2, d_max=0.04
+        "F[0,50] charger1",
+        regions={"charger1": {"radius": 0.5, "v_max": 0.03}},
+        u_max=0.2,
+        d_max=0.04,
     )
     s.reset([1.2, 1.5], [[1.0, 1.5]])
     s.filter([1.2, 1.5], [0.0, 0.0], [[1.0, 1.5]], [[0.0, 0.0]], 3)
@@ -115,9 +123,19 @@ def test_a_step_back_in_time_is_a_state_error() -> None:
 
 def test_region_errors_say_what_is_wrong_with_the_region() -> None:
     with pytest.raises(pyshield.ParameterError, match="shape sizes must be positive"):
-        pyshield.Shield("F[0,50] charger1", regions={"charger1": {"radius": -0.5, "v_max": 0.03}}, u_max=0.2, d_max=0.04)
+        pyshield.Shield(
+            "F[0,50] charger1",
+            regions={"charger1": {"radius": -0.5, "v_max": 0.03}},
+            u_max=0.2,
+            d_max=0.04,
+        )
     with pytest.raises(pyshield.ParameterError, match="v_max = -1 must be a non-negative speed"):
-        pyshield.Shield("F[0,50] charger1", regions={"charger1": {"radius": 0.5, "v_max": -1.0}}, u_max=0.2, d_max=0.04)
+        pyshield.Shield(
+            "F[0,50] charger1",
+            regions={"charger1": {"radius": 0.5, "v_max": -1.0}},
+            u_max=0.2,
+            d_max=0.04,
+        )
 
 
 def test_a_spec_outside_the_proof_is_refused_unless_best_effort_is_asked_for() -> None:
@@ -128,7 +146,11 @@ def test_a_spec_outside_the_proof_is_refused_unless_best_effort_is_asked_for() -
     shield = pyshield.Shield(spec, regions, u_max=0.25, d_max=0.05)
     with pytest.raises(pyshield.SpecError) as err:
         shield.reset([2.0, 2.0], [[7.0, 7.0], [6.0, 6.0]])
-    assert err.value.limitations and "'crate'" in err.value.limitations[0] and "'dock'" in err.value.limitations[0]
+    assert (
+        err.value.limitations
+        and "'crate'" in err.value.limitations[0]
+        and "'dock'" in err.value.limitations[0]
+    )
     assert "best-effort" in str(err.value)
     best = pyshield.Shield(spec, regions, u_max=0.25, d_max=0.05, guarantee="best-effort")
     best.reset([2.0, 2.0], [[7.0, 7.0], [6.0, 6.0]])

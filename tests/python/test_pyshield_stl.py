@@ -6,17 +6,17 @@ import csv
 import subprocess
 
 import numpy as np
-import pytest
-
 import pyshield
+import pytest
 from conftest import REPO
 
 FIXTURE = REPO / "tests" / "fixtures" / "rng20240601.csv"
 # The STL issue's acceptance formulas and their exact values at t = 0 on the fixture.
 CASES = {
     "G[0,210] F[0,90] (x <= 1 | y >= 2)": 2.9109162750011652,
-    "F[0,60] G[0,10] (x >= 0) & F[150,180] G[0,10] (y >= 0) & G[0,190] F[0,110] (x - y <= 0.5)":
-        -0.7744169085039386,
+    (
+        "F[0,60] G[0,10] (x >= 0) & F[150,180] G[0,10] (y >= 0) & G[0,190] F[0,110] (x - y <= 0.5)"
+    ): -0.7744169085039386,
     "(x >= 0) U[0,50] (y >= 0)": 0.4693207943802901,
 }
 
@@ -64,9 +64,7 @@ def test_python_equals_the_cli_on_the_whole_trace(
 def test_two_d_array_with_names_equals_the_mapping(trace: dict[str, np.ndarray]) -> None:
     phi = pyshield.parse("G[0,5] (x - y <= 1)")
     stacked = np.stack([trace["y"], trace["x"]], axis=1)  # columns in another order
-    np.testing.assert_array_equal(
-        phi.robustness(stacked, names=["y", "x"]), phi.robustness(trace)
-    )
+    np.testing.assert_array_equal(phi.robustness(stacked, names=["y", "x"]), phi.robustness(trace))
     # Lists and integer arrays are converted; extra signals are ignored.
     assert phi.robustness_at({"x": [0, 0, 0, 0, 0, 0], "y": [0] * 6, "z": [1] * 6}, 0) == 1.0
 

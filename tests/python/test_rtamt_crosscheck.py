@@ -42,7 +42,7 @@ MAX_BOUND = 50
 @dataclass(frozen=True)
 class Node:
     op: str  # "pred", "!", "&", "|", "->", "G", "F", "U"
-    kids: tuple["Node", ...] = ()
+    kids: tuple[Node, ...] = ()
     a: int = 0
     b: int = 0
     ours_text: str = ""  # predicates only
@@ -297,8 +297,9 @@ def first_diff(ours_v: list[float], theirs: list[float]) -> int | None:
     return None
 
 
-def describe(case: Case, rt_text: str, ours_v: list[float], theirs: list[float], t: int,
-             csv: Path) -> str:
+def describe(
+    case: Case, rt_text: str, ours_v: list[float], theirs: list[float], t: int, csv: Path
+) -> str:
     a = ours_v[t] if t < len(ours_v) else "<missing>"
     b = theirs[t] if t < len(theirs) else "<missing>"
     return (

@@ -45,6 +45,19 @@ pub enum Shape {
     },
 }
 
+impl std::fmt::Display for Shape {
+    /// In words: "disc of radius 0.5", "box of half sizes 1 x 2".
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Shape::Disc { radius } => write!(f, "disc of radius {radius}"),
+            Shape::Box { half } => write!(f, "box of half sizes {} x {}", half.x, half.y),
+            Shape::Rounded { half, radius } => {
+                write!(f, "box of half sizes {} x {} rounded by {radius}", half.x, half.y)
+            }
+        }
+    }
+}
+
 impl Shape {
     /// Signed distance from `x` to the region centred at `centre`: negative inside.
     #[inline(always)]

@@ -1,4 +1,4 @@
-//! Pending events and the sequential barrier over them (paper eqs. 8-9, DESIGN §4.3).
+//! Pending events and the sequential barrier over them (paper eqs. 8-9, `docs/DESIGN.md` §3.4).
 //!
 //! A sequence orders the pending visit events. Simulating it forward from the agent's state at
 //! time `t` with the worst-case closing speed `kappa` ([`World::closing`]: `u_max - d_max`, less

@@ -201,7 +201,7 @@ pub struct EventInfo {
     pub engagement: Engagement,
 }
 
-/// What one call to [`Shield::filter`] did (DESIGN §4.5). The default is the report of a
+/// What one call to [`Shield::filter`] did (`docs/DESIGN.md` §3.6). The default is the report of a
 /// step that did nothing: zero actions, no barrier, no event, no hits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Report {

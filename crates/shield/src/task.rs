@@ -1,4 +1,5 @@
-//! Compiling an STL specification into the task kinds the shield enforces (DESIGN §4.1).
+//! Compiling an STL specification into the task kinds the shield enforces
+//! (`docs/DESIGN.md` §3.1).
 
 use stl::{Formula, FormulaKind};
 

@@ -145,8 +145,9 @@ fn gradients_match_central_differences() {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
 
-    /// DESIGN §4.3: heading straight for the first target at full speed, under the worst
-    /// disturbance and the worst target motion, never lowers the barrier (one step on).
+    /// `docs/DESIGN.md` §3.4, key property: heading straight for the first target at full
+    /// speed, under the worst disturbance and the worst target motion, never lowers the barrier
+    /// (one step on).
     #[test]
     fn moving_straight_at_the_first_target_never_lowers_the_barrier(seed in any::<u64>()) {
         let mut i = instance(seed, false);

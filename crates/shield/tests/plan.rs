@@ -5,7 +5,7 @@ mod common;
 use common::{Lcg, case1, case2, shield};
 use shield::{Config, Error, Mode, Region, Shape, Shield, TargetState, Vec2};
 
-/// DESIGN §5 / issue: a feasible sequence exists from at least 95 % of the starts drawn
+/// `docs/DESIGN.md` §5.2: a feasible sequence exists from at least 95 % of the starts drawn
 /// uniformly within 3 m of the first target.
 #[test]
 fn search_finds_a_feasible_plan_from_most_starts_near_the_first_target() {

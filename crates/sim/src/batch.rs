@@ -71,7 +71,7 @@ pub enum BatchError {
     Env {
         /// Which.
         index: usize,
-        /// Why (in the message, not as `source()`: the text says it once).
+        /// Why.
         error: EnvError,
     },
     /// A buffer of the wrong length.

@@ -16,8 +16,7 @@ pub enum EnvError {
     /// The shield refused an input (NaN action, ...).
     #[error(transparent)]
     Shield(#[from] shield::Error),
-    /// The STL monitor could not judge the episode (the cause in the message, not as
-    /// `source()`: the text says it once).
+    /// The STL monitor could not judge the episode.
     #[error("monitor: {0}")]
     Monitor(stl::Error),
 }

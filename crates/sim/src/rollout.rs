@@ -53,7 +53,7 @@ pub enum RolloutError {
     Env {
         /// Which episode.
         episode: u64,
-        /// Why (in the message, not as `source()`: the text says it once).
+        /// Why.
         error: EnvError,
     },
     /// The thread pool could not start.

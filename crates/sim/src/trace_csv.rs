@@ -15,7 +15,7 @@ pub enum CsvError {
     Io {
         /// The file.
         path: PathBuf,
-        /// What the OS said (in the message, not as `source()`: the text says it once).
+        /// What the OS said.
         error: std::io::Error,
     },
     /// The file is not valid CSV (ragged rows, bad UTF-8, ...).

@@ -1,8 +1,9 @@
-//! The exact shield's guarantee on generated scenarios (DESIGN §4.4a): for every scenario the
-//! loader accepts with a proven guarantee and every start the shield accepts, no episode is
-//! violated (the STL monitor judges the real trajectory) and no step is infeasible, with the
-//! random, greedy and adversarial learners, every disturbance model and every motion model,
-//! the adversarial `flee` and `pursue` among them.
+//! The exact shield's guarantee on generated scenarios (`docs/exact-shield.md`, "The claim";
+//! `docs/DESIGN.md` §4.3): for every scenario the loader accepts with a proven guarantee and
+//! every start the shield accepts, no episode is violated (the STL monitor judges the real
+//! trajectory) and no step is infeasible, with the random, greedy and adversarial learners,
+//! every disturbance model and every motion model, the adversarial `flee` and `pursue` among
+//! them.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;

@@ -1,4 +1,5 @@
-//! Offline robustness of the three benchmark formulas of the STL issue at N = 1e3 .. 1e6.
+//! Offline robustness of the three benchmark formulas of `docs/BENCHMARKS.md` at N = 1e3 .. 1e6:
+//! the two case-study specifications over plain signals, and a bounded until (`FORMULAS`).
 //!
 //! Run: `cargo bench -p stl --bench robustness`. The trace is deterministic (a small
 //! xorshift generator), so runs compare across machines.

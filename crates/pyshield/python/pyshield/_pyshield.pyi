@@ -32,6 +32,7 @@ __all__ = [
 _Signals = Mapping[str, npt.ArrayLike] | npt.ArrayLike
 
 def parse(text: str) -> Formula: ...
+
 @final
 class Formula:
     def __new__(cls, text: str) -> Formula: ...

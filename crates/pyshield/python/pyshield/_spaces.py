@@ -2,71 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 from gymnasium import spaces
 
-from ._errors import ParameterError, integer
-from ._pyshield import MAX_ENVS, MAX_THREADS, BatchCore, Scenario
-
-
-def load(scenario: str | Scenario, shield_params: Mapping[str, float] | None = None) -> Scenario:
-    """A scenario from a preset name or a file path (a :class:`Scenario` is taken as is), with
-    the ``[shield]`` parameters in ``shield_params`` replaced."""
-    sc = scenario if isinstance(scenario, Scenario) else Scenario.load(str(scenario))
-    if not shield_params:
-        return sc
-    known = sc.shield_params
-    unknown = sorted(set(shield_params) - set(known))
-    if unknown:
-        raise ParameterError(
-            f"shield_params: unknown key {unknown[0]!r}, expected one of {', '.join(known)}"
-        )
-    values = {}
-    for k, v in shield_params.items():
-        try:
-            values[k] = float(v)
-        except (TypeError, ValueError):
-            raise ParameterError(f"shield_params[{k!r}]: expected a number, got {v!r}") from None
-    return sc.with_shield(**values)
-
-
-class BatchBacked:
-    """What the Gymnasium and the Stable-Baselines3 vector environments share: the scenario,
-    the shield mode and the Rust batch behind them, which takes actions in ``[-1, 1]`` as
-    fractions of ``u_max``."""
-
-    scenario: Scenario
-    shield: str
-    u_max: float
-    _core: BatchCore
-
-    def _open_batch(
-        self,
-        scenario: str | Scenario,
-        num_envs: int,
-        seed: int,
-        shield: str,
-        threads: int | None,
-        shield_params: Mapping[str, float] | None,
-    ) -> None:
-        self.scenario = load(scenario, shield_params)
-        self.shield = shield
-        self.u_max = self.scenario.u_max
-        self._core = BatchCore(
-            self.scenario,
-            integer("num_envs", num_envs, 1, MAX_ENVS),
-            shield=shield,
-            seed=integer("seed", seed),
-            threads=None if threads is None else integer("threads", threads, 1, MAX_THREADS),
-            action_scale=self.u_max,
-        )
-
-    @property
-    def core(self) -> BatchCore:
-        """The Rust batch (its buffers, ``reset_finished``, ``episode``)."""
-        return self._core
+from ._pyshield import Scenario
 
 
 def observation_bounds(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:

@@ -8,7 +8,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from . import _spaces
+from . import _scenario, _spaces
 from ._errors import InputError, integer
 from ._pyshield import Env as _Env
 from ._pyshield import Scenario
@@ -50,7 +50,7 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
         render_size: int = 512,
         shield_params: Mapping[str, float] | None = None,
     ) -> None:
-        self.scenario = _spaces.load(scenario, shield_params)
+        self.scenario = _scenario.load(scenario, shield_params)
         self.shield = shield
         self._core = _Env(self.scenario, shield)
         self.u_max = self.scenario.u_max
@@ -58,7 +58,8 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = _spaces.action_space()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(
-                f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']} or None"
+                f"render_mode {render_mode!r}: expected one of "
+                f"{self.metadata['render_modes']} or None"
             )
         self.render_mode = render_mode
         # An image of a few pixels already shows nothing; 16384 is far past any video size.
@@ -95,7 +96,7 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
         info["executed_action"] = np.clip(info["u"] / self.u_max, -1.0, 1.0).astype(np.float32)
         return obs, float(reward), False, bool(truncated), info
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
         return draw(self.scenario, self._core.centres(), self._core.agent_trace(), self.render_size)

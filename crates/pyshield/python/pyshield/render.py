@@ -6,6 +6,9 @@ import numpy as np
 
 from ._pyshield import Scenario
 
+#: An RGB colour, each channel in ``0..=255``.
+Colour = tuple[int, int, int]
+
 BACKGROUND = (250, 250, 247)
 OUTSIDE = (214, 214, 210)
 GOAL = (120, 200, 120)
@@ -41,7 +44,9 @@ class Canvas:
         row = int(round(self.size - (y - self.origin[1]) * self.scale))
         return col, row
 
-    def disc(self, centre: tuple[float, float], radius: float, colour, alpha: float = 1.0) -> None:
+    def disc(
+        self, centre: tuple[float, float], radius: float, colour: Colour, alpha: float = 1.0
+    ) -> None:
         """Fills a disc (radius in metres, at least one pixel), blended with ``alpha``."""
         cx = (centre[0] - self.origin[0]) * self.scale
         cy = self.size - (centre[1] - self.origin[1]) * self.scale
@@ -57,7 +62,9 @@ class Canvas:
         blended = (1 - alpha) * patch[mask] + alpha * np.asarray(colour, dtype=np.float64)
         patch[mask] = blended.astype(np.uint8)
 
-    def box(self, centre: tuple[float, float], half: tuple[float, float], colour, alpha: float) -> None:
+    def box(
+        self, centre: tuple[float, float], half: tuple[float, float], colour: Colour, alpha: float
+    ) -> None:
         """Fills an axis-aligned box given by its half extents."""
         ax, ay = self.pixel(centre[0] - half[0], centre[1] + half[1])
         bx, by = self.pixel(centre[0] + half[0], centre[1] - half[1])
@@ -67,7 +74,7 @@ class Canvas:
             patch = self.image[ay:by, ax:bx]
             patch[:] = ((1 - alpha) * patch + alpha * np.asarray(colour)).astype(np.uint8)
 
-    def polyline(self, points: np.ndarray, colour, width: float) -> None:
+    def polyline(self, points: np.ndarray, colour: Colour, width: float) -> None:
         """Draws a path as a chain of small discs spaced a pixel apart."""
         if len(points) == 0:
             return

@@ -20,12 +20,12 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from . import _spaces
+from . import _batch, _spaces
 from ._errors import InputError, integer
 from ._pyshield import Scenario
 
 
-class VecEnvAdapter(_spaces.BatchBacked, VecEnv):
+class VecEnvAdapter(_batch.BatchBacked, VecEnv):
     """``num_envs`` environments of a scenario as one Stable-Baselines3 ``VecEnv``."""
 
     def __init__(
@@ -53,7 +53,7 @@ class VecEnvAdapter(_spaces.BatchBacked, VecEnv):
         self._core.reset(seed)
         self._reset_seeds()
         self._reset_options()
-        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         self._started[:] = time.monotonic()
         return self._core.obs.copy()
 
@@ -112,7 +112,11 @@ class VecEnvAdapter(_spaces.BatchBacked, VecEnv):
         setattr(self, attr_name, value)
 
     def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
     ) -> list[Any]:
         method = getattr(self, method_name)
         return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-
 from typing import Any
 
 import gymnasium as gym
@@ -11,7 +10,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from . import _pyshield, _spaces
+from . import _batch, _pyshield, _spaces
 from ._errors import InputError, integer
 from ._pyshield import Scenario
 
@@ -20,7 +19,7 @@ from ._pyshield import Scenario
 EPISODE_KEYS: tuple[str, ...] = _pyshield.EPISODE_KEYS
 
 
-class VectorEnv(_spaces.BatchBacked, gym.vector.VectorEnv):
+class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
     """``num_envs`` environments of a scenario, stepped in Rust on ``threads`` threads with the
     GIL released.
 

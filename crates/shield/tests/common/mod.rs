@@ -1,4 +1,5 @@
-//! The two case studies of DESIGN §5 as shield inputs, and a closed-loop episode runner.
+//! The two case studies (the presets of `docs/DESIGN.md` §5.2) as shield inputs, and a
+//! closed-loop episode runner.
 
 #![allow(dead_code, unreachable_pub)]
 

@@ -134,6 +134,17 @@ pub enum DisturbanceFile {
     None,
 }
 
+impl std::fmt::Display for DisturbanceFile {
+    /// Its name in a scenario file.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            DisturbanceFile::UniformDisc => "uniform_disc",
+            DisturbanceFile::Boundary => "boundary",
+            DisturbanceFile::None => "none",
+        })
+    }
+}
+
 /// `[reward]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -59,6 +59,35 @@ pub enum Motion {
     },
 }
 
+impl std::fmt::Display for Motion {
+    /// In words, as `shieldsim check --scenario` prints it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let at = |p: Vec2| format!("({}, {})", p.x, p.y);
+        match *self {
+            Motion::Static(p) => write!(f, "static at {}", at(p)),
+            Motion::Shuttle { from, to, speed, .. } => {
+                write!(f, "shuttle {} <-> {} at {speed} m/step", at(from), at(to))
+            }
+            Motion::Circle { centre, radius, speed, phase } => write!(
+                f,
+                "circle around {} of radius {radius} at {speed} m/step from angle {phase}",
+                at(centre)
+            ),
+            Motion::RandomWalk { start, speed, turn } => write!(
+                f,
+                "random walk from {} at {speed} m/step turning up to {turn} rad/step",
+                at(start)
+            ),
+            Motion::Flee { start, speed } => {
+                write!(f, "flees the agent from {} at {speed} m/step", at(start))
+            }
+            Motion::Pursue { start, speed } => {
+                write!(f, "pursues the agent from {} at {speed} m/step", at(start))
+            }
+        }
+    }
+}
+
 /// The per-episode state of a motion (only random walks have any).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotionState {

@@ -1,0 +1,266 @@
+//! `BatchCore`: many environments stepped together in Rust with the GIL released, writing
+//! into numpy buffers it owns.
+
+use std::sync::Arc;
+
+use numpy::ndarray::Dimension;
+use numpy::{Element, PyArray, PyArray1, PyArray2, PyArrayMethods, PyReadwriteArray};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use sim::batch::{Batch, InfoBuffers, StepBuffers};
+
+use super::{Scenario, stats_dict};
+use crate::arrays::{expect_shape, f64_array, finite};
+use crate::errors::{Failure, Result};
+use crate::shield_api::parse_mode;
+
+/// Buffers of a batch, owned here and handed to Python as numpy arrays written in place.
+struct Buffers {
+    obs: Py<PyArray2<f64>>,
+    rewards: Py<PyArray1<f64>>,
+    terminated: Py<PyArray1<bool>>,
+    truncated: Py<PyArray1<bool>>,
+    executed: Py<PyArray2<f64>>,
+    u_cbf: Py<PyArray2<f64>>,
+    barrier: Py<PyArray1<f64>>,
+    slack: Py<PyArray1<f64>>,
+    intervened: Py<PyArray1<bool>>,
+}
+
+/// `num_envs` environments stepped together in Rust on a pool of `threads` threads, with the
+/// GIL released. Auto-reset is Gymnasium's `NEXT_STEP`; `reset_finished` gives same-step
+/// reset instead. The arrays it returns are its own buffers, rewritten by every call.
+#[pyclass(module = "pyshield._pyshield")]
+pub(crate) struct BatchCore {
+    inner: Batch,
+    buffers: Buffers,
+    actions: Vec<f64>,
+    scale: f64,
+    targets: usize,
+}
+
+/// Locks one of the batch's own buffers for writing: an error, not a panic, while Python holds
+/// a view of it that numpy's borrow checker sees.
+fn write_lock<'py, T: Element, D: Dimension>(
+    py: Python<'py>,
+    buffer: &Py<PyArray<T, D>>,
+    what: &str,
+) -> Result<PyReadwriteArray<'py, T, D>> {
+    buffer.bind(py).clone().try_readwrite().map_err(|e| Failure::State(format!("{what}: {e}")))
+}
+
+/// The locked buffer as a flat slice (the batch's buffers are contiguous).
+fn flat<'a, T: Element, D: Dimension>(
+    lock: &'a mut PyReadwriteArray<'_, T, D>,
+    what: &str,
+) -> Result<&'a mut [T]> {
+    lock.as_slice_mut().map_err(|e| Failure::State(format!("{what}: {e}")))
+}
+
+fn zeros2<'py>(py: Python<'py>, n: usize, m: usize) -> Py<PyArray2<f64>> {
+    PyArray2::zeros(py, [n, m], false).unbind()
+}
+
+fn zeros1<'py>(py: Python<'py>, n: usize) -> Py<PyArray1<f64>> {
+    PyArray1::zeros(py, [n], false).unbind()
+}
+
+fn falses<'py>(py: Python<'py>, n: usize) -> Py<PyArray1<bool>> {
+    PyArray1::from_vec(py, vec![false; n]).unbind()
+}
+
+#[pymethods]
+impl BatchCore {
+    #[new]
+    #[pyo3(signature = (scenario, num_envs, *, shield = "exact", seed = 0, threads = None, action_scale = 1.0))]
+    fn new(
+        py: Python<'_>,
+        scenario: &Scenario,
+        num_envs: usize,
+        shield: &str,
+        seed: u64,
+        threads: Option<usize>,
+        action_scale: f64,
+    ) -> Result<BatchCore> {
+        if !(action_scale.is_finite() && action_scale > 0.0) {
+            return Err(Failure::Parameter(format!(
+                "action_scale: {action_scale} must be a positive number"
+            )));
+        }
+        let threads = sim::rollout::threads_or_all(threads);
+        let inner =
+            Batch::new(Arc::clone(&scenario.inner), num_envs, parse_mode(shield)?, seed, threads)?;
+        let dim = inner.obs_dim();
+        let n = num_envs;
+        let buffers = Buffers {
+            obs: zeros2(py, n, dim),
+            rewards: zeros1(py, n),
+            terminated: falses(py, n),
+            truncated: falses(py, n),
+            executed: zeros2(py, n, 2),
+            u_cbf: zeros2(py, n, 2),
+            barrier: zeros1(py, n),
+            slack: zeros1(py, n),
+            intervened: falses(py, n),
+        };
+        Ok(BatchCore {
+            inner,
+            buffers,
+            actions: vec![0.0; 2 * n],
+            scale: action_scale,
+            targets: scenario.inner.targets.len(),
+        })
+    }
+
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Values per observation.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim()
+    }
+
+    /// Observations, shape `(num_envs, obs_dim)`.
+    #[getter]
+    fn obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.buffers.obs.bind(py).clone()
+    }
+
+    /// Rewards of the last step.
+    #[getter]
+    fn rewards<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.buffers.rewards.bind(py).clone()
+    }
+
+    /// Always false: episodes end by time only.
+    #[getter]
+    fn terminated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.buffers.terminated.bind(py).clone()
+    }
+
+    /// True where the last step ended an episode.
+    #[getter]
+    fn truncated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.buffers.truncated.bind(py).clone()
+    }
+
+    /// The executed actions `u_rl + u_cbf` of the last step (m per step), `(num_envs, 2)`.
+    #[getter]
+    fn executed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.buffers.executed.bind(py).clone()
+    }
+
+    /// The shield's corrections `u_cbf` of the last step (m per step), `(num_envs, 2)`.
+    #[getter]
+    fn u_cbf<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.buffers.u_cbf.bind(py).clone()
+    }
+
+    /// Barrier values before the last step.
+    #[getter]
+    fn barrier<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.buffers.barrier.bind(py).clone()
+    }
+
+    /// CBF-QP slack of the last step.
+    #[getter]
+    fn slack<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.buffers.slack.bind(py).clone()
+    }
+
+    /// Where the shield changed the action at the last step.
+    #[getter]
+    fn intervened<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.buffers.intervened.bind(py).clone()
+    }
+
+    /// Resets every environment (re-seeding the run if `seed` is given) and writes the first
+    /// observations into `obs`.
+    #[pyo3(signature = (seed = None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
+        let obs = flat(&mut lock, "obs")?;
+        let batch = &mut self.inner;
+        py.detach(|| batch.reset(seed, obs)).map_err(Failure::Batch)?;
+        Ok(())
+    }
+
+    /// Steps every environment with `actions` (shape `(num_envs, 2)`, multiplied by
+    /// `action_scale`), with the GIL released. Returns the statistics of the episodes that
+    /// ended at this step, as `(index, dict)` pairs.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<Vec<(usize, Bound<'py, PyDict>)>> {
+        let n = self.inner.len();
+        let a = f64_array(actions, "actions")?;
+        expect_shape(&a, &[Some(n), Some(2)], "actions")?;
+        {
+            let ro = a.readonly();
+            let src = ro.as_slice().map_err(|e| Failure::Input(format!("actions: {e}")))?;
+            finite(src, 2, "actions")?;
+            for (d, s) in self.actions.iter_mut().zip(src) {
+                *d = s * self.scale;
+            }
+        }
+        let b = &self.buffers;
+        let mut obs = write_lock(py, &b.obs, "obs")?;
+        let mut rew = write_lock(py, &b.rewards, "rewards")?;
+        let mut term = write_lock(py, &b.terminated, "terminated")?;
+        let mut trunc = write_lock(py, &b.truncated, "truncated")?;
+        let mut exe = write_lock(py, &b.executed, "executed")?;
+        let mut cbf = write_lock(py, &b.u_cbf, "u_cbf")?;
+        let mut bar = write_lock(py, &b.barrier, "barrier")?;
+        let mut slack = write_lock(py, &b.slack, "slack")?;
+        let mut inter = write_lock(py, &b.intervened, "intervened")?;
+        let out = StepBuffers {
+            obs: flat(&mut obs, "obs")?,
+            rewards: flat(&mut rew, "rewards")?,
+            terminated: flat(&mut term, "terminated")?,
+            truncated: flat(&mut trunc, "truncated")?,
+            info: Some(InfoBuffers {
+                executed: flat(&mut exe, "executed")?,
+                u_cbf: flat(&mut cbf, "u_cbf")?,
+                barrier: flat(&mut bar, "barrier")?,
+                slack: flat(&mut slack, "slack")?,
+                intervened: flat(&mut inter, "intervened")?,
+            }),
+        };
+        let (batch, actions) = (&mut self.inner, &self.actions);
+        py.detach(|| batch.step(actions, out)).map_err(Failure::Batch)?;
+        let mut finished = Vec::new();
+        for (i, s) in self.inner.take_finished() {
+            finished.push((i, stats_dict(py, &s)?));
+        }
+        Ok(finished)
+    }
+
+    /// Starts the next episode of every environment whose episode ended at the last step and
+    /// writes its first observation into `obs` (same-step reset, as Stable-Baselines3 expects).
+    /// Returns how many were reset.
+    fn reset_finished(&mut self, py: Python<'_>) -> PyResult<usize> {
+        let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
+        let obs = flat(&mut lock, "obs")?;
+        let batch = &mut self.inner;
+        Ok(py.detach(|| batch.reset_finished(obs)).map_err(Failure::Batch)?)
+    }
+
+    /// The episode environment `index` is running.
+    fn episode(&self, index: usize) -> Result<u64> {
+        self.inner.episode(index).ok_or_else(|| {
+            Failure::Input(format!(
+                "index {index}: the batch has {} environments",
+                self.inner.len()
+            ))
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("BatchCore(num_envs={}, targets={})", self.inner.len(), self.targets)
+    }
+}

@@ -1,0 +1,95 @@
+//! `rollout`: the CLI's rollout from Python, with its summary as a dict.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use sim::{Policy, RolloutConfig};
+
+use super::{Scenario, stats_dict};
+use crate::errors::Failure;
+use crate::shield_api::parse_mode;
+
+/// Runs `episodes` episodes of a built-in policy, as `shieldsim rollout --json` does, and
+/// returns the same summary as a dict (`scenario` defaults to `'case1'`) (with `episodes_stats`, one dict per episode, if
+/// `per_episode`). Ctrl-C stops it within the running episodes and raises
+/// `KeyboardInterrupt`.
+#[pyfunction]
+#[pyo3(signature = (
+    scenario = None, *, episodes = 1000, policy = "random", shield = "exact", threads = None,
+    seed = 0, per_episode = false
+))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn rollout<'py>(
+    py: Python<'py>,
+    scenario: Option<&Bound<'py, PyAny>>,
+    episodes: u64,
+    policy: &str,
+    shield: &str,
+    threads: Option<usize>,
+    seed: u64,
+    per_episode: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let load = |name: &str| sim::Scenario::load(name).map(Arc::new).map_err(Failure::Scenario);
+    let sc = match scenario {
+        None => load("case1")?,
+        Some(obj) => match obj.cast::<Scenario>() {
+            Ok(s) => Arc::clone(&s.get().inner),
+            Err(_) => {
+                let name: String = obj.extract().map_err(|_| {
+                    Failure::Input("scenario: give a Scenario, a preset name or a file path".into())
+                })?;
+                load(&name)?
+            }
+        },
+    };
+    let policy: Policy = policy.parse().map_err(Failure::Parameter)?;
+    let threads = sim::rollout::threads_or_all(threads);
+    let cfg = RolloutConfig {
+        episodes,
+        policy,
+        mode: parse_mode(shield)?,
+        threads,
+        seed,
+        record_episodes: 0,
+    };
+    let stop = AtomicBool::new(false);
+    let (result, interrupt) = py.detach(|| {
+        std::thread::scope(|s| {
+            let worker =
+                s.spawn(|| sim::rollout::run(sc, &cfg, &|_| {}, &mut |_, _| Ok(()), &stop));
+            let mut interrupt = None;
+            while !worker.is_finished() {
+                std::thread::sleep(Duration::from_millis(20));
+                if interrupt.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        stop.store(true, Ordering::Relaxed);
+                        interrupt = Some(e);
+                    }
+                }
+            }
+            (worker.join(), interrupt)
+        })
+    });
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
+    let rollout = result
+        .map_err(|_| {
+            Failure::State("the rollout thread panicked (a bug: please report it)".into())
+        })?
+        .map_err(Failure::Rollout)?;
+    let json = serde_json::to_string(&rollout.summary)
+        .map_err(|e| Failure::State(format!("summary: {e}")))?;
+    let summary = py.import("json")?.call_method1("loads", (json,))?.cast_into::<PyDict>()?;
+    if per_episode {
+        let list = PyList::empty(py);
+        for e in &rollout.episodes {
+            list.append(stats_dict(py, e)?)?;
+        }
+        summary.set_item("episodes_stats", list)?;
+    }
+    Ok(summary)
+}

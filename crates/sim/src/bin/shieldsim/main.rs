@@ -1,0 +1,208 @@
+//! `shieldsim`: shielded rollouts of the STL case studies, scenario and formula checks, and
+//! robustness over CSV traces. Here the command line and the dispatch; each command's work and
+//! its printing in a module of its own.
+
+mod batch;
+mod check;
+mod rollout;
+
+use std::io::{self, BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::builder::TypedValueParser as _;
+use clap::{Parser, Subcommand};
+use sim::{Policy, Scenario};
+use stl::Mode;
+
+#[derive(Parser)]
+#[command(name = "shieldsim", version, about = "STL shield simulator and monitor")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// The shield modes by their names ([`shield::Mode`]'s, the one source for the CLI, the MCAP
+/// log and Python), listed in `--help`.
+/// `--policy`: the names of [`Policy`], parsed by its `FromStr` (the one source of its names).
+fn policy() -> impl clap::builder::TypedValueParser<Value = Policy> {
+    clap::builder::PossibleValuesParser::new(Policy::ALL.map(|p| p.name()))
+        .try_map(|s| s.parse::<Policy>())
+}
+
+fn shield_mode() -> impl clap::builder::TypedValueParser<Value = shield::Mode> {
+    clap::builder::PossibleValuesParser::new(shield::Mode::ALL.map(|m| m.name()))
+        .try_map(|s| s.parse::<shield::Mode>())
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run episodes of a built-in policy with the shield in the loop and summarise them.
+    Rollout(RolloutArgs),
+    /// Parse a formula, or a scenario: print it normalised, its horizon, and for a scenario its
+    /// tasks and the plan from a sampled start.
+    Check {
+        /// The STL formula, e.g. `G[0,210] F[0,90] (charger1 | charger2)`.
+        #[arg(
+            required_unless_present = "scenario",
+            conflicts_with = "scenario",
+            allow_hyphen_values = true
+        )]
+        formula: Option<String>,
+        /// A preset (`case1`, `case2`) or a scenario file.
+        #[arg(long)]
+        scenario: Option<String>,
+        /// Seed of the sampled start.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Step N environments in lockstep with random actions (the loop a vectorised learner
+    /// runs, as pyshield.VectorEnv does) and report env-steps per second.
+    Batch(BatchArgs),
+    /// Robustness of a formula over a CSV trace (header: signal names; a `t` column is ignored).
+    Robustness {
+        /// The STL formula.
+        #[arg(allow_hyphen_values = true)]
+        formula: String,
+        /// The CSV trace file.
+        #[arg(long, value_name = "FILE.csv")]
+        trace: PathBuf,
+        /// Print only the value at this sample index.
+        #[arg(long, value_name = "T")]
+        at: Option<u64>,
+        /// Cut windows at the last sample (RTAMT's convention) instead of requiring
+        /// `t + horizon` samples; prints one value per sample.
+        #[arg(long)]
+        truncate: bool,
+    },
+}
+
+/// What every simulation run takes.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// A preset (`case1`, `case2`) or a scenario file.
+    #[arg(long, default_value = "case1")]
+    scenario: String,
+    /// The shield: the exact discrete-time shield, the paper's CBF-QP, or none.
+    #[arg(long, value_parser = shield_mode(), default_value = "exact")]
+    shield: shield::Mode,
+    /// Worker threads, 1 to 256 (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_THREADS as u64))]
+    threads: Option<u64>,
+    /// Seed of the RNG streams (episode k of a rollout uses the stream (seed, k, 0)).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object instead of the readable summary.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct RolloutArgs {
+    #[command(flatten)]
+    run: RunArgs,
+    /// Episodes to run, 1 to 100,000,000.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_EPISODES))]
+    episodes: u64,
+    /// The learner.
+    #[arg(long, value_parser = policy(), default_value = "random")]
+    policy: Policy,
+    /// Write an MCAP log (Foxglove) of the first episodes to this file.
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
+    /// How many episodes the MCAP log holds (with --mcap).
+    #[arg(long, default_value_t = 1, value_name = "N", requires = "mcap")]
+    mcap_episodes: u64,
+}
+
+#[derive(clap::Args)]
+struct BatchArgs {
+    #[command(flatten)]
+    run: RunArgs,
+    /// Environments stepped together, 1 to 1,048,576.
+    #[arg(long, default_value_t = 4096, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_ENVS as u64))]
+    envs: u64,
+    /// Batched steps to time (after one untimed warm-up step).
+    #[arg(long, default_value_t = 300)]
+    steps: u64,
+}
+
+/// An error whose text is already formatted (a caret diagnostic): printed as it is.
+#[derive(Debug)]
+struct Rendered(String);
+
+impl std::fmt::Display for Rendered {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Rendered {}
+
+fn parse(formula: &str) -> anyhow::Result<stl::Formula> {
+    stl::parse(formula).map_err(|e| Rendered(e.render(formula)).into())
+}
+
+fn scenario(name: &str) -> anyhow::Result<Scenario> {
+    Scenario::load(name).map_err(|e| Rendered(format!("error: {e}")).into())
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let stdout = io::stdout();
+    let mut out = BufWriter::new(stdout.lock());
+    match cli.command {
+        Command::Rollout(args) => rollout::rollout(&mut out, args)?,
+        Command::Batch(args) => batch::batch(&mut out, args)?,
+        Command::Check { scenario: Some(name), seed, .. } => {
+            check::check_scenario(&mut out, &name, seed)?
+        }
+        // Without --scenario clap requires the formula.
+        Command::Check { formula, .. } => {
+            let formula = formula.unwrap_or_default();
+            let f = parse(&formula)?;
+            writeln!(out, "formula: {f}")?;
+            writeln!(out, "horizon: {}", f.horizon())?;
+            writeln!(out, "signals: {}", f.signals().join(", "))?;
+        }
+        Command::Robustness { formula, trace, at, truncate } => {
+            let f = parse(&formula)?;
+            let trace = sim::trace_csv::read(&trace)?;
+            let mode = if truncate { Mode::Truncated } else { Mode::Strict };
+            let monitor =
+                stl::Monitor::new(&f, trace.names()).map_err(|e| Rendered(e.render(&formula)))?;
+            let columns = trace.columns();
+            match at {
+                Some(t) => writeln!(out, "{}", monitor.robustness_at(&columns, t, mode)?)?,
+                None => {
+                    for rho in monitor.robustness(&columns, mode)? {
+                        writeln!(out, "{rho}")?;
+                    }
+                }
+            }
+        }
+    }
+    out.flush().context("writing to stdout")?;
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let broken_pipe = e.chain().any(|c| {
+                c.downcast_ref::<io::Error>()
+                    .is_some_and(|io| io.kind() == io::ErrorKind::BrokenPipe)
+            });
+            if broken_pipe {
+                return ExitCode::SUCCESS;
+            }
+            match e.downcast_ref::<Rendered>() {
+                Some(r) => eprintln!("{r}"),
+                None => eprintln!("error: {e:#}"),
+            }
+            ExitCode::from(2)
+        }
+    }
+}
