@@ -2,6 +2,42 @@
 
 use stl::Span;
 
+/// The parameter an [`Error::InvalidParameter`] is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Parameter {
+    /// `Config::u_max`.
+    UMax,
+    /// `Config::d_max`.
+    DMax,
+    /// `Config::gamma`.
+    Gamma,
+    /// `Config::k_slack`.
+    KSlack,
+    /// `Config::margin`.
+    Margin,
+    /// `Config::qp_margin`.
+    QpMargin,
+    /// The shape of region `i` of the table.
+    Shape(usize),
+    /// The speed bound `v_max` of region `i` of the table.
+    Speed(usize),
+}
+
+impl Parameter {
+    /// Its key in a configuration (`None` for a region's).
+    pub fn key(self) -> Option<&'static str> {
+        Some(match self {
+            Parameter::UMax => "u_max",
+            Parameter::DMax => "d_max",
+            Parameter::Gamma => "gamma",
+            Parameter::KSlack => "k_slack",
+            Parameter::Margin => "margin",
+            Parameter::QpMargin => "qp_margin",
+            Parameter::Shape(_) | Parameter::Speed(_) => return None,
+        })
+    }
+}
+
 /// Everything that can go wrong when building or running a shield.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Error {
@@ -28,7 +64,9 @@ pub enum Error {
     /// A configuration or region parameter is out of range.
     #[error("invalid {what}: {reason}")]
     InvalidParameter {
-        /// Which parameter.
+        /// Which parameter, as data (a scenario file maps it to the value's place).
+        parameter: Parameter,
+        /// Which parameter, in words.
         what: String,
         /// What is wrong with it.
         reason: String,

@@ -13,7 +13,7 @@ pub mod search;
 mod shield;
 mod task;
 
-pub use error::{Error, Result};
+pub use error::{Error, Parameter, Result};
 pub use geometry::{Shape, Vec2, robust_norm};
 pub use guarantee::{Guarantee, Limitation};
 pub use plan::{Engagement, Event};

@@ -3,7 +3,7 @@
 
 use smallvec::SmallVec;
 
-use crate::error::{Error, Result, finite};
+use crate::error::{Error, Parameter, Result, finite};
 use crate::geometry::{Shape, Vec2, robust_norm};
 use crate::guarantee::{self, Guarantee, Limitation};
 use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain};
@@ -123,6 +123,7 @@ impl Config {
         self.validate()?;
         match regions.iter().find(|r| self.qp_margin >= r.shape.inner_radius()) {
             Some(r) => Err(Error::InvalidParameter {
+                parameter: Parameter::QpMargin,
                 what: "qp_margin".into(),
                 reason: format!(
                     "{} m leaves nothing of region '{}' (inner radius {} m)",
@@ -137,25 +138,67 @@ impl Config {
 
     /// Checks every parameter.
     pub fn validate(&self) -> Result<()> {
-        let bad =
-            |what: &str, reason: String| Err(Error::InvalidParameter { what: what.into(), reason });
+        let bad = |parameter: Parameter, reason: String| {
+            let what = parameter.key().unwrap_or_default().into();
+            Err(Error::InvalidParameter { parameter, what, reason })
+        };
         if !(self.u_max.is_finite() && self.u_max > 0.0) {
-            return bad("u_max", format!("{} must be a positive number", self.u_max));
+            return bad(Parameter::UMax, format!("{} must be a positive number", self.u_max));
         }
         if !(self.d_max.is_finite() && self.d_max >= 0.0 && self.d_max < self.u_max) {
-            return bad("d_max", format!("{} must be in [0, u_max = {})", self.d_max, self.u_max));
+            return bad(
+                Parameter::DMax,
+                format!("{} must be in [0, u_max = {})", self.d_max, self.u_max),
+            );
         }
         if !(self.gamma.is_finite() && self.gamma > 0.0) {
-            return bad("gamma", format!("{} must be positive", self.gamma));
+            return bad(Parameter::Gamma, format!("{} must be positive", self.gamma));
         }
         if !(self.k_slack.is_finite() && self.k_slack > 0.0) {
-            return bad("k_slack", format!("{} must be positive", self.k_slack));
+            return bad(Parameter::KSlack, format!("{} must be positive", self.k_slack));
         }
         if !(self.margin.is_finite() && self.margin >= 0.0) {
-            return bad("margin", format!("{} must be non-negative", self.margin));
+            return bad(Parameter::Margin, format!("{} must be non-negative", self.margin));
         }
         if !(self.qp_margin.is_finite() && self.qp_margin >= 0.0) {
-            return bad("qp_margin", format!("{} must be non-negative", self.qp_margin));
+            return bad(Parameter::QpMargin, format!("{} must be non-negative", self.qp_margin));
+        }
+        Ok(())
+    }
+
+    /// Checks each region against these bounds: a valid shape, and a speed bound below the
+    /// speed `u_max - d_max` at which the agent closes in (else it could never catch or hold
+    /// the region). Errors name the region and, as data, its index.
+    pub fn check_regions(&self, regions: &[Region]) -> Result<()> {
+        let closing = self.u_max - self.d_max;
+        for (i, r) in regions.iter().enumerate() {
+            let bad = |parameter: Parameter, reason: String| {
+                Err(Error::InvalidParameter {
+                    parameter,
+                    what: format!("region '{}'", r.name),
+                    reason,
+                })
+            };
+            if !r.shape.is_valid() {
+                return bad(Parameter::Shape(i), "shape sizes must be positive and finite".into());
+            }
+            if !(r.v_max.is_finite() && r.v_max >= 0.0) {
+                return bad(
+                    Parameter::Speed(i),
+                    format!("v_max = {} must be a non-negative speed (m/step)", r.v_max),
+                );
+            }
+            if r.v_max >= closing {
+                return bad(
+                    Parameter::Speed(i),
+                    format!(
+                        "it may move at up to {} m/step, faster than the agent can follow (it \
+                         closes in at only u_max - d_max = {closing} m/step), so it could never \
+                         be caught or held",
+                        r.v_max
+                    ),
+                );
+            }
         }
         Ok(())
     }
@@ -381,31 +424,7 @@ impl Shield {
     /// Compiles `spec` against `regions` and checks `config`.
     pub fn new(spec: &stl::Formula, regions: Vec<Region>, config: Config) -> Result<Shield> {
         config.validate()?;
-        let closing = config.u_max - config.d_max;
-        for r in &regions {
-            if !r.shape.is_valid() {
-                return Err(Error::InvalidParameter {
-                    what: format!("region '{}'", r.name),
-                    reason: "shape sizes must be positive and finite".into(),
-                });
-            }
-            if !(r.v_max.is_finite() && r.v_max >= 0.0) {
-                return Err(Error::InvalidParameter {
-                    what: format!("region '{}'", r.name),
-                    reason: format!("v_max = {} must be a non-negative speed (m/step)", r.v_max),
-                });
-            }
-            if r.v_max >= closing {
-                return Err(Error::InvalidParameter {
-                    what: format!("region '{}'", r.name),
-                    reason: format!(
-                        "it moves at up to {} m/step, but the agent closes in at only \
-                         u_max - d_max = {closing} m/step, so it could never be caught or held",
-                        r.v_max
-                    ),
-                });
-            }
-        }
+        config.check_regions(&regions)?;
         // With every shape valid, qp_margin against their sizes.
         config.validate_for(&regions)?;
         let tasks = compile(spec, &regions)?;
