@@ -21,6 +21,9 @@ fn _pyshield(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_THREADS", sim::MAX_THREADS)?;
     m.add("MAX_EPISODES", sim::MAX_EPISODES)?;
     m.add("MAX_ENVS", sim::MAX_ENVS)?;
+    // The names Python accepts for the shield modes and the built-in policies.
+    m.add("SHIELD_MODES", pyo3::types::PyTuple::new(m.py(), shield::Mode::ALL.map(|m| m.name()))?)?;
+    m.add("POLICIES", pyo3::types::PyTuple::new(m.py(), sim::Policy::ALL.map(|p| p.name()))?)?;
     // The names of an episode's statistics (the keys of `info["episode_stats"]`).
     m.add("EPISODE_KEYS", pyo3::types::PyTuple::new(m.py(), sim::EpisodeStats::keys())?)?;
     m.add_function(wrap_pyfunction!(formula::parse, m)?)?;

@@ -187,7 +187,7 @@ impl Shield {
         self.names.clone()
     }
 
-    /// The enforcement mode: 'exact', 'cbf-qp' or 'none'.
+    /// The enforcement mode: one of `pyshield.SHIELD_MODES` ('exact', 'cbf-qp', 'none').
     #[getter]
     fn mode(&self) -> &'static str {
         self.inner.config().mode.name()

@@ -31,6 +31,8 @@ from ._errors import (
 from ._pyshield import (
     MAX_EPISODES,
     MAX_THREADS,
+    POLICIES,
+    SHIELD_MODES,
     Formula,
     OnlineMonitor,
     Scenario,
@@ -54,8 +56,9 @@ def rollout(
     seed: int = 0,
     per_episode: bool = False,
 ) -> dict[str, Any]:
-    """Runs ``episodes`` episodes of a built-in policy (``"zero"``, ``"random"`` or ``"goal"``)
-    and returns the summary ``shieldsim rollout --json`` prints, as a dict. With
+    """Runs ``episodes`` episodes of a built-in policy (one of :data:`POLICIES`) under a shield
+    mode (one of :data:`SHIELD_MODES`) and returns the summary ``shieldsim rollout --json``
+    prints, as a dict. With
     ``per_episode=True`` it also holds ``"episodes_stats"``: one dict per episode.
 
     Ctrl-C stops the run within the running episodes and raises ``KeyboardInterrupt``.
@@ -83,6 +86,8 @@ for _name in ("Case1", "Case2"):
         )
 
 __all__ = [
+    "POLICIES",
+    "SHIELD_MODES",
     "Formula",
     "InfeasibleStartError",
     "InputError",

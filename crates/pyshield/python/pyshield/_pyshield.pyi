@@ -11,9 +11,13 @@ MAX_THREADS: int
 MAX_EPISODES: int
 MAX_ENVS: int
 EPISODE_KEYS: tuple[str, ...]
+SHIELD_MODES: tuple[str, ...]
+POLICIES: tuple[str, ...]
 
 __all__ = [
     "EPISODE_KEYS",
+    "POLICIES",
+    "SHIELD_MODES",
     "MAX_ENVS",
     "MAX_EPISODES",
     "MAX_THREADS",
