@@ -146,3 +146,56 @@ def test_the_scene_track_holds_the_last_300_steps(shieldsim: Path, tmp_path: Pat
     # The track ends at the agent, and is its positions of the last 300 steps.
     assert tracks[-1] == agents[-300:]
     assert tracks[120] == agents[:121]
+
+
+def _messages(path: Path) -> list[tuple[str, int, bytes]]:
+    """Every message of an MCAP file as (topic, log time, payload), in file order."""
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        return [(c.topic, m.log_time, m.data) for _s, c, m in reader.iter_messages()]
+
+
+def _channels(path: Path) -> dict[str, str]:
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+        assert summary is not None
+        return {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+
+
+def test_python_rollout_writes_the_clis_log(shieldsim: Path, tmp_path: Path) -> None:
+    import pyshield
+
+    cli, py = tmp_path / "cli.mcap", tmp_path / "py.mcap"
+    args = ["--scenario", "case1", "--episodes", "4", "--seed", "3", "--threads", "2"]
+    subprocess.run(
+        [str(shieldsim), "rollout", *args, "--mcap", str(cli), "--mcap-episodes", "2", "--json"],
+        check=True,
+        capture_output=True,
+    )
+    pyshield.rollout("case1", episodes=4, seed=3, threads=2, mcap=py, mcap_episodes=2)
+    assert _channels(py) == _channels(cli) == TOPICS
+    # The same episodes, message for message.
+    assert _messages(py) == _messages(cli)
+
+
+def test_a_python_env_writes_its_episodes_to_mcap(tmp_path: Path) -> None:
+    import numpy as np
+    import pyshield
+
+    path = tmp_path / "env.mcap"
+    env = pyshield.ShieldedEnv("case1", record_mcap=path)
+    rng = np.random.default_rng(0)
+    for episode in range(2):
+        env.reset(seed=5 if episode == 0 else None)
+        truncated = False
+        while not truncated:
+            _obs, _r, _term, truncated, _info = env.step(rng.uniform(-1, 1, 2))
+    env.close()
+    assert _channels(path) == TOPICS
+    messages = _messages(path)
+    counts = {topic: sum(1 for t, _, _ in messages if t == topic) for topic in TOPICS}
+    assert counts == {topic: 600 for topic in TOPICS}  # two episodes of 300 steps
+    shield = [json.loads(d) for t, _, d in messages if t == "/shield"]
+    assert {s["episode"] for s in shield} == {0, 1}
+    times = [time for _, time, _ in messages]
+    assert times == sorted(times)

@@ -29,9 +29,17 @@ pub(crate) enum Failure {
     Parameter(String),
     /// A call in the wrong state.
     State(String),
+    /// Writing an MCAP log.
+    Log(sim::mcap_log::LogError),
 }
 
 pub(crate) type Result<T, E = Failure> = std::result::Result<T, E>;
+
+impl From<sim::mcap_log::LogError> for Failure {
+    fn from(e: sim::mcap_log::LogError) -> Failure {
+        Failure::Log(e)
+    }
+}
 
 impl From<stl::Error> for Failure {
     fn from(e: stl::Error) -> Self {
@@ -215,6 +223,7 @@ impl Failure {
             Failure::Input(m) => Raise::new("InputError", m),
             Failure::Parameter(m) => Raise::new("ParameterError", m),
             Failure::State(m) => Raise::new("StateError", m),
+            Failure::Log(e) => Raise::new("PyShieldError", format!("MCAP log: {e}")),
         }
     }
 }

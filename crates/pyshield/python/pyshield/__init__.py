@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import gymnasium
@@ -55,11 +56,14 @@ def rollout(
     threads: int | None = None,
     seed: int = 0,
     per_episode: bool = False,
+    mcap: str | os.PathLike[str] | None = None,
+    mcap_episodes: int = 1,
 ) -> dict[str, Any]:
     """Runs ``episodes`` episodes of a built-in policy (one of :data:`POLICIES`) under a shield
     mode (one of :data:`SHIELD_MODES`) and returns the summary ``shieldsim rollout --json``
-    prints, as a dict. With
-    ``per_episode=True`` it also holds ``"episodes_stats"``: one dict per episode.
+    prints, as a dict. With ``per_episode=True`` it also holds ``"episodes_stats"``: one dict
+    per episode. With ``mcap``, the first ``mcap_episodes`` episodes go to that MCAP file, with
+    the channels of ``shieldsim rollout --mcap``.
 
     Ctrl-C stops the run within the running episodes and raises ``KeyboardInterrupt``.
     """
@@ -71,6 +75,8 @@ def rollout(
         threads=None if threads is None else integer("threads", threads, 1, MAX_THREADS),
         seed=integer("seed", seed),
         per_episode=per_episode,
+        mcap=None if mcap is None else os.fspath(mcap),
+        mcap_episodes=integer("mcap_episodes", mcap_episodes, 1, MAX_EPISODES),
     )
 
 

@@ -171,7 +171,10 @@ class Scenario:
 
 @final
 class Env:
-    def __new__(cls, scenario: Scenario, shield: str = "exact") -> Env: ...
+    def __new__(
+        cls, scenario: Scenario, shield: str = "exact", record_mcap: str | None = None
+    ) -> Env: ...
+    def close(self) -> None: ...
     def reset(self, seed: int, episode: int) -> npt.NDArray[np.float64]: ...
     def step(
         self, u: npt.ArrayLike
@@ -232,4 +235,6 @@ def rollout(
     threads: int | None = None,
     seed: int = 0,
     per_episode: bool = False,
+    mcap: str | None = None,
+    mcap_episodes: int = 1,
 ) -> dict[str, Any]: ...

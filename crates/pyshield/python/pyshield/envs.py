@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from typing import Any, SupportsFloat
 
@@ -38,6 +39,9 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
     ``shield_params`` replaces parameters of the scenario's ``[shield]`` table (``gamma``,
     ``k_slack``, ``margin``, ``qp_margin``), e.g. ``{"qp_margin": 0.0}`` for the paper's
     CBF-QP as written.
+
+    ``record_mcap`` writes every episode that reaches its horizon to that MCAP file, with the
+    channels of ``shieldsim rollout --mcap`` (Foxglove opens it); ``close()`` finishes the file.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -49,10 +53,12 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         render_size: int = 512,
         shield_params: Mapping[str, float] | None = None,
+        record_mcap: str | os.PathLike[str] | None = None,
     ) -> None:
         self.scenario = _scenario.load(scenario, shield_params)
         self.shield = shield
-        self._core = _Env(self.scenario, shield)
+        mcap = None if record_mcap is None else os.fspath(record_mcap)
+        self._core = _Env(self.scenario, shield, record_mcap=mcap)
         self.u_max = self.scenario.u_max
         self.observation_space = _spaces.observation_space(self.scenario)
         self.action_space = _spaces.action_space()
@@ -95,6 +101,11 @@ class ShieldedEnv(gym.Env[np.ndarray, np.ndarray]):
         obs, reward, truncated, info = self._core.step(a * self.u_max)
         info["executed_action"] = np.clip(info["u"] / self.u_max, -1.0, 1.0).astype(np.float32)
         return obs, float(reward), False, bool(truncated), info
+
+    def close(self) -> None:
+        """Finishes the MCAP log, if one is being written."""
+        self._core.close()
+        super().close()
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

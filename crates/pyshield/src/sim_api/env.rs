@@ -1,11 +1,14 @@
 //! `Env`: one environment stepped from Python (the Gymnasium `Env` is built on it).
 
+use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use sim::batch::observe;
+use sim::mcap_log::McapLog;
 
 use super::{Scenario, stats_dict};
 use crate::arrays::point;
@@ -22,6 +25,17 @@ pub(crate) struct Env {
     names: Vec<String>,
     started: bool,
     done: bool,
+    /// The MCAP log the finished episodes go to (`record_mcap`), with the episode in progress.
+    log: Option<(McapLog, u64)>,
+}
+
+impl Drop for Env {
+    /// A log not closed by `close()` is finished here, so that the file is complete.
+    fn drop(&mut self) {
+        if let Some((log, _)) = self.log.take() {
+            let _ = log.finish();
+        }
+    }
 }
 
 impl Env {
@@ -35,11 +49,28 @@ impl Env {
 #[pymethods]
 impl Env {
     #[new]
-    #[pyo3(signature = (scenario, shield = "exact"))]
-    fn new(scenario: &Scenario, shield: &str) -> Result<Env> {
-        let inner = sim::Env::new(Arc::clone(&scenario.inner), parse_mode(shield)?)?;
+    #[pyo3(signature = (scenario, shield = "exact", record_mcap = None))]
+    fn new(scenario: &Scenario, shield: &str, record_mcap: Option<PathBuf>) -> Result<Env> {
+        let mut inner = sim::Env::new(Arc::clone(&scenario.inner), parse_mode(shield)?)?;
         let names = scenario.inner.targets.iter().map(|t| t.region.name.clone()).collect();
-        Ok(Env { inner, names, started: false, done: false })
+        let log = match record_mcap {
+            Some(path) => {
+                inner.set_recording(true);
+                Some((McapLog::create(&path, &scenario.inner)?, 0))
+            }
+            None => None,
+        };
+        Ok(Env { inner, names, started: false, done: false, log })
+    }
+
+    /// Finishes the MCAP log (`record_mcap`), if any: every episode that reached its horizon
+    /// is in it. Further episodes are not logged.
+    fn close(&mut self) -> Result<()> {
+        if let Some((log, _)) = self.log.take() {
+            self.inner.set_recording(false);
+            log.finish()?;
+        }
+        Ok(())
     }
 
     /// Starts episode `episode` of the run seeded with `seed` (RNG stream `(seed, 0,
@@ -80,6 +111,12 @@ impl Env {
         if done {
             self.done = true;
             let stats = self.inner.finish().map_err(Failure::Env)?;
+            if let Some((log, episode)) = &mut self.log {
+                let records = self.inner.records().unwrap_or_default();
+                log.episode(self.inner.scenario(), *episode, records, &AtomicBool::new(false))
+                    .map_err(Failure::Log)?;
+                *episode += 1;
+            }
             info.set_item("satisfied", stats.satisfied)?;
             info.set_item("robustness", stats.robustness)?;
             info.set_item("episode_stats", stats_dict(py, &stats)?)?;

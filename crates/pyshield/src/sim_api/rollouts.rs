@@ -1,11 +1,13 @@
 //! `rollout`: the CLI's rollout from Python, with its summary as a dict.
 
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use sim::mcap_log::McapLog;
 use sim::{Policy, RolloutConfig};
 
 use super::{Scenario, stats_dict};
@@ -13,13 +15,14 @@ use crate::errors::Failure;
 use crate::shield_api::parse_mode;
 
 /// Runs `episodes` episodes of a built-in policy, as `shieldsim rollout --json` does, and
-/// returns the same summary as a dict (`scenario` defaults to `'case1'`) (with `episodes_stats`, one dict per episode, if
-/// `per_episode`). Ctrl-C stops it within the running episodes and raises
-/// `KeyboardInterrupt`.
+/// returns the same summary as a dict (`scenario` defaults to `'case1'`; with
+/// `episodes_stats`, one dict per episode, if `per_episode`). With `mcap`, the first
+/// `mcap_episodes` episodes go to that MCAP file with the CLI's channels. Ctrl-C stops it
+/// within the running episodes and raises `KeyboardInterrupt`.
 #[pyfunction]
 #[pyo3(signature = (
     scenario = None, *, episodes = 1000, policy = "random", shield = "exact", threads = None,
-    seed = 0, per_episode = false
+    seed = 0, per_episode = false, mcap = None, mcap_episodes = 1
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn rollout<'py>(
@@ -31,6 +34,8 @@ pub(crate) fn rollout<'py>(
     threads: Option<usize>,
     seed: u64,
     per_episode: bool,
+    mcap: Option<PathBuf>,
+    mcap_episodes: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let load = |name: &str| sim::Scenario::load(name).map(Arc::new).map_err(Failure::Scenario);
     let sc = match scenario {
@@ -53,13 +58,23 @@ pub(crate) fn rollout<'py>(
         mode: parse_mode(shield)?,
         threads,
         seed,
-        record_episodes: 0,
+        record_episodes: if mcap.is_some() { mcap_episodes } else { 0 },
+    };
+    let mut log = match &mcap {
+        Some(path) => Some(McapLog::create(path, &sc).map_err(Failure::Log)?),
+        None => None,
     };
     let stop = AtomicBool::new(false);
     let (result, interrupt) = py.detach(|| {
         std::thread::scope(|s| {
-            let worker =
-                s.spawn(|| sim::rollout::run(sc, &cfg, &|_| {}, &mut |_, _| Ok(()), &stop));
+            let worker = s.spawn(|| {
+                let logged = Arc::clone(&sc);
+                let mut on_records = |k: u64, records: &[sim::env::StepRecord]| match &mut log {
+                    Some(log) => log.episode(&logged, k, records, &stop),
+                    None => Ok(()),
+                };
+                sim::rollout::run(sc, &cfg, &|_| {}, &mut on_records, &stop)
+            });
             let mut interrupt = None;
             while !worker.is_finished() {
                 std::thread::sleep(Duration::from_millis(20));
@@ -81,6 +96,9 @@ pub(crate) fn rollout<'py>(
             Failure::State("the rollout thread panicked (a bug: please report it)".into())
         })?
         .map_err(Failure::Rollout)?;
+    if let Some(log) = log {
+        log.finish().map_err(Failure::Log)?;
+    }
     let json = serde_json::to_string(&rollout.summary)
         .map_err(|e| Failure::State(format!("summary: {e}")))?;
     let summary = py.import("json")?.call_method1("loads", (json,))?.cast_into::<PyDict>()?;
