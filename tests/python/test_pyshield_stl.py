@@ -161,3 +161,26 @@ def test_online_monitor_gives_the_offline_verdicts(trace: dict[str, np.ndarray])
         mon.push([0.0, 0.0])
     with pytest.raises(pyshield.InputError, match=r"shape \(2,\)"):
         pyshield.OnlineMonitor(phi, ["x", "y"]).push([1.0])
+
+
+def test_a_formula_reused_with_other_signals_and_from_threads_gives_the_same_values() -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    f = pyshield.parse("G[0,20] F[0,9] (x <= 1 | y >= 2)")
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(size=3000), rng.normal(size=3000)
+    xy = f.robustness({"x": a, "y": b}, truncate=True)
+    # The kept monitor is for (x, y): signals named the other way round need another one.
+    yx = f.robustness({"y": a, "x": b}, truncate=True)
+    np.testing.assert_array_equal(yx, f.robustness({"x": b, "y": a}, truncate=True))
+    assert not np.array_equal(xy, yx)
+    # Calls from several threads at once (the GIL released during each) agree with one alone.
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(lambda _: f.robustness({"x": a, "y": b}, truncate=True), range(16)))
+    for r in results:
+        np.testing.assert_array_equal(r, xy)
+    # A non-contiguous view is read as its values.
+    wide = np.stack([a, b], axis=1)
+    np.testing.assert_array_equal(
+        f.robustness({"x": wide[:, 0], "y": wide[:, 1]}, truncate=True), xy
+    )

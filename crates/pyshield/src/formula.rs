@@ -1,6 +1,6 @@
 //! The STL API: `parse`, `Formula` (offline robustness and satisfaction) and `OnlineMonitor`.
 
-use numpy::{PyArray1, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyMapping;
 
@@ -19,13 +19,15 @@ pub(crate) fn parse(text: &str) -> Result<Formula> {
 pub(crate) struct Formula {
     pub(crate) inner: stl::Formula,
     text: String,
+    /// The monitor of the last call and the signal names it was built for.
+    monitor: std::sync::Mutex<Option<(Vec<String>, stl::Monitor)>>,
 }
 
 impl Formula {
     pub(crate) fn parse(text: &str) -> Result<Formula> {
         let inner =
             stl::parse(text).map_err(|error| Failure::Syntax { error, source: text.to_owned() })?;
-        Ok(Formula { inner, text: text.to_owned() })
+        Ok(Formula { inner, text: text.to_owned(), monitor: std::sync::Mutex::new(None) })
     }
 }
 
@@ -33,26 +35,51 @@ fn mode(truncate: bool) -> stl::Mode {
     if truncate { stl::Mode::Truncated } else { stl::Mode::Strict }
 }
 
+/// The columns of the signals a caller passed: views of the caller's own arrays where they are
+/// contiguous float64 (no copy), else columns copied out of a 2-D array.
+enum Columns<'py> {
+    Views(Vec<PyReadonlyArrayDyn<'py, f64>>),
+    Owned(Vec<Vec<f64>>),
+}
+
+impl Columns<'_> {
+    fn slices(&self) -> Result<Vec<&[f64]>> {
+        match self {
+            Columns::Views(arrays) => arrays
+                .iter()
+                .map(|a| {
+                    a.as_slice().map_err(|_| {
+                        Failure::State(
+                            "a contiguous array gave no slice (a bug: please report it)".into(),
+                        )
+                    })
+                })
+                .collect(),
+            Columns::Owned(columns) => Ok(columns.iter().map(Vec::as_slice).collect()),
+        }
+    }
+}
+
 /// Signal names and columns from what the caller passed.
-fn read_signals(
-    signals: &Bound<'_, PyAny>,
+fn read_signals<'py>(
+    signals: &Bound<'py, PyAny>,
     names: Option<Vec<String>>,
-) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+) -> Result<(Vec<String>, Columns<'py>)> {
     if let Ok(map) = signals.cast::<PyMapping>() {
         if names.is_some() {
             return Err(Failure::Input(
                 "names=: only for a 2-D array; a mapping names its signals itself".into(),
             ));
         }
-        let mut out = (Vec::new(), Vec::new());
+        let (mut names, mut views) = (Vec::new(), Vec::new());
         for (name, value) in str_items(map, "signals")? {
             let what = format!("signal '{name}'");
             let a = f64_array(&value, &what)?;
             expect_shape(&a, &[None], &what)?;
-            out.0.push(name);
-            out.1.push(values(&a));
+            names.push(name);
+            views.push(a.readonly());
         }
-        return Ok(out);
+        return Ok((names, Columns::Views(views)));
     }
     let Some(names) = names else {
         return Err(Failure::Input(
@@ -66,17 +93,29 @@ fn read_signals(
     let flat = values(&a);
     let k = names.len();
     let columns = (0..k).map(|j| (0..n).map(|i| flat[i * k + j]).collect()).collect();
-    Ok((names, columns))
+    Ok((names, Columns::Owned(columns)))
 }
 
 impl Formula {
-    fn monitor(
+    /// `f` of a monitor of this formula over signals named `names`: the one kept from the last
+    /// call when the names are the same (its work buffers stay warm: a first touch of fresh
+    /// memory costs more than the passes over it), else a new one. The monitor is taken out
+    /// of the cache while `f` runs, so that a call in another thread, which may hold the GIL
+    /// this one waits for, never waits for it.
+    fn with_monitor<T>(
         &self,
-        signals: &Bound<'_, PyAny>,
-        names: Option<Vec<String>>,
-    ) -> Result<(stl::Monitor, Vec<Vec<f64>>)> {
-        let (names, columns) = read_signals(signals, names)?;
-        Ok((stl::Monitor::new(&self.inner, &names)?, columns))
+        names: Vec<String>,
+        f: impl FnOnce(&stl::Monitor) -> Result<T>,
+    ) -> Result<T> {
+        let cached = self.monitor.lock().unwrap_or_else(std::sync::PoisonError::into_inner).take();
+        let monitor = match cached {
+            Some((n, m)) if n == names => m,
+            _ => stl::Monitor::new(&self.inner, &names)?,
+        };
+        let out = f(&monitor);
+        *self.monitor.lock().unwrap_or_else(std::sync::PoisonError::into_inner) =
+            Some((names, monitor));
+        out
     }
 }
 
@@ -85,10 +124,6 @@ impl Formula {
 fn sample_index(t: i64) -> Result<u64> {
     u64::try_from(t)
         .map_err(|_| Failure::Input(format!("t = {t}: a time is a sample index, at least 0")))
-}
-
-fn slices(columns: &[Vec<f64>]) -> Vec<&[f64]> {
-    columns.iter().map(Vec::as_slice).collect()
 }
 
 #[pymethods]
@@ -145,9 +180,11 @@ impl Formula {
         names: Option<Vec<String>>,
         truncate: bool,
     ) -> Result<Bound<'py, PyArray1<f64>>> {
-        let (m, cols) = self.monitor(signals, names)?;
-        let cols = slices(&cols);
-        let out = py.detach(|| m.robustness(&cols, mode(truncate)))?;
+        let (names, columns) = read_signals(signals, names)?;
+        let cols = columns.slices()?;
+        let out = self.with_monitor(names, |m| {
+            py.detach(|| m.robustness(&cols, mode(truncate))).map_err(Failure::from)
+        })?;
         Ok(PyArray1::from_vec(py, out))
     }
 
@@ -160,9 +197,11 @@ impl Formula {
         names: Option<Vec<String>>,
         truncate: bool,
     ) -> Result<Bound<'py, PyArray1<bool>>> {
-        let (m, cols) = self.monitor(signals, names)?;
-        let cols = slices(&cols);
-        let out = py.detach(|| m.satisfied(&cols, mode(truncate)))?;
+        let (names, columns) = read_signals(signals, names)?;
+        let cols = columns.slices()?;
+        let out = self.with_monitor(names, |m| {
+            py.detach(|| m.satisfied(&cols, mode(truncate))).map_err(Failure::from)
+        })?;
         Ok(PyArray1::from_vec(py, out))
     }
 
@@ -176,8 +215,9 @@ impl Formula {
         truncate: bool,
     ) -> Result<f64> {
         let t = sample_index(t)?;
-        let (m, cols) = self.monitor(signals, names)?;
-        Ok(m.robustness_at(&slices(&cols), t, mode(truncate))?)
+        let (names, columns) = read_signals(signals, names)?;
+        let cols = columns.slices()?;
+        self.with_monitor(names, |m| Ok(m.robustness_at(&cols, t, mode(truncate))?))
     }
 
     /// Boolean satisfaction at time `t`.
@@ -190,8 +230,9 @@ impl Formula {
         truncate: bool,
     ) -> Result<bool> {
         let t = sample_index(t)?;
-        let (m, cols) = self.monitor(signals, names)?;
-        Ok(m.satisfied_at(&slices(&cols), t, mode(truncate))?)
+        let (names, columns) = read_signals(signals, names)?;
+        let cols = columns.slices()?;
+        self.with_monitor(names, |m| Ok(m.satisfied_at(&cols, t, mode(truncate))?))
     }
 }
 
