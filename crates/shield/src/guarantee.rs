@@ -124,9 +124,11 @@ pub fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config) -> f64
 fn closing_cause(tasks: &[Task], regions: &[Region]) -> &'static str {
     let until = tasks.iter().any(|t| matches!(t.kind, TaskKind::Until { .. }));
     match (until, avoid_slack(tasks, regions) > 0.0) {
-        (true, true) => "keeping a region for an until and going around moving regions to avoid,",
+        (true, true) => {
+            "while keeping a region for an until and going around moving regions to avoid"
+        }
         (true, false) => "while keeping a region for an until",
-        _ => "going around moving regions to avoid,",
+        _ => "while going around moving regions to avoid",
     }
 }
 

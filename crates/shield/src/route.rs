@@ -290,8 +290,7 @@ impl Polygon {
     /// Whether the segment `[a, b]` meets the polygon with every edge line moved out by
     /// `within` (plus a rounding allowance): a polygon with sharp corners that holds every
     /// point within `within` of this one, so `false` means the segment is farther than that.
-    /// A clipping of the segment against the moved half-planes, without square roots beyond
-    /// one.
+    /// A clipping of the segment against the moved half-planes, without square roots.
     fn meets_grown(&self, a: Vec2, b: Vec2, within: f64) -> bool {
         let d = b - a;
         let slack = within + 1e-9 * (1.0 + a.abs().max() + b.abs().max() + within.abs());

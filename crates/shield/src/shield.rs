@@ -118,9 +118,12 @@ impl Config {
         self
     }
 
-    /// Checks every parameter, and that `qp_margin` leaves something of each region.
+    /// Checks every parameter, each region ([`check_regions`](Self::check_regions)), and that
+    /// `qp_margin` leaves something of each region.
     pub fn validate_for(&self, regions: &[Region]) -> Result<()> {
         self.validate()?;
+        self.check_regions(regions)?;
+        // With every shape valid, qp_margin against their sizes.
         match regions.iter().find(|r| self.qp_margin >= r.shape.inner_radius()) {
             Some(r) => Err(Error::InvalidParameter {
                 parameter: Parameter::QpMargin,
@@ -423,9 +426,6 @@ fn check_vec(what: &'static str, v: Vec2) -> Result<Vec2> {
 impl Shield {
     /// Compiles `spec` against `regions` and checks `config`.
     pub fn new(spec: &stl::Formula, regions: Vec<Region>, config: Config) -> Result<Shield> {
-        config.validate()?;
-        config.check_regions(&regions)?;
-        // With every shape valid, qp_margin against their sizes.
         config.validate_for(&regions)?;
         let tasks = compile(spec, &regions)?;
         let limitations = guarantee::static_limitations(&tasks, &regions, &config);

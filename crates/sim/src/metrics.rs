@@ -41,6 +41,17 @@ pub enum Stat {
     Count(u64),
 }
 
+impl Serialize for Stat {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match *self {
+            Stat::Bool(b) => serializer.serialize_bool(b),
+            Stat::Real(x) => serializer.serialize_f64(x),
+            Stat::Int(n) => serializer.serialize_i64(n),
+            Stat::Count(n) => serializer.serialize_u64(n),
+        }
+    }
+}
+
 impl EpisodeStats {
     /// The statistics by name, in order: `satisfied`, `robustness`, `return`, `length` (steps),
     /// `max_lateness`, `min_barrier`, `total_slack`, `interventions`, `intervention_rate`,
@@ -78,12 +89,7 @@ impl Serialize for EpisodeStats {
         let fields = self.fields();
         let mut map = serializer.serialize_map(Some(fields.len()))?;
         for (key, value) in fields {
-            match value {
-                Stat::Bool(b) => map.serialize_entry(key, &b)?,
-                Stat::Real(x) => map.serialize_entry(key, &x)?,
-                Stat::Int(n) => map.serialize_entry(key, &n)?,
-                Stat::Count(n) => map.serialize_entry(key, &n)?,
-            }
+            map.serialize_entry(key, &value)?;
         }
         map.end()
     }

@@ -140,11 +140,6 @@ fn exact_probe(
     shield::Shield::new(spec, regions.to_vec(), config.with_mode(shield::Mode::Exact))
 }
 
-/// 1-based line and column of byte `offset` in `text` ([`stl::line_column`]).
-fn position(text: &str, offset: usize) -> (usize, usize) {
-    stl::line_column(text, offset)
-}
-
 /// Where the spec's text starts in the file, given the span of its TOML string: after the
 /// opening quote (three for a multi-line string, with the newline right after them). `None`
 /// for a string with escapes, which does not map onto the file character by character: its
@@ -168,7 +163,7 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn err(&self, span: Range<usize>, message: impl Into<String>) -> ScenarioError {
-        let (line, column) = position(self.text, span.start);
+        let (line, column) = stl::line_column(self.text, span.start);
         ScenarioError { origin: self.origin.to_owned(), line, column, message: message.into() }
     }
 }

@@ -11,7 +11,7 @@ use shield::{Region, Shape, Vec2};
 use super::file::{self, ScenarioFile};
 use super::{
     Ctx, MAX_HORIZON, Motion, Reward, Scenario, ScenarioError, Start, Target, exact_probe,
-    position, spec_offset, v,
+    spec_offset, v,
 };
 
 /// The world's bounds, checked to be finite with `min < max` on both axes.
@@ -43,12 +43,12 @@ pub(super) fn scenario(
     default_name: &str,
 ) -> Result<Scenario, ScenarioError> {
     let world = world(&f, ctx)?;
-    let (u_max, d_max) = agent(&f, ctx)?;
+    let defaults = agent(&f, ctx)?;
     let horizon = horizon(&f, ctx)?;
-    let targets = targets(&f, ctx, &world, &shield::Config::new(u_max, d_max))?;
+    let targets = targets(&f, ctx, &world, &defaults)?;
     let regions: Vec<Region> = targets.iter().map(|t| t.region.clone()).collect();
     let (spec_text, spec) = spec(&f, ctx, &regions)?;
-    let config = shield_table(&f, ctx, &regions, shield::Config::new(u_max, d_max))?;
+    let config = shield_table(&f, ctx, &regions, defaults)?;
     let centres: Vec<Vec2> = targets.iter().map(|t| t.motion.position(0)).collect();
     let (probe, limitations) = guarantee(&f, ctx, &spec, &regions, config, &centres)?;
     if u64::from(horizon) < spec.horizon() {
@@ -70,8 +70,8 @@ pub(super) fn scenario(
         spec,
         world_min: world.min,
         world_max: world.max,
-        u_max,
-        d_max,
+        u_max: config.u_max,
+        d_max: config.d_max,
         disturbance: f.disturbance.kind,
         start,
         reward,
@@ -98,10 +98,11 @@ fn world(f: &ScenarioFile, ctx: &Ctx<'_>) -> Result<World, ScenarioError> {
     Ok(world)
 }
 
-/// `[agent]`'s bounds `u_max` and `d_max`, as the shield checks them.
-fn agent(f: &ScenarioFile, ctx: &Ctx<'_>) -> Result<(f64, f64), ScenarioError> {
-    let (u_max, d_max) = (*f.agent.u_max.get_ref(), *f.agent.d_max.get_ref());
-    shield::Config::new(u_max, d_max).validate().map_err(|e| {
+/// `[agent]`'s bounds `u_max` and `d_max`, as the shield checks them: the shield's default
+/// configuration for them, which `[shield]` may change.
+fn agent(f: &ScenarioFile, ctx: &Ctx<'_>) -> Result<shield::Config, ScenarioError> {
+    let config = shield::Config::new(*f.agent.u_max.get_ref(), *f.agent.d_max.get_ref());
+    config.validate().map_err(|e| {
         let span = match e {
             shield::Error::InvalidParameter { parameter: shield::Parameter::DMax, .. } => {
                 f.agent.d_max.span()
@@ -110,7 +111,7 @@ fn agent(f: &ScenarioFile, ctx: &Ctx<'_>) -> Result<(f64, f64), ScenarioError> {
         };
         ctx.err(span, format!("agent: {e}"))
     })?;
-    Ok((u_max, d_max))
+    Ok(config)
 }
 
 /// `horizon`, in steps.
@@ -199,7 +200,7 @@ fn spec(
     // Byte `i` of the spec's text, in the file.
     let spec_at = |i: usize| spec_start.map_or(f.spec.span().start, |s| s + i);
     let in_spec = |at: usize, message: String| {
-        let (line, column) = position(ctx.text, at);
+        let (line, column) = stl::line_column(ctx.text, at);
         ScenarioError { origin: ctx.origin.to_owned(), line, column, message }
     };
     let spec = stl::parse(&spec_text).map_err(|e| {
