@@ -19,6 +19,9 @@ What it does, as the paper's Algorithm 1:
   environment steps so far, return, the STL monitor's verdict and robustness on the real
   trajectory, the largest lateness of a visit, the intervention rate, the least barrier value
   and the total slack.
+* The final actor of every run is written to `<out>/<scenario>-<shield>-s<seed>/actor.safetensors`
+  by `pyshield.export_policy`, with `--reference-rows` observations and the learner's actions on
+  them (the file checks itself against them); `shieldsim rollout --policy FILE` evaluates it.
 * Runs are resumable: every `--checkpoint-every` steps the model, its replay buffer and the
   progress are saved to the run's folder, and a rerun of the same command continues from
   there (the episode in progress at the interruption is dropped from the log).
@@ -74,6 +77,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--checkpoint-every", type=int, default=25_000)
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint")
+    ap.add_argument(
+        "--reference-rows",
+        type=int,
+        default=10_000,
+        help="observations kept in the exported actor with the learner's actions on them",
+    )
     ap.add_argument("--quiet", action="store_true")
     return ap.parse_args(argv)
 
@@ -158,6 +167,8 @@ def run_seed(args: argparse.Namespace, seed: int) -> Path:
     )
     if state["env_steps"] >= args.total_steps:
         print(f"{folder}: already done ({state['env_steps']} steps)", file=sys.stderr)
+        if not (folder / "actor.safetensors").exists() and model_path.exists():
+            export_actor(args, sac_class(args.algo, args.store).load(model_path), folder, seed)
         return folder
     if log_path.exists() and state["episodes"] == 0 and not model_path.exists():
         log_path.unlink()  # a run cut before its first checkpoint starts over
@@ -248,8 +259,28 @@ def run_seed(args: argparse.Namespace, seed: int) -> Path:
     callback.checkpoint()
     state["done"] = True
     state_path.write_text(json.dumps(state))
+    export_actor(args, model, folder, seed)
     # The model and replay buffer stay: `--total-steps` larger than before extends the run.
     return folder
+
+
+def export_actor(args: argparse.Namespace, model: Any, folder: Path, seed: int) -> Path:
+    """The final actor as a policy file, with reference observations met under the run's
+    shield (a seed the training never used)."""
+    import pyshield
+
+    path = folder / "actor.safetensors"
+    actor = pyshield.export_policy(
+        model,
+        path,
+        scenario=args.scenario,
+        reference=args.reference_rows,
+        shield=args.shield,
+        seed=10_000 + seed,
+    )
+    err = actor.reference_error()
+    print(f"{path}: {actor!r}, largest difference from the learner {err}", file=sys.stderr)
+    return path
 
 
 def main(argv: list[str] | None = None) -> int:

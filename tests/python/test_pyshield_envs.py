@@ -395,7 +395,8 @@ def test_rollout_returns_the_cli_summary(shieldsim) -> None:
     }
     assert len(py["episodes_stats"]) == 40
     assert sum(e["satisfied"] for e in py["episodes_stats"]) == round(py["satisfaction_rate"] * 40)
-    with pytest.raises(pyshield.ParameterError, match="policy"):
+    # Neither a built-in policy nor a policy file: the message lists the built-in ones.
+    with pytest.raises(pyshield.PolicyFileError, match="not a built-in policy .*adversarial"):
         pyshield.rollout(policy="smart")
 
 

@@ -35,7 +35,7 @@ def test_importing_pyshield_does_not_import_stable_baselines3() -> None:
 
 def test_every_exception_is_under_pyshield_error() -> None:
     names = [n for n in pyshield.__all__ if n.endswith("Error")]
-    assert len(names) == 10
+    assert len(names) == 12
     for n in names:
         cls = getattr(pyshield, n)
         assert issubclass(cls, pyshield.PyShieldError)

@@ -31,6 +31,8 @@ pub(crate) enum Failure {
     State(String),
     /// Writing an MCAP log.
     Log(sim::mcap_log::LogError),
+    /// A policy file that cannot be used.
+    PolicyFile(sim::PolicyFileError),
 }
 
 pub(crate) type Result<T, E = Failure> = std::result::Result<T, E>;
@@ -219,11 +221,18 @@ impl Failure {
                     Raise::new("ParameterError", e.to_string())
                 }
                 RolloutError::Records(_) => Raise::new("PyShieldError", e.to_string()),
+                RolloutError::Noise(_) => Raise::new("ParameterError", e.to_string()),
+                RolloutError::Policy(error) => Raise::new("PolicyFileError", error.to_string())
+                    .with("path", Attr::Str(String::new()))
+                    .with("reason", Attr::Str(error.to_string())),
             },
             Failure::Input(m) => Raise::new("InputError", m),
             Failure::Parameter(m) => Raise::new("ParameterError", m),
             Failure::State(m) => Raise::new("StateError", m),
             Failure::Log(e) => Raise::new("PyShieldError", format!("MCAP log: {e}")),
+            Failure::PolicyFile(e) => Raise::new("PolicyFileError", e.to_string())
+                .with("path", Attr::Str(e.path.display().to_string()))
+                .with("reason", Attr::Str(e.error.to_string())),
         }
     }
 }

@@ -34,6 +34,8 @@ fn _pyshield(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim_api::Scenario>()?;
     m.add_class::<sim_api::Env>()?;
     m.add_class::<sim_api::BatchCore>()?;
+    m.add_class::<sim_api::Actor>()?;
+    m.add("OBS_LAYOUT", sim::actor::OBS_LAYOUT)?;
     m.add_function(wrap_pyfunction!(sim_api::rollout, m)?)?;
     Ok(())
 }

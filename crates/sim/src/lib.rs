@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+pub mod actor;
 pub mod batch;
 pub mod env;
 pub mod generate;
@@ -38,7 +39,8 @@ pub struct CountError {
 pub(crate) fn check_count(what: &'static str, value: u64, max: u64) -> Result<(), CountError> {
     if (1..=max).contains(&value) { Ok(()) } else { Err(CountError { what, value, max }) }
 }
+pub use actor::{Actor, ActorError, PolicyFileError};
 pub use metrics::{EpisodeStats, Summary};
-pub use policy::Policy;
+pub use policy::{Controller, Policy};
 pub use rollout::{Rollout, RolloutConfig, RolloutError};
 pub use scenario::{Scenario, ScenarioError};

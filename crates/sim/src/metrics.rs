@@ -153,6 +153,8 @@ pub struct Summary {
     pub shield: String,
     /// Policy.
     pub policy: String,
+    /// The standard deviation of the exploration noise on the policy's actions (0: none).
+    pub policy_noise: f64,
     /// What the run's shield proves: `"proven"` or `"best-effort"` for `exact`, `"none"` for
     /// the other modes (docs/exact-shield.md).
     pub guarantee: String,
@@ -192,6 +194,7 @@ impl Summary {
             scenario: String::new(),
             shield: String::new(),
             policy: String::new(),
+            policy_noise: 0.0,
             guarantee: String::new(),
             limitations: Vec::new(),
             interrupted: false,

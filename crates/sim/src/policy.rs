@@ -1,7 +1,11 @@
-//! The CLI's built-in learners.
+//! The CLI's built-in learners, and what a rollout runs: one of them or a trained actor.
+
+use std::path::Path;
+use std::sync::Arc;
 
 use shield::{Engagement, TaskKind, Vec2, search::Progress};
 
+use crate::actor::{Actor, ActorError, PolicyFileError};
 use crate::env::{Env, in_disc};
 
 /// A built-in policy.
@@ -67,6 +71,54 @@ impl std::str::FromStr for Policy {
             let names: Vec<&str> = Policy::ALL.iter().map(|p| p.name()).collect();
             format!("policy '{s}': expected one of {}", names.join(", "))
         })
+    }
+}
+
+/// What chooses the actions of a rollout: a built-in policy, or a trained actor read from a
+/// policy file ([`Actor`]).
+#[derive(Debug, Clone)]
+pub enum Controller {
+    /// A built-in policy.
+    Builtin(Policy),
+    /// A trained actor; a rollout steps the environments of a worker together and asks it for
+    /// all their actions at once.
+    Actor(Arc<Actor>),
+}
+
+impl Controller {
+    /// Its name in a rollout summary: the policy's, or the actor file's.
+    pub fn name(&self) -> &str {
+        match self {
+            Controller::Builtin(p) => p.name(),
+            Controller::Actor(a) => a.name(),
+        }
+    }
+}
+
+impl Controller {
+    /// A built-in policy by name, or else the actor in the policy file at that path.
+    pub fn open(spec: &str) -> Result<Controller, PolicyFileError> {
+        if let Ok(p) = spec.parse::<Policy>() {
+            return Ok(Controller::Builtin(p));
+        }
+        let path = Path::new(spec);
+        if !path.exists() {
+            let names: Vec<&str> = Policy::ALL.iter().map(|p| p.name()).collect();
+            return Err(PolicyFileError {
+                path: path.to_owned(),
+                error: ActorError::Io(format!(
+                    "no such file, and not a built-in policy ({})",
+                    names.join(", ")
+                )),
+            });
+        }
+        Actor::load(path).map(|a| Controller::Actor(Arc::new(a)))
+    }
+}
+
+impl From<Policy> for Controller {
+    fn from(p: Policy) -> Controller {
+        Controller::Builtin(p)
     }
 }
 

@@ -95,7 +95,8 @@ fn rollouts_are_bit_identical_for_1_2_and_4_threads() {
     let stats = |threads| {
         let cfg = RolloutConfig {
             episodes: 100,
-            policy: Policy::Random,
+            policy: Policy::Random.into(),
+            policy_noise: 0.0,
             mode: Mode::CbfQp,
             threads,
             seed: 11,
@@ -218,7 +219,8 @@ fn counts_out_of_range_are_refused_by_the_library() {
     let rollout_err = |episodes, threads| {
         let cfg = RolloutConfig {
             episodes,
-            policy: Policy::Zero,
+            policy: Policy::Zero.into(),
+            policy_noise: 0.0,
             mode: Mode::Exact,
             threads,
             seed: 0,

@@ -70,6 +70,22 @@ class ScenarioError(PyShieldError, ValueError):
     """1-based column; 0 with :attr:`line`."""
 
 
+class PolicyFileError(PyShieldError, ValueError):
+    """A policy file that cannot be used (unreadable, truncated, wrong shapes or dtype, missing
+    metadata, NaN weights), or one that does not fit the scenario: which file and why."""
+
+    path: str
+    """The file (empty when the policy came without one)."""
+    reason: str
+    """Why, without the file name."""
+
+
+class ExportError(PyShieldError, ValueError):
+    """A model that :func:`pyshield.export_policy` cannot write as an MLP policy file (another
+    algorithm or network, a wrong observation size, a network that does not reproduce the
+    learner's actions), and why."""
+
+
 class InputError(PyShieldError, ValueError):
     """An array of the wrong shape or dtype, or a NaN or infinite input (state, action,
     target position). The message names the input and the expected shape."""

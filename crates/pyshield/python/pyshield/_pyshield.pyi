@@ -13,14 +13,17 @@ MAX_ENVS: int
 EPISODE_KEYS: tuple[str, ...]
 SHIELD_MODES: tuple[str, ...]
 POLICIES: tuple[str, ...]
+OBS_LAYOUT: str
 
 __all__ = [
     "EPISODE_KEYS",
+    "OBS_LAYOUT",
     "POLICIES",
     "SHIELD_MODES",
     "MAX_ENVS",
     "MAX_EPISODES",
     "MAX_THREADS",
+    "Actor",
     "BatchCore",
     "Env",
     "Formula",
@@ -230,11 +233,38 @@ def rollout(
     scenario: Scenario | str | None = None,
     *,
     episodes: int = 1000,
-    policy: str = "random",
+    policy: str | Actor | None = None,
     shield: str = "exact",
     threads: int | None = None,
     seed: int = 0,
     per_episode: bool = False,
     mcap: str | None = None,
     mcap_episodes: int = 1,
+    policy_noise: float = 0.0,
+    any_scenario: bool = False,
 ) -> dict[str, Any]: ...
+
+@final
+class Actor:
+    @staticmethod
+    def load(path: str) -> Actor: ...
+    @staticmethod
+    def from_layers(
+        weights: Sequence[npt.ArrayLike],
+        biases: Sequence[npt.ArrayLike],
+        metadata: Mapping[str, str],
+        reference_obs: npt.ArrayLike | None = None,
+        reference_actions: npt.ArrayLike | None = None,
+    ) -> Actor: ...
+    def save(self, path: str) -> None: ...
+    def act(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]: ...
+    def reference_error(self, rows: int | None = None) -> tuple[float, int] | None: ...
+    def reference(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]: ...
+    @property
+    def metadata(self) -> dict[str, str]: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def sizes(self) -> list[int]: ...
+    @property
+    def scenario(self) -> str: ...

@@ -1,6 +1,7 @@
 //! Scenarios, one environment, a batch of environments stepped in Rust, and rollouts: one
 //! module each, and here what they share.
 
+mod actor;
 mod batch;
 mod env;
 mod rollouts;
@@ -12,6 +13,7 @@ use shield::Vec2;
 use sim::EpisodeStats;
 use sim::metrics::Stat;
 
+pub(crate) use actor::Actor;
 pub(crate) use batch::BatchCore;
 pub(crate) use env::Env;
 pub(crate) use rollouts::rollout;

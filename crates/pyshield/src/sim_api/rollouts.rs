@@ -8,34 +8,39 @@ use std::time::Duration;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use sim::mcap_log::McapLog;
-use sim::{Policy, RolloutConfig};
+use sim::{Controller, PolicyFileError, RolloutConfig};
 
-use super::{Scenario, stats_dict};
+use super::{Actor, Scenario, stats_dict};
 use crate::errors::Failure;
 use crate::shield_api::parse_mode;
 
-/// Runs `episodes` episodes of a built-in policy, as `shieldsim rollout --json` does, and
-/// returns the same summary as a dict (`scenario` defaults to `'case1'`; with
-/// `episodes_stats`, one dict per episode, if `per_episode`). With `mcap`, the first
+/// Runs `episodes` episodes of a built-in policy or of a policy file, as
+/// `shieldsim rollout --json` does, and returns the same summary as a dict (`scenario`
+/// defaults to `'case1'`; with `episodes_stats`, one dict per episode, if `per_episode`).
+/// `policy_noise` adds Gaussian exploration noise per action axis; a policy file must have
+/// been trained on the scenario unless `any_scenario`. With `mcap`, the first
 /// `mcap_episodes` episodes go to that MCAP file with the CLI's channels. Ctrl-C stops it
 /// within the running episodes and raises `KeyboardInterrupt`.
 #[pyfunction]
 #[pyo3(signature = (
-    scenario = None, *, episodes = 1000, policy = "random", shield = "exact", threads = None,
-    seed = 0, per_episode = false, mcap = None, mcap_episodes = 1
+    scenario = None, *, episodes = 1000, policy = None, shield = "exact", threads = None,
+    seed = 0, per_episode = false, mcap = None, mcap_episodes = 1, policy_noise = 0.0,
+    any_scenario = false
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn rollout<'py>(
     py: Python<'py>,
     scenario: Option<&Bound<'py, PyAny>>,
     episodes: u64,
-    policy: &str,
+    policy: Option<&Bound<'py, PyAny>>,
     shield: &str,
     threads: Option<usize>,
     seed: u64,
     per_episode: bool,
     mcap: Option<PathBuf>,
     mcap_episodes: u64,
+    policy_noise: f64,
+    any_scenario: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let load = |name: &str| sim::Scenario::load(name).map(Arc::new).map_err(Failure::Scenario);
     let sc = match scenario {
@@ -50,11 +55,31 @@ pub(crate) fn rollout<'py>(
             }
         },
     };
-    let policy: Policy = policy.parse().map_err(Failure::Parameter)?;
+    let (policy, path) = match policy {
+        None => (Controller::Builtin(sim::Policy::Random), PathBuf::new()),
+        Some(obj) => match obj.cast::<Actor>() {
+            Ok(a) => (Controller::Actor(Arc::clone(&a.get().inner)), PathBuf::new()),
+            Err(_) => {
+                let spec: PathBuf = obj.extract().map_err(|_| {
+                    Failure::Input(
+                        "policy: give a built-in policy's name, a policy file or an Actor".into(),
+                    )
+                })?;
+                let c = Controller::open(&spec.to_string_lossy()).map_err(Failure::PolicyFile)?;
+                (c, spec)
+            }
+        },
+    };
+    if let Controller::Actor(actor) = &policy {
+        actor
+            .check_scenario(&sc, !any_scenario)
+            .map_err(|error| Failure::PolicyFile(PolicyFileError { path, error }))?;
+    }
     let threads = sim::rollout::threads_or_all(threads);
     let cfg = RolloutConfig {
         episodes,
         policy,
+        policy_noise,
         mode: parse_mode(shield)?,
         threads,
         seed,

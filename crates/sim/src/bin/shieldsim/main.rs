@@ -13,7 +13,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::builder::TypedValueParser as _;
 use clap::{Parser, Subcommand};
-use sim::{Policy, Scenario};
+use sim::Scenario;
 use stl::Mode;
 
 #[derive(Parser)]
@@ -25,12 +25,6 @@ struct Cli {
 
 /// The shield modes by their names ([`shield::Mode`]'s, the one source for the CLI, the MCAP
 /// log and Python), listed in `--help`.
-/// `--policy`: the names of [`Policy`], parsed by its `FromStr` (the one source of its names).
-fn policy() -> impl clap::builder::TypedValueParser<Value = Policy> {
-    clap::builder::PossibleValuesParser::new(Policy::ALL.map(|p| p.name()))
-        .try_map(|s| s.parse::<Policy>())
-}
-
 fn shield_mode() -> impl clap::builder::TypedValueParser<Value = shield::Mode> {
     clap::builder::PossibleValuesParser::new(shield::Mode::ALL.map(|m| m.name()))
         .try_map(|s| s.parse::<shield::Mode>())
@@ -38,7 +32,8 @@ fn shield_mode() -> impl clap::builder::TypedValueParser<Value = shield::Mode> {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run episodes of a built-in policy with the shield in the loop and summarise them.
+    /// Run episodes of a built-in policy or a trained actor with the shield in the loop and
+    /// summarise them.
     Rollout(RolloutArgs),
     /// Parse a formula, or a scenario: print it normalised, its horizon, and for a scenario its
     /// tasks and the plan from a sampled start.
@@ -105,9 +100,18 @@ struct RolloutArgs {
     /// Episodes to run, 1 to 100,000,000.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_EPISODES))]
     episodes: u64,
-    /// The learner.
-    #[arg(long, value_parser = policy(), default_value = "random")]
-    policy: Policy,
+    /// The learner: a built-in policy (zero, random, goal, adversarial) or a policy file
+    /// exported by pyshield.export_policy (FILE.safetensors).
+    #[arg(long, default_value = "random", value_name = "NAME|FILE")]
+    policy: String,
+    /// Gaussian exploration noise on each action axis (standard deviation, in fractions of
+    /// u_max), drawn from the episode's RNG stream.
+    #[arg(long, default_value_t = 0.0, value_name = "STD")]
+    policy_noise: f64,
+    /// Run a policy file on a scenario other than the one it was trained on (the observation
+    /// size must still match).
+    #[arg(long)]
+    any_scenario: bool,
     /// Write an MCAP log (Foxglove) of the first episodes to this file.
     #[arg(long, value_name = "FILE")]
     mcap: Option<PathBuf>,

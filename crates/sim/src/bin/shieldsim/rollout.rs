@@ -2,7 +2,7 @@
 //! log, and the summary.
 
 use std::io::{self, IsTerminal, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -10,6 +10,7 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use sim::mcap_log::{LogError, McapLog};
 use sim::rollout::RolloutConfig;
+use sim::{Controller, PolicyFileError};
 
 use super::{RolloutArgs, RunArgs, scenario};
 
@@ -18,14 +19,24 @@ pub(crate) fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result
         run: RunArgs { scenario: name, shield, threads, seed, json },
         episodes,
         policy,
+        policy_noise,
+        any_scenario,
         mcap,
         mcap_episodes,
     } = args;
     let sc = Arc::new(scenario(&name)?);
+    let spec = policy;
+    let policy = Controller::open(&spec)?;
+    if let Controller::Actor(actor) = &policy {
+        actor
+            .check_scenario(&sc, !any_scenario)
+            .map_err(|error| PolicyFileError { path: PathBuf::from(&spec), error })?;
+    }
     let threads = sim::rollout::threads_or_all(threads.map(|t| t as usize));
     let cfg = RolloutConfig {
         episodes,
         policy,
+        policy_noise,
         mode: shield,
         threads,
         seed,
@@ -94,6 +105,9 @@ fn print_summary(
         "scenario {}  shield {}  policy {}  seed {}  threads {}",
         s.scenario, s.shield, s.policy, s.seed, s.threads
     )?;
+    if s.policy_noise > 0.0 {
+        writeln!(out, "policy noise        {} (std per axis, fractions of u_max)", s.policy_noise)?;
+    }
     if s.interrupted {
         writeln!(out, "interrupted after {} of {} episodes", s.episodes, asked)?;
     }
