@@ -253,7 +253,7 @@ def test_bad_policy_files_exit_2_with_the_file_and_the_reason(
 # --- what export_policy takes and refuses ----------------------------------------------------
 
 
-@pytest.mark.parametrize("algo", ["SAC", "TD3", "PPO"])
+@pytest.mark.parametrize("algo", ["SAC", "TD3", "DDPG", "PPO"])
 def test_stable_baselines3_actors_export_exactly(algo: str, tmp_path: Path) -> None:
     sb3 = pytest.importorskip("stable_baselines3")
     import pyshield
@@ -276,6 +276,21 @@ def test_stable_baselines3_actors_export_exactly(algo: str, tmp_path: Path) -> N
     assert meta["activation"] == ("tanh" if algo == "PPO" else "relu")
     assert meta["output"] == ("clip" if algo == "PPO" else "tanh")
     assert actor.sizes == [15, 32, 48, 2]
+
+
+def test_an_sbx_td3_actor_exports_exactly(tmp_path: Path) -> None:
+    pytest.importorskip("sbx")
+    import pyshield
+    from pyshield.sb3 import VecEnvAdapter
+    from sbx import TD3
+
+    env = VecEnvAdapter("case1", num_envs=2, seed=0, shield="cbf-qp")
+    model = TD3("MlpPolicy", env, learning_starts=50, policy_kwargs={"net_arch": [32]}, seed=0)
+    model.learn(200)
+    actor = pyshield.export_policy(model, tmp_path / "td3.safetensors", reference=300)
+    err = actor.reference_error()
+    assert err is not None and err[0] <= 1e-5
+    assert actor.metadata["algorithm"] == "TD3" and actor.sizes == [11, 32, 2]
 
 
 def test_what_cannot_be_exported_is_refused(tmp_path: Path) -> None:

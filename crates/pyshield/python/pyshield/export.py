@@ -26,7 +26,7 @@ from ._pyshield import Actor, Scenario
 
 # The largest difference from the learner's action that an exported file may show.
 TOLERANCE = 1e-5
-_OFF_POLICY = ("SAC", "TD3", "DDPG", "TQC")
+_OFF_POLICY = ("SAC", "TD3", "DDPG")
 _SUPPORTED = "SAC, TD3, DDPG (SBX or Stable-Baselines3) and PPO (Stable-Baselines3)"
 
 
@@ -61,7 +61,7 @@ def _activation(fn: Any, where: str) -> str:
 def _sbx_layers(model: Any, algo: str) -> tuple[list[np.ndarray], list[np.ndarray], str, str]:
     actor = model.policy.actor
     kind = type(actor).__name__
-    wanted = {"SAC": "SquashedGaussianActor", "TQC": "SquashedGaussianActor"}.get(algo, "Actor")
+    wanted = "SquashedGaussianActor" if algo == "SAC" else "Actor"
     if kind != wanted:
         raise ExportError(
             f"export_policy: the {algo} actor is a {kind}, only the plain MLP actor "
@@ -116,7 +116,7 @@ def _sb3_layers(model: Any, algo: str) -> tuple[list[np.ndarray], list[np.ndarra
         fe = type(actor.features_extractor).__name__
         if fe != "FlattenExtractor":
             raise ExportError(f"export_policy: the actor's features extractor is a {fe}")
-        if algo in ("SAC", "TQC"):
+        if algo == "SAC":
             hidden, act = _torch_linear_stack(list(actor.latent_pi), "the actor")
             linears, output = [*hidden, actor.mu], "tanh"
         else:
