@@ -56,7 +56,7 @@ def table(results: dict[str, dict[str, dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
-def plot(results: dict[str, dict[str, dict[str, Any]]], path: Path) -> None:
+def plot(results: dict[str, dict[str, dict[str, Any]]], path: Path, episodes: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -67,13 +67,14 @@ def plot(results: dict[str, dict[str, dict[str, Any]]], path: Path) -> None:
     x = np.arange(len(names))
     width = 0.26
     colours = {"exact": "#1b7837", "cbf-qp": "#2166ac", "none": "#b2182b"}
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for i, mode in enumerate(MODES):
         sat = [100 * results[n][mode]["satisfaction_rate"] for n in names]
         ret = [results[n][mode]["mean_return"] for n in names]
-        axes[0].bar(
+        bars = axes[0].bar(
             x + (i - 1) * width, sat, width, label=f"evaluated under {mode}", color=colours[mode]
         )
+        axes[0].bar_label(bars, fmt="%.0f", fontsize=7, padding=1)
         axes[1].bar(x + (i - 1) * width, ret, width, color=colours[mode])
     axes[0].set_ylabel("episodes satisfying the task (%)")
     axes[0].set_ylim(0, 105)
@@ -82,9 +83,11 @@ def plot(results: dict[str, dict[str, dict[str, Any]]], path: Path) -> None:
         ax.set_xticks(x, [n.replace("-s0", "") for n in names], rotation=20)
         ax.set_xlabel("actor: scenario-shield it was trained under")
         ax.grid(axis="y", alpha=0.3)
-    axes[0].legend(loc="center left", fontsize=8)
-    fig.suptitle("Trained actors evaluated with and without the shield (10,000 episodes each)")
-    fig.tight_layout()
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=8)
+    fig.suptitle(
+        f"Trained actors evaluated with and without the shield ({episodes:,} episodes each)"
+    )
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=130)
 
 
@@ -111,7 +114,7 @@ def main() -> int:
             )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
-    plot(results, args.docs / "transfer.png")
+    plot(results, args.docs / "transfer.png", args.episodes)
     print(table(results))
     return 0
 

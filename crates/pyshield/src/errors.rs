@@ -221,7 +221,9 @@ impl Failure {
                     Raise::new("ParameterError", e.to_string())
                 }
                 RolloutError::Records(_) => Raise::new("PyShieldError", e.to_string()),
-                RolloutError::Noise(_) => Raise::new("ParameterError", e.to_string()),
+                RolloutError::Noise(_) | RolloutError::Range(_) => {
+                    Raise::new("ParameterError", e.to_string())
+                }
                 RolloutError::Policy(error) => Raise::new("PolicyFileError", error.to_string())
                     .with("path", Attr::Str(String::new()))
                     .with("reason", Attr::Str(error.to_string())),

@@ -37,5 +37,6 @@ fn _pyshield(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim_api::Actor>()?;
     m.add("OBS_LAYOUT", sim::actor::OBS_LAYOUT)?;
     m.add_function(wrap_pyfunction!(sim_api::rollout, m)?)?;
+    m.add_function(wrap_pyfunction!(sim_api::merge_summaries, m)?)?;
     Ok(())
 }

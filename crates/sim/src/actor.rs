@@ -491,6 +491,12 @@ impl Actor {
         &self.name
     }
 
+    /// The same actor under another name.
+    pub fn with_name(mut self, name: impl Into<String>) -> Actor {
+        self.name = name.into();
+        self
+    }
+
     /// The file's bytes (what [`from_bytes`](Self::from_bytes) reads back to an equal actor).
     pub fn to_bytes(&self) -> Result<Vec<u8>, ActorError> {
         let to_bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();

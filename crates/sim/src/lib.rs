@@ -4,6 +4,7 @@
 pub mod actor;
 pub mod batch;
 pub mod env;
+pub mod exact_sum;
 pub mod generate;
 pub mod mcap_log;
 pub mod metrics;
@@ -40,7 +41,7 @@ pub(crate) fn check_count(what: &'static str, value: u64, max: u64) -> Result<()
     if (1..=max).contains(&value) { Ok(()) } else { Err(CountError { what, value, max }) }
 }
 pub use actor::{Actor, ActorError, PolicyFileError};
-pub use metrics::{EpisodeStats, Summary};
+pub use metrics::{EpisodeStats, MergeError, Summary};
 pub use policy::{Controller, Policy};
 pub use rollout::{Rollout, RolloutConfig, RolloutError};
 pub use scenario::{Scenario, ScenarioError};

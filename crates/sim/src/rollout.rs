@@ -22,6 +22,10 @@ use crate::scenario::Scenario;
 pub struct RolloutConfig {
     /// Episodes.
     pub episodes: u64,
+    /// The index of the first episode: the rollout runs episodes `first_episode..first_episode
+    /// + episodes`, so that a large one can be split into shards whose summaries merge
+    /// ([`Summary::merge`]).
+    pub first_episode: u64,
     /// What chooses the actions.
     pub policy: Controller,
     /// Standard deviation of Gaussian noise added to each axis of the action, in the
@@ -34,7 +38,7 @@ pub struct RolloutConfig {
     pub threads: usize,
     /// Seed: episode `k` uses the stream `(seed, k, 0)`.
     pub seed: u64,
-    /// Keep step records of the first this many episodes (for logs).
+    /// Keep step records of the first this many episodes of the range (for logs).
     pub record_episodes: u64,
 }
 
@@ -75,6 +79,9 @@ pub enum RolloutError {
     /// The actor does not fit the scenario.
     #[error("policy: {0}")]
     Policy(ActorError),
+    /// A range of episodes past the last index.
+    #[error("first episode {0}: the range of episodes ends past 2^64")]
+    Range(u64),
     /// Policy noise that is not a number >= 0.
     #[error("policy noise = {0}: expected a finite standard deviation >= 0")]
     Noise(f64),
@@ -129,7 +136,7 @@ fn actor_episodes(
     let mut envs = Vec::with_capacity((b - a) as usize);
     for k in a..b {
         let mut env = template.clone();
-        env.set_recording(k < cfg.record_episodes);
+        env.set_recording(k - cfg.first_episode < cfg.record_episodes);
         env.reset(cfg.seed, k, 0).map_err(fail(k))?;
         envs.push((k, env));
     }
@@ -200,13 +207,15 @@ pub fn run(
     let start = Instant::now();
     let mut episodes: Vec<EpisodeStats> = Vec::with_capacity(cfg.episodes.min(WAVE) as usize);
     let mut interrupted = false;
-    let mut wave_start = 0;
-    while wave_start < cfg.episodes {
+    let first = cfg.first_episode;
+    let end = first.checked_add(cfg.episodes).ok_or(RolloutError::Range(first))?;
+    let mut wave_start = first;
+    while wave_start < end {
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
             break;
         }
-        let wave_end = (wave_start + WAVE).min(cfg.episodes);
+        let wave_end = (wave_start + WAVE).min(end);
         let chunks: Vec<(u64, u64)> = (wave_start..wave_end)
             .step_by(CHUNK as usize)
             .map(|c| (c, (c + CHUNK).min(wave_end)))
@@ -237,7 +246,7 @@ pub fn run(
                                 if stop.load(Ordering::Relaxed) {
                                     break;
                                 }
-                                env.set_recording(k < cfg.record_episodes);
+                                env.set_recording(k - first < cfg.record_episodes);
                                 let e = episode(&mut env, *policy, cfg.policy_noise, k, cfg.seed)
                                     .map_err(|error| RolloutError::Env { episode: k, error })?;
                                 finished(k, &env, e);
@@ -262,7 +271,7 @@ pub fn run(
         }
     }
     let wall = start.elapsed().as_secs_f64();
-    let mut summary = Summary::from_episodes(&episodes);
+    let mut summary = Summary::from_episodes(&episodes, first);
     summary.wall_seconds = wall;
     summary.steps_per_second = if wall > 0.0 { summary.steps as f64 / wall } else { 0.0 };
     summary.threads = cfg.threads;

@@ -71,6 +71,7 @@ fn an_actor_rollout_is_the_same_for_any_thread_count() {
         let mut seen = Vec::new();
         for threads in [1, 2, 3] {
             let cfg = RolloutConfig {
+                first_episode: 0,
                 episodes: 70,
                 policy: Controller::Actor(Arc::clone(&actor)),
                 policy_noise: noise,
@@ -95,6 +96,7 @@ fn an_actor_rollout_is_the_same_for_any_thread_count() {
 fn an_actor_that_does_not_fit_the_scenario_is_refused() {
     let sc = Arc::new(Scenario::load("case2").unwrap());
     let cfg = RolloutConfig {
+        first_episode: 0,
         episodes: 1,
         policy: Controller::Actor(Arc::new(actor(11))),
         policy_noise: 0.0,
@@ -107,6 +109,7 @@ fn an_actor_that_does_not_fit_the_scenario_is_refused() {
         .unwrap_err();
     assert!(e.to_string().contains("11 inputs"), "{e}");
     let bad = RolloutConfig {
+        first_episode: 0,
         policy_noise: f64::NAN,
         policy: Controller::Builtin(sim::Policy::Zero),
         ..cfg

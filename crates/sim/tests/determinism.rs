@@ -94,6 +94,7 @@ fn rollouts_are_bit_identical_for_1_2_and_4_threads() {
     let sc = Arc::new(Scenario::preset("case2").unwrap());
     let stats = |threads| {
         let cfg = RolloutConfig {
+            first_episode: 0,
             episodes: 100,
             policy: Policy::Random.into(),
             policy_noise: 0.0,
@@ -218,6 +219,7 @@ fn counts_out_of_range_are_refused_by_the_library() {
     assert_eq!(batch_err(2, sim::MAX_THREADS + 1), "threads = 257 must be in [1, 256]");
     let rollout_err = |episodes, threads| {
         let cfg = RolloutConfig {
+            first_episode: 0,
             episodes,
             policy: Policy::Zero.into(),
             policy_noise: 0.0,

@@ -46,6 +46,7 @@ from ._pyshield import (
     Shield,
     Verdict,
     __version__,
+    merge_summaries,
     parse,
 )
 from ._pyshield import rollout as _rollout
@@ -67,6 +68,7 @@ def rollout(
     mcap_episodes: int = 1,
     policy_noise: float = 0.0,
     any_scenario: bool = False,
+    first_episode: int = 0,
 ) -> dict[str, Any]:
     """Runs ``episodes`` episodes of a policy under a shield mode (one of
     :data:`SHIELD_MODES`) and returns the summary ``shieldsim rollout --json`` prints, as a
@@ -77,7 +79,9 @@ def rollout(
     been trained on the scenario unless ``any_scenario``. With ``per_episode=True`` the
     summary also holds ``"episodes_stats"``: one dict per episode. With ``mcap``, the first
     ``mcap_episodes`` episodes go to that MCAP file, with the channels of
-    ``shieldsim rollout --mcap``.
+    ``shieldsim rollout --mcap``. ``first_episode`` runs the episodes ``first_episode ..
+    first_episode + episodes`` (a shard: :func:`merge_summaries` adds shards up exactly;
+    :func:`pyshield.distributed.rollout` runs them on Ray).
 
     Ctrl-C stops the run within the running episodes and raises ``KeyboardInterrupt``.
     """
@@ -93,6 +97,7 @@ def rollout(
         mcap_episodes=integer("mcap_episodes", mcap_episodes, 1, MAX_EPISODES),
         policy_noise=float(policy_noise),
         any_scenario=bool(any_scenario),
+        first_episode=integer("first_episode", first_episode),
     )
 
 
@@ -135,6 +140,7 @@ __all__ = [
     "export_policy",
     "load_policy",
     "make_env",
+    "merge_summaries",
     "parse",
     "rollout",
 ]

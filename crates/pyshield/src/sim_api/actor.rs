@@ -7,10 +7,14 @@ use std::sync::Arc;
 
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::PyBytes;
 use sim::actor::{ACTION_DIM, ActorInfo, Reference, Workspace};
 
 use crate::arrays::{f64_array, finite, values};
 use crate::errors::{Failure, Result};
+
+/// What an actor pickles to: its file's bytes and its name.
+type Pickled<'py> = (Bound<'py, PyBytes>, String);
 
 /// A float32 matrix for Python.
 type Floats2<'py> = Bound<'py, PyArray2<f32>>;
@@ -137,6 +141,35 @@ impl Actor {
         let actor =
             sim::Actor::new(info, layers, reference).map_err(|e| Failure::Input(e.to_string()))?;
         Ok(Actor { inner: Arc::new(actor) })
+    }
+
+    /// An actor from the bytes of a policy file (what `to_bytes` gives), named `name` in
+    /// rollout summaries (default `actor`).
+    #[staticmethod]
+    #[pyo3(signature = (data, name = None))]
+    fn from_bytes(data: &[u8], name: Option<String>) -> Result<Actor> {
+        let a = sim::Actor::from_bytes(data).map_err(|error| {
+            Failure::PolicyFile(sim::PolicyFileError { path: PathBuf::from("<bytes>"), error })
+        })?;
+        Ok(Actor { inner: Arc::new(a.with_name(name.unwrap_or_else(|| "actor".into()))) })
+    }
+
+    /// The bytes of its policy file.
+    fn to_bytes<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyBytes>> {
+        let bytes = self.inner.to_bytes().map_err(|e| Failure::State(e.to_string()))?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Pickling (multiprocessing, Ray's object store): the file's bytes.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Pickled<'py>)> {
+        let from_bytes = py.get_type::<Actor>().getattr("from_bytes")?;
+        Ok((from_bytes, (self.to_bytes(py)?, self.inner.name().to_owned())))
+    }
+
+    /// Its name in rollout summaries: the file's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name().to_owned()
     }
 
     /// Writes the policy file.

@@ -16,7 +16,7 @@ use sim::metrics::Stat;
 pub(crate) use actor::Actor;
 pub(crate) use batch::BatchCore;
 pub(crate) use env::Env;
-pub(crate) use rollouts::rollout;
+pub(crate) use rollouts::{merge_summaries, rollout};
 pub(crate) use scenario::Scenario;
 
 /// The point `(x, y)` as a tuple.

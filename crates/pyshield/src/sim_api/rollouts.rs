@@ -18,14 +18,15 @@ use crate::shield_api::parse_mode;
 /// `shieldsim rollout --json` does, and returns the same summary as a dict (`scenario`
 /// defaults to `'case1'`; with `episodes_stats`, one dict per episode, if `per_episode`).
 /// `policy_noise` adds Gaussian exploration noise per action axis; a policy file must have
-/// been trained on the scenario unless `any_scenario`. With `mcap`, the first
+/// been trained on the scenario unless `any_scenario`. `first_episode` starts the range of
+/// episodes elsewhere than 0 (a shard; `merge_summaries` adds shards up). With `mcap`, the first
 /// `mcap_episodes` episodes go to that MCAP file with the CLI's channels. Ctrl-C stops it
 /// within the running episodes and raises `KeyboardInterrupt`.
 #[pyfunction]
 #[pyo3(signature = (
     scenario = None, *, episodes = 1000, policy = None, shield = "exact", threads = None,
     seed = 0, per_episode = false, mcap = None, mcap_episodes = 1, policy_noise = 0.0,
-    any_scenario = false
+    any_scenario = false, first_episode = 0
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn rollout<'py>(
@@ -41,6 +42,7 @@ pub(crate) fn rollout<'py>(
     mcap_episodes: u64,
     policy_noise: f64,
     any_scenario: bool,
+    first_episode: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let load = |name: &str| sim::Scenario::load(name).map(Arc::new).map_err(Failure::Scenario);
     let sc = match scenario {
@@ -78,6 +80,7 @@ pub(crate) fn rollout<'py>(
     let threads = sim::rollout::threads_or_all(threads);
     let cfg = RolloutConfig {
         episodes,
+        first_episode,
         policy,
         policy_noise,
         mode: parse_mode(shield)?,
@@ -135,4 +138,26 @@ pub(crate) fn rollout<'py>(
         summary.set_item("episodes_stats", list)?;
     }
     Ok(summary)
+}
+
+/// The summary of shards of one rollout (consecutive ranges of episodes), from their
+/// summaries: counts and exact sums added, minima and maxima taken, means derived again
+/// (`sim::Summary::merge`).
+#[pyfunction]
+pub(crate) fn merge_summaries<'py>(
+    py: Python<'py>,
+    parts: Vec<Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let json = py.import("json")?;
+    let mut summaries = Vec::with_capacity(parts.len());
+    for (i, p) in parts.iter().enumerate() {
+        let text: String = json.call_method1("dumps", (p,))?.extract()?;
+        let s: sim::Summary = serde_json::from_str(&text)
+            .map_err(|e| Failure::Input(format!("parts[{i}]: not a rollout summary ({e})")))?;
+        summaries.push(s);
+    }
+    let merged = sim::Summary::merge(&summaries).map_err(|e| Failure::Input(e.to_string()))?;
+    let text =
+        serde_json::to_string(&merged).map_err(|e| Failure::State(format!("summary: {e}")))?;
+    Ok(json.call_method1("loads", (text,))?.cast_into::<PyDict>()?)
 }

@@ -55,6 +55,13 @@ enum Command {
     /// Step N environments in lockstep with random actions (the loop a vectorised learner
     /// runs, as pyshield.VectorEnv does) and report env-steps per second.
     Batch(BatchArgs),
+    /// Merge the --json summaries of shards of one rollout (consecutive --first-episode
+    /// ranges) into the summary of the whole: counts and exact sums added, no mean of means.
+    Merge {
+        /// Files with one JSON summary each (`-` for lines of stdin).
+        #[arg(required = true, value_name = "SUMMARY.json")]
+        files: Vec<PathBuf>,
+    },
     /// Robustness of a formula over a CSV trace (header: signal names; a `t` column is ignored).
     Robustness {
         /// The STL formula.
@@ -100,6 +107,10 @@ struct RolloutArgs {
     /// Episodes to run, 1 to 100,000,000.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=sim::MAX_EPISODES))]
     episodes: u64,
+    /// Index of the first episode (episode k runs on the RNG stream (seed, k, 0)): a shard of
+    /// a larger rollout, whose --json summaries `shieldsim merge` adds up.
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    first_episode: u64,
     /// The learner: a built-in policy (zero, random, goal, adversarial) or a policy file
     /// exported by pyshield.export_policy (FILE.safetensors).
     #[arg(long, default_value = "random", value_name = "NAME|FILE")]
@@ -158,6 +169,28 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Rollout(args) => rollout::rollout(&mut out, args)?,
         Command::Batch(args) => batch::batch(&mut out, args)?,
+        Command::Merge { files } => {
+            let mut parts = Vec::new();
+            for f in &files {
+                let text = if f.as_os_str() == "-" {
+                    io::read_to_string(io::stdin()).context("reading stdin")?
+                } else {
+                    std::fs::read_to_string(f)
+                        .with_context(|| format!("reading {}", f.display()))?
+                };
+                for (i, line) in text.lines().filter(|l| !l.trim().is_empty()).enumerate() {
+                    let s: sim::Summary = serde_json::from_str(line).with_context(|| {
+                        format!(
+                            "{} line {}: not a shieldsim rollout --json summary",
+                            f.display(),
+                            i + 1
+                        )
+                    })?;
+                    parts.push(s);
+                }
+            }
+            writeln!(out, "{}", serde_json::to_string(&sim::Summary::merge(&parts)?)?)?;
+        }
         Command::Check { scenario: Some(name), seed, .. } => {
             check::check_scenario(&mut out, &name, seed)?
         }

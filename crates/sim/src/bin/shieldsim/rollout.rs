@@ -18,6 +18,7 @@ pub(crate) fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result
     let RolloutArgs {
         run: RunArgs { scenario: name, shield, threads, seed, json },
         episodes,
+        first_episode,
         policy,
         policy_noise,
         any_scenario,
@@ -35,6 +36,7 @@ pub(crate) fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result
     let threads = sim::rollout::threads_or_all(threads.map(|t| t as usize));
     let cfg = RolloutConfig {
         episodes,
+        first_episode,
         policy,
         policy_noise,
         mode: shield,
