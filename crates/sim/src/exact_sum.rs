@@ -1,5 +1,5 @@
 //! Exact sums of `f64` values, so that a rollout split into shards sums to the same bits as
-//! the rollout in one piece (docs/DESIGN.md §6, "Sharded rollouts").
+//! the rollout in one piece (docs/DESIGN.md §5.6).
 //!
 //! The running sum is kept exactly as a list of non-overlapping partials (Shewchuk's
 //! algorithm, as Python's `math.fsum`): adding values in any order, or adding two sums,
