@@ -1,6 +1,8 @@
 //! Offline robustness of the three benchmark formulas of `docs/BENCHMARKS.md` at N = 1e3 .. 1e6:
 //! the two case-study specifications over plain signals, and a bounded until (`FORMULAS`).
 //!
+//! The online monitor on the same formulas and traces: every sample pushed, then `finish`.
+//!
 //! Run: `cargo bench -p stl --bench robustness`. The trace is deterministic (a small
 //! xorshift generator), so runs compare across machines.
 
@@ -48,6 +50,26 @@ fn bench(c: &mut Criterion) {
                 b.iter(|| black_box(m.robustness(&[&x, &y], Mode::Truncated).expect("evaluates")))
             });
         }
+    }
+    group.finish();
+    let mut group = c.benchmark_group("online");
+    group.sample_size(10);
+    let n = 100_000usize;
+    let x = signal(n, 0x9E37_79B9_7F4A_7C15);
+    let y = signal(n, 0xD1B5_4A32_D192_ED03);
+    group.throughput(Throughput::Elements(n as u64));
+    for (name, text) in FORMULAS {
+        let f = stl::parse(text).expect("benchmark formula parses");
+        group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
+            b.iter(|| {
+                let mut m = stl::OnlineMonitor::new(&f, &["x", "y"]).expect("binds");
+                let mut decided = 0;
+                for (a, b) in x.iter().zip(&y) {
+                    decided += m.push(&[*a, *b]).expect("pushes").len();
+                }
+                black_box(decided + m.finish().len())
+            })
+        });
     }
     group.finish();
 }

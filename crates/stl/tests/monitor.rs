@@ -188,6 +188,21 @@ fn bad_samples_are_errors_not_panics() {
 }
 
 #[test]
+fn online_overflow_names_the_predicate_that_overflowed() {
+    // Inside a fold of predicates (the online monitor's fast path) and under a window.
+    for text in ["x >= 0 | 1e300 * x >= 1e300 * y", "F[0,3] (x >= 0 & 1e300 * x >= 1e300 * y)"] {
+        let f = parse(text).unwrap();
+        let mut m = OnlineMonitor::new(&f, &["x", "y"]).unwrap();
+        assert!(m.push(&[1.0, 2.0]).is_ok());
+        let err = m.push(&[1e10, 1e10]).unwrap_err();
+        let Error::Overflow { span, t } = err else { panic!("{err}") };
+        assert_eq!((t, &text[span.start..span.start + 5]), (1, "1e300"), "{text}");
+        // The trace has ended.
+        assert!(matches!(m.push(&[0.0, 0.0]), Err(Error::Finished)));
+    }
+}
+
+#[test]
 fn online_monitor_refuses_bad_samples_and_late_pushes() {
     let f = parse("F[0,2] (x >= 1)").unwrap();
     let mut m = OnlineMonitor::new(&f, &["x"]).unwrap();

@@ -8,12 +8,13 @@
 
 use std::collections::VecDeque;
 
-use super::plan::{Binder, Node};
+use super::plan::{Binder, Lin, Node};
 use super::until::Until;
 use super::value::{Direction, Max, Min, Value, vmax, vmin};
 use super::window::SlidingWindow;
-use crate::ast::Formula;
+use crate::ast::{Cmp, Formula};
 use crate::error::{Error, Result};
+use crate::span::Span;
 
 /// A decided value: robustness and satisfaction of the formula at time `t`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,8 +27,162 @@ pub struct Verdict {
     pub satisfied: bool,
 }
 
+/// A linear expression, with its common shapes unrolled: the same operations as
+/// [`Lin::at`], so the same bits.
+#[derive(Debug)]
+enum Term {
+    Const(f64),
+    Affine(f64, f64, usize),
+    General(Lin),
+}
+
+impl Term {
+    fn new(l: &Lin) -> Term {
+        match l.affine() {
+            Some((c0, None)) => Term::Const(c0),
+            Some((c0, Some((c1, k)))) => Term::Affine(c0, c1, k),
+            None => Term::General(l.clone()),
+        }
+    }
+
+    #[inline]
+    fn at(&self, s: &[f64]) -> f64 {
+        match *self {
+            Term::Const(c) => c,
+            Term::Affine(c0, c1, k) => c0 + c1 * s[k],
+            Term::General(ref l) => l.at(s),
+        }
+    }
+}
+
+/// A predicate `lhs cmp rhs` on one sample.
+#[derive(Debug)]
+struct Pred {
+    lhs: Term,
+    cmp: Cmp,
+    rhs: Term,
+    span: Span,
+}
+
+impl Pred {
+    /// Its value, `None` if the arithmetic overflowed (a NaN robustness).
+    #[inline]
+    fn value<V: Value>(&self, s: &[f64]) -> Option<V> {
+        let v = V::compare(self.lhs.at(s), self.cmp, self.rhs.at(s));
+        if v.is_invalid() { None } else { Some(v) }
+    }
+}
+
+/// A subtree whose value at `t` depends on sample `t` alone (predicates, constants and their
+/// Boolean combinations): evaluated on the spot, without the queues that align streams.
+#[derive(Debug)]
+enum Instant {
+    Const(bool),
+    Pred(Pred),
+    Not(Box<Instant>),
+    Fold {
+        and: bool,
+        children: Vec<Instant>,
+    },
+    /// A fold of predicates only: one loop, no recursion.
+    Preds {
+        and: bool,
+        preds: Vec<Pred>,
+    },
+}
+
+impl Instant {
+    fn new(node: &Node) -> Option<Instant> {
+        Some(match node {
+            Node::Const(b) => Instant::Const(*b),
+            Node::Pred { lhs, cmp, rhs, span } => Instant::Pred(Pred {
+                lhs: Term::new(lhs),
+                cmp: *cmp,
+                rhs: Term::new(rhs),
+                span: *span,
+            }),
+            Node::Not(a) => Instant::Not(Box::new(Instant::new(a)?)),
+            Node::And(cs) | Node::Or(cs) => {
+                let and = matches!(node, Node::And(_));
+                let children: Vec<Instant> = cs.iter().map(Instant::new).collect::<Option<_>>()?;
+                if !children.is_empty() && children.iter().all(|c| matches!(c, Instant::Pred(_))) {
+                    let preds = children
+                        .into_iter()
+                        .filter_map(|c| if let Instant::Pred(p) = c { Some(p) } else { None })
+                        .collect();
+                    Instant::Preds { and, preds }
+                } else {
+                    Instant::Fold { and, children }
+                }
+            }
+            Node::Always { .. } | Node::Eventually { .. } | Node::Until { .. } => return None,
+        })
+    }
+
+    /// The value on sample `s` at time `t`, with the operations of the queued streams in
+    /// their order, so both give the same bits.
+    #[inline]
+    fn eval<V: Value>(&self, s: &[f64], t: u64) -> Result<V> {
+        match self.value(s) {
+            Some(v) => Ok(v),
+            None => Err(Error::Overflow { span: self.overflowed::<V>(s), t }),
+        }
+    }
+
+    /// The value on sample `s`; `None` if a predicate's arithmetic overflowed.
+    fn value<V: Value>(&self, s: &[f64]) -> Option<V> {
+        match self {
+            Instant::Const(b) => Some(V::constant(*b)),
+            Instant::Pred(p) => p.value(s),
+            Instant::Not(a) => Some(a.value::<V>(s)?.negate()),
+            Instant::Preds { and, preds } => {
+                let (first, rest) = preds.split_first()?;
+                let mut acc = first.value::<V>(s)?;
+                for p in rest {
+                    let v = p.value(s)?;
+                    acc = if *and { vmin(acc, v) } else { vmax(acc, v) };
+                }
+                Some(acc)
+            }
+            Instant::Fold { and, children } => {
+                let Some((first, rest)) = children.split_first() else {
+                    return Some(V::constant(*and));
+                };
+                let mut acc = first.value::<V>(s)?;
+                for c in rest {
+                    let v = c.value(s)?;
+                    acc = if *and { vmin(acc, v) } else { vmax(acc, v) };
+                }
+                Some(acc)
+            }
+        }
+    }
+
+    /// Where the arithmetic overflowed on `s` (the first such predicate): the rare path.
+    #[cold]
+    fn overflowed<V: Value>(&self, s: &[f64]) -> Span {
+        let first = |ps: &mut dyn Iterator<Item = Span>| ps.next();
+        match self {
+            Instant::Const(_) => None,
+            Instant::Pred(p) => Some(p.span),
+            Instant::Not(a) => Some(a.overflowed::<V>(s)),
+            Instant::Preds { preds, .. } => {
+                first(&mut preds.iter().filter(|p| p.value::<V>(s).is_none()).map(|p| p.span))
+            }
+            Instant::Fold { children, .. } => first(
+                &mut children
+                    .iter()
+                    .filter(|c| c.value::<V>(s).is_none())
+                    .map(|c| c.overflowed::<V>(s)),
+            ),
+        }
+        .unwrap_or_default()
+    }
+}
+
 #[derive(Debug)]
 enum Stream<V> {
+    Instant(Instant),
     Const(bool),
     Pred(Node),
     Not(Box<Stream<V>>),
@@ -46,6 +201,9 @@ struct Pair<V> {
 
 impl<V: Value> Stream<V> {
     fn new(node: &Node) -> Self {
+        if let Some(i) = Instant::new(node) {
+            return Stream::Instant(i);
+        }
         match node {
             Node::Const(b) => Stream::Const(*b),
             Node::Pred { .. } => Stream::Pred(node.clone()),
@@ -81,6 +239,11 @@ impl<V: Value> Stream<V> {
     /// Feeds one sample (`None`: the trace has ended); appends decided values to `out`.
     fn step(&mut self, sample: Option<&[f64]>, t: u64, out: &mut Vec<V>) -> Result<()> {
         match self {
+            Stream::Instant(i) => {
+                if let Some(s) = sample {
+                    out.push(i.eval(s, t)?);
+                }
+            }
             Stream::Const(b) => {
                 if sample.is_some() {
                     out.push(V::constant(*b));
@@ -156,9 +319,15 @@ fn slide<V: Value, D: Direction>(
     t: u64,
     out: &mut Vec<V>,
 ) -> Result<()> {
-    scratch.clear();
-    child.step(sample, t, scratch)?;
-    out.extend(scratch.iter().filter_map(|&v| window.push(v)));
+    match (&*child, sample) {
+        // The common case, a window over predicates: no buffer between the two.
+        (Stream::Instant(i), Some(s)) => out.extend(window.push(i.eval(s, t)?)),
+        _ => {
+            scratch.clear();
+            child.step(sample, t, scratch)?;
+            out.extend(scratch.iter().filter_map(|&v| window.push(v)));
+        }
+    }
     if sample.is_none() {
         out.extend(std::iter::from_fn(|| window.finish()));
     }
@@ -268,6 +437,20 @@ impl OnlineMonitor {
         self.sat_scratch.clear();
         self.robustness.step(sample, t, &mut self.rho_scratch)?;
         self.satisfaction.step(sample, t, &mut self.sat_scratch)?;
+        if self.rho.is_empty() && self.sat.is_empty() {
+            // Both semantics decided the same samples (always, without an until): pair them
+            // up directly.
+            let n = self.rho_scratch.len().min(self.sat_scratch.len());
+            for (&r, &s) in self.rho_scratch[..n].iter().zip(&self.sat_scratch[..n]) {
+                self.verdicts.push(Verdict { t: self.next_verdict, robustness: r, satisfied: s });
+                self.next_verdict += 1;
+            }
+            if n < self.rho_scratch.len() || n < self.sat_scratch.len() {
+                self.rho.extend(self.rho_scratch.drain(n..));
+                self.sat.extend(self.sat_scratch.drain(n..));
+            }
+            return Ok(());
+        }
         self.rho.extend(self.rho_scratch.drain(..));
         self.sat.extend(self.sat_scratch.drain(..));
         while let (Some(&r), Some(&s)) = (self.rho.front(), self.sat.front()) {
