@@ -31,15 +31,16 @@ def test_a_sharded_rollout_equals_one_process(
 ) -> None:
     import pyshield.distributed as dist
 
-    args = ["--episodes", "300", "--seed", "11", "--shield", shield, "--json"]
+    # Four threads in one process, four one-thread shards: `threads` agrees too.
+    args = ["--episodes", "300", "--seed", "11", "--shield", shield, "--threads", "4", "--json"]
     out = subprocess.run([str(shieldsim), "rollout", *args], capture_output=True, text=True)
     one = json.loads(out.stdout)
     sharded = dist.rollout("case1", 300, shards=4, shield=shield, seed=11)
     assert set(sharded) == set(one)
-    assert {k: v for k, v in sharded.items() if k not in TIMING} == {
-        k: v for k, v in one.items() if k not in TIMING
+    timing = ("steps_per_second", "wall_seconds")
+    assert {k: v for k, v in sharded.items() if k not in timing} == {
+        k: v for k, v in one.items() if k not in timing
     }
-    assert sharded["threads"] == 4  # one per shard
 
 
 def test_shards_merge_exactly_from_the_cli(shieldsim: Path, tmp_path: Path) -> None:

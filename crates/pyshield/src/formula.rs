@@ -188,6 +188,35 @@ impl Formula {
         Ok(PyArray1::from_vec(py, out))
     }
 
+    /// For `bench/python_stl.py`: the best of `repeats` timings (seconds) of the Rust
+    /// monitor's `robustness` alone on these signals, the conversion from Python done once
+    /// outside the timing, so that the overhead of a Python call is a ratio of one run.
+    #[pyo3(signature = (signals, *, names = None, truncate = false, repeats = 30))]
+    fn _time_robustness(
+        &self,
+        py: Python<'_>,
+        signals: &Bound<'_, PyAny>,
+        names: Option<Vec<String>>,
+        truncate: bool,
+        repeats: usize,
+    ) -> Result<f64> {
+        let (names, columns) = read_signals(signals, names)?;
+        let cols = columns.slices()?;
+        self.with_monitor(names, |m| {
+            py.detach(|| {
+                let mut best = f64::INFINITY;
+                for _ in 0..repeats.max(1) {
+                    let start = std::time::Instant::now();
+                    let out = m.robustness(&cols, mode(truncate))?;
+                    best = best.min(start.elapsed().as_secs_f64());
+                    std::hint::black_box(out);
+                }
+                Ok::<f64, stl::Error>(best)
+            })
+            .map_err(Failure::from)
+        })
+    }
+
     /// Boolean satisfaction at every time (exact also where the robustness is 0).
     #[pyo3(signature = (signals, *, names = None, truncate = false))]
     fn satisfied<'py>(

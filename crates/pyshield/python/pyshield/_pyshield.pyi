@@ -55,6 +55,14 @@ class Formula:
     def robustness(
         self, signals: _Signals, *, names: Sequence[str] | None = None, truncate: bool = False
     ) -> npt.NDArray[np.float64]: ...
+    def _time_robustness(
+        self,
+        signals: _Signals,
+        *,
+        names: Sequence[str] | None = None,
+        truncate: bool = False,
+        repeats: int = 30,
+    ) -> float: ...
     def satisfied(
         self, signals: _Signals, *, names: Sequence[str] | None = None, truncate: bool = False
     ) -> npt.NDArray[np.bool_]: ...
