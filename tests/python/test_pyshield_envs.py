@@ -269,6 +269,36 @@ def test_vector_env_is_a_gymnasium_vector_env_with_next_step_autoreset() -> None
     assert not trunc.any() and "episode_stats" not in info
 
 
+def test_vector_steps_report_what_the_per_episode_dicts_report() -> None:
+    """`BatchCore.step_vector` (arrays, what VectorEnv reads) against `step` (one dict per
+    ended episode, what the SB3 adapter reads), on twin batches."""
+    sc = pyshield.Scenario.load("case2")
+    a = pyshield._pyshield.BatchCore(sc, 6, shield="cbf-qp", seed=4, action_scale=sc.u_max)
+    b = pyshield._pyshield.BatchCore(sc, 6, shield="cbf-qp", seed=4, action_scale=sc.u_max)
+    a.reset(4)
+    b.reset(4)
+    rng = np.random.default_rng(1)
+    ended = 0
+    for _ in range(301):
+        actions = rng.uniform(-1.2, 1.2, size=(6, 2))
+        dicts = a.step(actions)
+        arrays = b.step_vector(actions)
+        np.testing.assert_array_equal(a.obs, b.obs)
+        expected = np.clip(b.executed / sc.u_max, -1.0, 1.0).astype(np.float32)
+        np.testing.assert_array_equal(b.executed_action, expected)
+        if not dicts:
+            assert arrays is None
+            continue
+        assert arrays is not None
+        index, values = arrays
+        assert list(index) == [i for i, _ in dicts]
+        for j, (_, d) in enumerate(dicts):
+            for key, v in d.items():
+                assert values[key][j] == v, key
+        ended += len(dicts)
+    assert ended == 6
+
+
 def vector_trace(threads: int, n: int = 70, steps: int = 40) -> bytes:
     venv = pyshield.VectorEnv("case2", num_envs=n, seed=9, shield="cbf-qp", threads=threads)
     rng = np.random.default_rng(0)

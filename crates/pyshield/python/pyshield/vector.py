@@ -88,29 +88,26 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        finished = self._core.step(actions)
+        finished = self._core.step_vector(actions)
         core = self._core
-        u = core.executed
         info: dict[str, Any] = {
-            "u": self._out(u),
+            "u": self._out(core.executed),
             "u_cbf": self._out(core.u_cbf),
-            "executed_action": np.clip(u / self.u_max, -1.0, 1.0).astype(np.float32),
+            "executed_action": self._out(core.executed_action),
             "barrier": self._out(core.barrier),
             "slack": self._out(core.slack),
             "intervened": self._out(core.intervened),
         }
         for key in ("u", "u_cbf", "executed_action", "barrier", "slack", "intervened"):
             info["_" + key] = self._all
-        if finished:
+        if finished is not None:
+            index, values = finished
             mask = np.zeros(self.num_envs, dtype=bool)
-            stats = {
-                k: np.zeros(self.num_envs, dtype=bool if k == "satisfied" else np.float64)
-                for k in EPISODE_KEYS
-            }
-            for i, s in finished:
-                mask[i] = True
-                for k in EPISODE_KEYS:
-                    stats[k][i] = s[k]
+            mask[index] = True
+            stats = {}
+            for k in EPISODE_KEYS:
+                stats[k] = np.zeros(self.num_envs, dtype=bool if k == "satisfied" else np.float64)
+                stats[k][index] = values[k]
             info["episode_stats"] = stats
             info["_episode_stats"] = mask
             info["satisfied"], info["_satisfied"] = stats["satisfied"], mask

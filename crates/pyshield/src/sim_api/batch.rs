@@ -9,6 +9,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use sim::batch::{Batch, InfoBuffers, StepBuffers};
 
+use sim::metrics::Stat;
+
 use super::{Scenario, stats_dict};
 use crate::arrays::{expect_shape, f64_array, finite};
 use crate::errors::{Failure, Result};
@@ -25,11 +27,16 @@ struct Buffers {
     barrier: Py<PyArray1<f64>>,
     slack: Py<PyArray1<f64>>,
     intervened: Py<PyArray1<bool>>,
+    /// The executed action in the learner's units, `clip(u / action_scale, -1, 1)`, float32.
+    executed_action: Py<PyArray2<f32>>,
 }
 
 /// `num_envs` environments stepped together in Rust on a pool of `threads` threads, with the
 /// GIL released. Auto-reset is Gymnasium's `NEXT_STEP`; `reset_finished` gives same-step
 /// reset instead. The arrays it returns are its own buffers, rewritten by every call.
+/// The episodes that ended at a step: their indices, and their statistics by key.
+type Ended<'py> = (Bound<'py, PyArray1<usize>>, Bound<'py, PyDict>);
+
 #[pyclass(module = "pyshield._pyshield")]
 pub(crate) struct BatchCore {
     inner: Batch,
@@ -102,6 +109,7 @@ impl BatchCore {
             barrier: zeros1(py, n),
             slack: zeros1(py, n),
             intervened: falses(py, n),
+            executed_action: PyArray2::zeros(py, [n, 2], false).unbind(),
         };
         Ok(BatchCore {
             inner,
@@ -197,6 +205,90 @@ impl BatchCore {
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
     ) -> PyResult<Vec<(usize, Bound<'py, PyDict>)>> {
+        let mut finished = Vec::new();
+        for (i, s) in self.advance(py, actions)? {
+            finished.push((i, stats_dict(py, &s)?));
+        }
+        Ok(finished)
+    }
+
+    /// The same step, with the statistics of the episodes that ended as arrays: `None`, or
+    /// `(indices, {key: values})` with one value per ended episode for every key of
+    /// `EPISODE_KEYS` (`satisfied` as bool, the others as float64), what a vector
+    /// environment's info scatters without a loop in Python.
+    fn step_vector<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<Option<Ended<'py>>> {
+        let finished = self.advance(py, actions)?;
+        if finished.is_empty() {
+            return Ok(None);
+        }
+        let index: Vec<usize> = finished.iter().map(|(i, _)| *i).collect();
+        let values = PyDict::new(py);
+        for (k, key) in sim::EpisodeStats::keys().iter().enumerate() {
+            let column = finished.iter().map(|(_, s)| s.fields()[k].1);
+            if *key == "satisfied" {
+                let v: Vec<bool> = column.map(|x| matches!(x, Stat::Bool(true))).collect();
+                values.set_item(key, PyArray1::from_vec(py, v))?;
+            } else {
+                let v: Vec<f64> = column.map(stat_f64).collect();
+                values.set_item(key, PyArray1::from_vec(py, v))?;
+            }
+        }
+        Ok(Some((PyArray1::from_vec(py, index), values)))
+    }
+
+    /// The executed action of the last step in the learner's units, float32:
+    /// `clip(u / action_scale, -1, 1)` (the batch's own buffer).
+    #[getter]
+    fn executed_action<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        self.buffers.executed_action.bind(py).clone()
+    }
+
+    /// Starts the next episode of every environment whose episode ended at the last step and
+    /// writes its first observation into `obs` (same-step reset, as Stable-Baselines3 expects).
+    /// Returns how many were reset.
+    fn reset_finished(&mut self, py: Python<'_>) -> PyResult<usize> {
+        let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
+        let obs = flat(&mut lock, "obs")?;
+        let batch = &mut self.inner;
+        Ok(py.detach(|| batch.reset_finished(obs)).map_err(Failure::Batch)?)
+    }
+
+    /// The episode environment `index` is running.
+    fn episode(&self, index: usize) -> Result<u64> {
+        self.inner.episode(index).ok_or_else(|| {
+            Failure::Input(format!(
+                "index {index}: the batch has {} environments",
+                self.inner.len()
+            ))
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("BatchCore(num_envs={}, targets={})", self.inner.len(), self.targets)
+    }
+}
+
+/// A statistic as the float64 the vector environment's info holds.
+fn stat_f64(s: Stat) -> f64 {
+    match s {
+        Stat::Bool(b) => f64::from(u8::from(b)),
+        Stat::Real(x) => x,
+        Stat::Int(n) => n as f64,
+        Stat::Count(n) => n as f64,
+    }
+}
+
+impl BatchCore {
+    /// One step of every environment; the episodes that ended.
+    fn advance(
+        &mut self,
+        py: Python<'_>,
+        actions: &Bound<'_, PyAny>,
+    ) -> PyResult<Vec<(usize, sim::EpisodeStats)>> {
         let n = self.inner.len();
         let a = f64_array(actions, "actions")?;
         expect_shape(&a, &[Some(n), Some(2)], "actions")?;
@@ -233,34 +325,12 @@ impl BatchCore {
         };
         let (batch, actions) = (&mut self.inner, &self.actions);
         py.detach(|| batch.step(actions, out)).map_err(Failure::Batch)?;
-        let mut finished = Vec::new();
-        for (i, s) in self.inner.take_finished() {
-            finished.push((i, stats_dict(py, &s)?));
+        let mut act = write_lock(py, &b.executed_action, "executed_action")?;
+        let executed_action = flat(&mut act, "executed_action")?;
+        let scale = self.scale;
+        for (a, u) in executed_action.iter_mut().zip(flat(&mut exe, "executed")?.iter()) {
+            *a = (u / scale).clamp(-1.0, 1.0) as f32;
         }
-        Ok(finished)
-    }
-
-    /// Starts the next episode of every environment whose episode ended at the last step and
-    /// writes its first observation into `obs` (same-step reset, as Stable-Baselines3 expects).
-    /// Returns how many were reset.
-    fn reset_finished(&mut self, py: Python<'_>) -> PyResult<usize> {
-        let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
-        let obs = flat(&mut lock, "obs")?;
-        let batch = &mut self.inner;
-        Ok(py.detach(|| batch.reset_finished(obs)).map_err(Failure::Batch)?)
-    }
-
-    /// The episode environment `index` is running.
-    fn episode(&self, index: usize) -> Result<u64> {
-        self.inner.episode(index).ok_or_else(|| {
-            Failure::Input(format!(
-                "index {index}: the batch has {} environments",
-                self.inner.len()
-            ))
-        })
-    }
-
-    fn __repr__(&self) -> String {
-        format!("BatchCore(num_envs={}, targets={})", self.inner.len(), self.targets)
+        Ok(self.inner.take_finished())
     }
 }
