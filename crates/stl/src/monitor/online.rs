@@ -45,7 +45,7 @@ impl Term {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn at(&self, s: &[f64]) -> f64 {
         match *self {
             Term::Const(c) => c,
@@ -66,7 +66,7 @@ struct Pred {
 
 impl Pred {
     /// Its value, `None` if the arithmetic overflowed (a NaN robustness).
-    #[inline]
+    #[inline(always)]
     fn value<V: Value>(&self, s: &[f64]) -> Option<V> {
         let v = V::compare(self.lhs.at(s), self.cmp, self.rhs.at(s));
         if v.is_invalid() { None } else { Some(v) }
@@ -310,6 +310,62 @@ impl<V: Value> Stream<V> {
     }
 }
 
+impl<V: Value> Stream<V> {
+    /// Whether this stream gives at most one value per sample, in step with its input:
+    /// predicates and their connectives, and windows and negations over such streams.
+    fn single(&self) -> bool {
+        match self {
+            Stream::Instant(_) => true,
+            // Built only inside `Instant`s; not taken through the one-value path.
+            Stream::Const(_) | Stream::Pred(_) => false,
+            Stream::Not(a) => a.single(),
+            Stream::Always { child, .. } => child.single(),
+            Stream::Eventually { child, .. } => child.single(),
+            Stream::Fold { .. } | Stream::Until { .. } => false,
+        }
+    }
+
+    /// One sample through a [`single`](Self::single) stream: the value it decides, if any,
+    /// without a buffer. On another stream, the values go through `step` (never the case: the
+    /// callers ask `single` first).
+    #[inline]
+    fn step_one(&mut self, s: &[f64], t: u64) -> Result<Option<V>> {
+        self.next_one(s, t).map_err(|e| match e {
+            Fault::Overflow(span) => Error::Overflow { span, t },
+            Fault::Other(e) => *e,
+        })
+    }
+
+    /// [`step_one`](Self::step_one) with a small error, so that values return in registers.
+    fn next_one(&mut self, s: &[f64], t: u64) -> std::result::Result<Option<V>, Fault> {
+        match self {
+            Stream::Instant(i) => match i.value(s) {
+                Some(v) => Ok(Some(v)),
+                None => Err(Fault::Overflow(i.overflowed::<V>(s))),
+            },
+            Stream::Not(a) if a.single() => Ok(a.next_one(s, t)?.map(V::negate)),
+            Stream::Always { window, child, .. } if child.single() => {
+                Ok(child.next_one(s, t)?.and_then(|v| window.push(v)))
+            }
+            Stream::Eventually { window, child, .. } if child.single() => {
+                Ok(child.next_one(s, t)?.and_then(|v| window.push(v)))
+            }
+            _ => {
+                let mut out = Vec::new();
+                self.step(Some(s), t, &mut out).map_err(|e| Fault::Other(Box::new(e)))?;
+                Ok(out.pop())
+            }
+        }
+    }
+}
+
+/// Why [`Stream::next_one`] failed: an overflow (the common error, small), or another.
+#[derive(Debug)]
+enum Fault {
+    Overflow(Span),
+    Other(Box<Error>),
+}
+
 /// Feeds a window node: the child's new outputs go through the window.
 fn slide<V: Value, D: Direction>(
     window: &mut SlidingWindow<V, D>,
@@ -319,9 +375,14 @@ fn slide<V: Value, D: Direction>(
     t: u64,
     out: &mut Vec<V>,
 ) -> Result<()> {
-    match (&*child, sample) {
-        // The common case, a window over predicates: no buffer between the two.
-        (Stream::Instant(i), Some(s)) => out.extend(window.push(i.eval(s, t)?)),
+    match sample {
+        // The common case, a window over predicates or over such windows: no buffer between
+        // the two.
+        Some(s) if child.single() => {
+            if let Some(v) = child.step_one(s, t)? {
+                out.extend(window.push(v));
+            }
+        }
         _ => {
             scratch.clear();
             child.step(sample, t, scratch)?;
@@ -364,6 +425,8 @@ pub struct OnlineMonitor {
     samples: u64,
     finished: bool,
     verdicts: Vec<Verdict>,
+    /// Both trees are [`Stream::single`]: a sample goes through without buffers.
+    single: bool,
 }
 
 impl OnlineMonitor {
@@ -372,6 +435,7 @@ impl OnlineMonitor {
         let node = Binder::new(names)?.bind(formula)?;
         Ok(OnlineMonitor {
             names: names.iter().map(|n| n.as_ref().to_owned()).collect(),
+            single: Stream::<f64>::new(&node).single(),
             robustness: Stream::new(&node),
             satisfaction: Stream::new(&node),
             rho: VecDeque::new(),
@@ -433,6 +497,16 @@ impl OnlineMonitor {
 
     fn step(&mut self, sample: Option<&[f64]>, t: u64) -> Result<()> {
         self.verdicts.clear();
+        if let (Some(s), true) = (sample, self.single) {
+            // Both trees give at most one value per sample, at the same samples.
+            let r = self.robustness.step_one(s, t)?;
+            let b = self.satisfaction.step_one(s, t)?;
+            if let (Some(robustness), Some(satisfied)) = (r, b) {
+                self.verdicts.push(Verdict { t: self.next_verdict, robustness, satisfied });
+                self.next_verdict += 1;
+            }
+            return Ok(());
+        }
         self.rho_scratch.clear();
         self.sat_scratch.clear();
         self.robustness.step(sample, t, &mut self.rho_scratch)?;
