@@ -33,22 +33,28 @@ def rollouts(episodes: int) -> None:
     kw = {"shield": "exact", "seed": 0, "policy": "random"}
     one = timed(lambda: pyshield.rollout("case1", episodes=episodes, threads=1, **kw))
     two = timed(lambda: pyshield.rollout("case1", episodes=episodes, threads=2, **kw))
-    print(f"rollout of {episodes} episodes (case1, exact, random), one process: "
-          f"1 thread {one:.2f} s, 2 threads {two:.2f} s ({one / two:.2f}x)")
+    print(
+        f"rollout of {episodes} episodes (case1, exact, random), one process: "
+        f"1 thread {one:.2f} s, 2 threads {two:.2f} s ({one / two:.2f}x)"
+    )
     for workers in (1, 2):
         ray.shutdown()
         dist.init(num_cpus=workers)
         dist.rollout("case1", 100, shards=workers, **kw)  # workers started, module imported
         t = timed(lambda: dist.rollout("case1", episodes, shards=2 * workers, **kw))
-        print(f"  Ray, {workers} worker(s), {2 * workers} shards: {t:.2f} s "
-              f"({one / t:.2f}x one thread)")
+        print(
+            f"  Ray, {workers} worker(s), {2 * workers} shards: {t:.2f} s "
+            f"({one / t:.2f}x one thread)"
+        )
         # Overhead per shard: many shards of one episode against one shard of as many.
         n = 64
         many = timed(lambda: dist.rollout("case1", n, shards=n, **kw))
         single = timed(lambda: dist.rollout("case1", n, shards=1, **kw))
-        print(f"  Ray, {workers} worker(s): {n} shards of 1 episode {many:.3f} s, 1 shard of "
-              f"{n} {single:.3f} s: {(many - single) / n * 1e3:.1f} ms per shard "
-              f"(x{workers} workers in parallel)")
+        print(
+            f"  Ray, {workers} worker(s): {n} shards of 1 episode {many:.3f} s, 1 shard of "
+            f"{n} {single:.3f} s: {(many - single) / n * 1e3:.1f} ms per shard "
+            f"(x{workers} workers in parallel)"
+        )
     ray.shutdown()
 
 
@@ -59,16 +65,31 @@ def sweeps(steps: int) -> None:
 
     small = ("--hidden", "32", "32", "--learning-starts", "200", "--num-envs", "4")
     small += ("--checkpoint-every", str(steps), "--reference-rows", "100", "--quiet")
-    runs = [Run(sc, sh, s, steps, small) for sc, sh in [("case1", "exact"), ("case2", "none")]
-            for s in (0, 1)]
+    runs = [
+        Run(sc, sh, s, steps, small)
+        for sc, sh in [("case1", "exact"), ("case2", "none")]
+        for s in (0, 1)
+    ]
     script = REPO / "examples" / "train_sac.py"
     out = Path(tempfile.mkdtemp())
 
     def sequential() -> None:
         for r in runs:
-            cmd = [sys.executable, str(script), "--scenario", r.scenario, "--shield", r.shield,
-                   "--seeds", str(r.seed), "--total-steps", str(r.total_steps),
-                   "--out", str(out / "seq"), *r.args]
+            cmd = [
+                sys.executable,
+                str(script),
+                "--scenario",
+                r.scenario,
+                "--shield",
+                r.shield,
+                "--seeds",
+                str(r.seed),
+                "--total-steps",
+                str(r.total_steps),
+                "--out",
+                str(out / "seq"),
+                *r.args,
+            ]
             subprocess.run(cmd, check=True, capture_output=True)
 
     seq = timed(sequential)
@@ -76,8 +97,9 @@ def sweeps(steps: int) -> None:
     for workers in (1, 2):
         ray.shutdown()
         dist.init(num_cpus=workers)
-        t = timed(lambda: dist.sweep(runs, out=out / f"ray{workers}", script=script,
-                                     progress=False))
+        t = timed(
+            lambda: dist.sweep(runs, out=out / f"ray{workers}", script=script, progress=False)
+        )
         print(f"  Ray, {workers} worker(s): {t:.1f} s ({seq / t:.2f}x)")
     ray.shutdown()
     shutil.rmtree(out)
