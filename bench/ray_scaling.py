@@ -41,15 +41,15 @@ def rollouts(episodes: int) -> None:
         ray.shutdown()
         dist.init(num_cpus=workers)
         dist.rollout("case1", 100, shards=workers, **kw)  # workers started, module imported
-        t = timed(lambda: dist.rollout("case1", episodes, shards=2 * workers, **kw))
+        t = timed(lambda w=workers: dist.rollout("case1", episodes, shards=2 * w, **kw))
         print(
             f"  Ray, {workers} worker(s), {2 * workers} shards: {t:.2f} s "
             f"({one / t:.2f}x one thread)"
         )
         # Overhead per shard: many shards of one episode against one shard of as many.
         n = 64
-        many = timed(lambda: dist.rollout("case1", n, shards=n, **kw))
-        single = timed(lambda: dist.rollout("case1", n, shards=1, **kw))
+        many = timed(lambda: dist.rollout("case1", 64, shards=64, **kw))
+        single = timed(lambda: dist.rollout("case1", 64, shards=1, **kw))
         print(
             f"  Ray, {workers} worker(s): {n} shards of 1 episode {many:.3f} s, 1 shard of "
             f"{n} {single:.3f} s: {(many - single) / n * 1e3:.1f} ms per shard "
@@ -98,7 +98,7 @@ def sweeps(steps: int) -> None:
         ray.shutdown()
         dist.init(num_cpus=workers)
         t = timed(
-            lambda: dist.sweep(runs, out=out / f"ray{workers}", script=script, progress=False)
+            lambda w=workers: dist.sweep(runs, out=out / f"ray{w}", script=script, progress=False)
         )
         print(f"  Ray, {workers} worker(s): {t:.1f} s ({seq / t:.2f}x)")
     ray.shutdown()
