@@ -41,7 +41,7 @@ MAX_BOUND = 50
 
 @dataclass(frozen=True)
 class Node:
-    op: str  # "pred", "!", "&", "|", "->", "G", "F", "U"
+    op: str  # "pred", "!", "&", "|", "->", "G", "F", "U", "O" (once), "H" (historically)
     kids: tuple[Node, ...] = ()
     a: int = 0
     b: int = 0
@@ -57,6 +57,9 @@ def ours(n: Node) -> str:
         return f"!{ours(n.kids[0])}"
     if n.op in ("G", "F"):
         return f"{n.op}[{n.a},{n.b}] {ours(n.kids[0])}"
+    if n.op in ("O", "H"):
+        word = "once" if n.op == "O" else "historically"
+        return f"{word}[{n.a},{n.b}] {ours(n.kids[0])}"
     if n.op == "U":
         return f"({ours(n.kids[0])} U[{n.a},{n.b}] {ours(n.kids[1])})"
     return f"({ours(n.kids[0])} {n.op} {ours(n.kids[1])})"
@@ -75,6 +78,9 @@ def rt(n: Node, rewrite_until: bool = True) -> str:
         return f"(always[{n.a},{n.b}] {rt(n.kids[0], rewrite_until)})"
     if n.op == "F":
         return f"(eventually[{n.a},{n.b}] {rt(n.kids[0], rewrite_until)})"
+    if n.op in ("O", "H"):
+        word = "once" if n.op == "O" else "historically"
+        return f"({word}[{n.a},{n.b}] {rt(n.kids[0], rewrite_until)})"
     if n.op == "U":
         p, q = rt(n.kids[0], rewrite_until), rt(n.kids[1], rewrite_until)
         rhs = f"({p} and {q})" if rewrite_until else q
@@ -173,17 +179,30 @@ def gen_interval(rng: random.Random) -> tuple[int, int]:
     return 0, rng.randint(1, 5)  # short windows
 
 
-def gen_formula(rng: random.Random, sig: list[str], d: int, leaf_p: float = 0.15) -> Node:
+FUTURE_OPS = (["!", "&", "|", "->", "G", "F", "U"], [1, 2, 2, 1.2, 2, 2, 2])
+WITH_PAST_OPS = (
+    ["!", "&", "|", "->", "G", "F", "U", "O", "H"],
+    [1, 2, 2, 1, 1.5, 1.5, 1.5, 2.5, 2.5],
+)
+
+
+def gen_formula(
+    rng: random.Random,
+    sig: list[str],
+    d: int,
+    leaf_p: float = 0.15,
+    ops: tuple[list[str], list[float]] = FUTURE_OPS,
+) -> Node:
     if d == 0 or rng.random() < leaf_p:
         return gen_pred(rng, sig)
-    op = rng.choices(["!", "&", "|", "->", "G", "F", "U"], weights=[1, 2, 2, 1.2, 2, 2, 2])[0]
+    op = rng.choices(ops[0], weights=ops[1])[0]
     if op == "!":
-        return Node("!", (gen_formula(rng, sig, d - 1),))
-    if op in ("G", "F"):
+        return Node("!", (gen_formula(rng, sig, d - 1, ops=ops),))
+    if op in ("G", "F", "O", "H"):
         a, b = gen_interval(rng)
-        return Node(op, (gen_formula(rng, sig, d - 1),), a=a, b=b)
-    left = gen_formula(rng, sig, d - 1)
-    right = gen_formula(rng, sig, d - 1)
+        return Node(op, (gen_formula(rng, sig, d - 1, ops=ops),), a=a, b=b)
+    left = gen_formula(rng, sig, d - 1, ops=ops)
+    right = gen_formula(rng, sig, d - 1, ops=ops)
     if op == "U":
         a, b = gen_interval(rng)
         return Node("U", (left, right), a=a, b=b)
@@ -237,6 +256,18 @@ def make_case(i: int) -> Case:
 
 
 CASES = [make_case(i) for i in range(N_FORMULAS)]
+
+
+def make_past_case(i: int) -> Case:
+    """A formula with past-time operators (`once`, `historically`) among the others."""
+    rng = random.Random(SEED * 7 + i)
+    names = ["x", "y"]
+    n = rng.randint(60, 160)
+    signals = {s: gen_signal(rng, n) for s in names}
+    return Case(i, gen_formula(rng, names, rng.randint(1, 3), 0.04, WITH_PAST_OPS), signals)
+
+
+PAST_CASES = [c for c in (make_past_case(i) for i in range(200)) if ops_in(c.formula) & {"O", "H"}]
 BATCHES = [CASES[k::N_BATCHES] for k in range(N_BATCHES)]
 
 
@@ -346,10 +377,10 @@ def test_generator_coverage() -> None:
     assert {len(c.signals) for c in CASES} == {2, 3}
 
 
-@pytest.mark.parametrize("batch", range(N_BATCHES), ids=lambda k: f"batch{k}")
-def test_crosscheck_batch(batch: int, shieldsim: Path, tmp_path: Path) -> None:
+def disagreements(cases: list[Case], shieldsim: Path, tmp_path: Path) -> list[str]:
+    """The cases where shieldsim and RTAMT differ on some sample, described."""
     failures = []
-    for case in BATCHES[batch]:
+    for case in cases:
         csv = tmp_path / f"case{case.index:03d}.csv"
         write_csv(csv, case.signals)
         rt_text = rt(case.formula)
@@ -358,6 +389,22 @@ def test_crosscheck_batch(batch: int, shieldsim: Path, tmp_path: Path) -> None:
         t = first_diff(ours_v, theirs)
         if t is not None:
             failures.append(describe(case, rt_text, ours_v, theirs, t, csv))
+    return failures
+
+
+@pytest.mark.parametrize("batch", range(N_BATCHES), ids=lambda k: f"batch{k}")
+def test_crosscheck_batch(batch: int, shieldsim: Path, tmp_path: Path) -> None:
+    failures = disagreements(BATCHES[batch], shieldsim, tmp_path)
+    assert not failures, f"{len(failures)} formula(s) disagree with RTAMT:\n" + "\n".join(failures)
+
+
+def test_past_time_operators_against_rtamt(shieldsim: Path, tmp_path: Path) -> None:
+    """`once[a,b]` and `historically[a,b]` (windows cut at the first sample), alone and nested
+    with the future operators, against RTAMT on every sample."""
+    cases = PAST_CASES[:80]
+    assert len(cases) == 80
+    assert {"O", "H", "G", "F", "U"} <= set().union(*(ops_in(c.formula) for c in cases))
+    failures = disagreements(cases, shieldsim, tmp_path)
     assert not failures, f"{len(failures)} formula(s) disagree with RTAMT:\n" + "\n".join(failures)
 
 

@@ -209,6 +209,13 @@ fn compile_one(f: &Formula, regions: &[Region]) -> Result<Task> {
                 deadline: i64::from(i.hi),
             }
         }
+        FormulaKind::Once(..) | FormulaKind::Historically(..) => {
+            return Err(unsupported(
+                f,
+                "past-time operators (once, historically) are for monitoring; the shield \
+                 enforces future-time tasks only",
+            ));
+        }
         _ => {
             return Err(unsupported(
                 f,
@@ -304,5 +311,9 @@ mod tests {
         }
         let err = tasks("F[0,5] targt1").unwrap_err();
         assert_eq!(err.to_string(), "unknown region 'targt1' (did you mean 'target1'?)");
+        let src = "F[0,9] target1 & once[0,3] charger";
+        let err = compile(&stl::parse(src).unwrap(), &regions()).unwrap_err();
+        assert_eq!(&src[err.span().unwrap().range()], "once[0,3] charger");
+        assert!(err.to_string().contains("past-time operators"), "{err}");
     }
 }

@@ -43,6 +43,11 @@ pub enum FormulaKind {
     Always(Interval, Box<Formula>),
     /// `F[a,b] phi`.
     Eventually(Interval, Box<Formula>),
+    /// `once[a,b] phi`: `phi` held at some sample between `b` and `a` steps ago (a past-time
+    /// operator: the window is cut at the trace's first sample).
+    Once(Interval, Box<Formula>),
+    /// `historically[a,b] phi`: `phi` held at every sample between `b` and `a` steps ago.
+    Historically(Interval, Box<Formula>),
     /// `phi1 U[a,b] phi2`, with the paper's semantics: `phi1` holds up to and including the
     /// witness of `phi2`.
     Until(Interval, Box<Formula>, Box<Formula>),
@@ -223,6 +228,32 @@ impl Formula {
                 u64::from(i.hi) + f.horizon()
             }
             FormulaKind::Until(i, a, b) => u64::from(i.hi) + a.horizon().max(b.horizon()),
+            // The past costs no future samples.
+            FormulaKind::Once(_, f) | FormulaKind::Historically(_, f) => f.horizon(),
+        }
+    }
+
+    /// How many samples before `t` the value at `t` can read: the past-time operators' reach
+    /// (0 for a future-time formula).
+    pub fn past_horizon(&self) -> u64 {
+        match &self.kind {
+            FormulaKind::True
+            | FormulaKind::False
+            | FormulaKind::Region(_)
+            | FormulaKind::Predicate(_) => 0,
+            FormulaKind::Not(f) => f.past_horizon(),
+            FormulaKind::And(fs) | FormulaKind::Or(fs) => {
+                fs.iter().map(Formula::past_horizon).max().unwrap_or(0)
+            }
+            FormulaKind::Implies(a, b) | FormulaKind::Until(_, a, b) => {
+                a.past_horizon().max(b.past_horizon())
+            }
+            // A future window at `t` looks from `t + a` on: it reaches no earlier than its
+            // operand does.
+            FormulaKind::Always(_, f) | FormulaKind::Eventually(_, f) => f.past_horizon(),
+            FormulaKind::Once(i, f) | FormulaKind::Historically(i, f) => {
+                u64::from(i.hi) + f.past_horizon()
+            }
         }
     }
 
@@ -247,9 +278,11 @@ impl Formula {
                 p.lhs.visit_signals(f);
                 p.rhs.visit_signals(f);
             }
-            FormulaKind::Not(a) | FormulaKind::Always(_, a) | FormulaKind::Eventually(_, a) => {
-                a.visit_signals(f)
-            }
+            FormulaKind::Not(a)
+            | FormulaKind::Always(_, a)
+            | FormulaKind::Eventually(_, a)
+            | FormulaKind::Once(_, a)
+            | FormulaKind::Historically(_, a) => a.visit_signals(f),
             FormulaKind::And(fs) | FormulaKind::Or(fs) => {
                 fs.iter().for_each(|c| c.visit_signals(f))
             }
@@ -267,9 +300,11 @@ impl Formula {
             | FormulaKind::False
             | FormulaKind::Region(_)
             | FormulaKind::Predicate(_) => 0,
-            FormulaKind::Not(a) | FormulaKind::Always(_, a) | FormulaKind::Eventually(_, a) => {
-                a.depth()
-            }
+            FormulaKind::Not(a)
+            | FormulaKind::Always(_, a)
+            | FormulaKind::Eventually(_, a)
+            | FormulaKind::Once(_, a)
+            | FormulaKind::Historically(_, a) => a.depth(),
             FormulaKind::And(fs) | FormulaKind::Or(fs) => {
                 fs.iter().map(Formula::depth).max().unwrap_or(0)
             }

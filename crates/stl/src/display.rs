@@ -15,7 +15,11 @@ fn precedence(kind: &FormulaKind) -> u8 {
         FormulaKind::Or(_) => 2,
         FormulaKind::And(_) => 3,
         FormulaKind::Until(..) => 4,
-        FormulaKind::Not(_) | FormulaKind::Always(..) | FormulaKind::Eventually(..) => 5,
+        FormulaKind::Not(_)
+        | FormulaKind::Always(..)
+        | FormulaKind::Eventually(..)
+        | FormulaKind::Once(..)
+        | FormulaKind::Historically(..) => 5,
         FormulaKind::Predicate(_) => 6,
         FormulaKind::True | FormulaKind::False | FormulaKind::Region(_) => 7,
     }
@@ -55,6 +59,14 @@ impl Display for Formula {
             }
             FormulaKind::Eventually(i, a) => {
                 write!(f, "F{i} ")?;
+                operand(f, a, 5)
+            }
+            FormulaKind::Once(i, a) => {
+                write!(f, "once{i} ")?;
+                operand(f, a, 5)
+            }
+            FormulaKind::Historically(i, a) => {
+                write!(f, "historically{i} ")?;
                 operand(f, a, 5)
             }
             FormulaKind::And(fs) | FormulaKind::Or(fs) => {

@@ -53,6 +53,8 @@ pub enum Mode {
 pub struct Monitor {
     root: Node,
     horizon: u64,
+    /// How far before `t` the value at `t` reads (past-time operators).
+    past: u64,
     names: Vec<String>,
     used: Vec<usize>,
     /// Work buffers reused across evaluations (a few trace-length buffers at most).
@@ -64,6 +66,7 @@ impl Clone for Monitor {
         Monitor {
             root: self.root.clone(),
             horizon: self.horizon,
+            past: self.past,
             names: self.names.clone(),
             used: self.used.clone(),
             pools: Mutex::default(),
@@ -86,6 +89,7 @@ impl Monitor {
         Ok(Monitor {
             root,
             horizon: formula.horizon(),
+            past: formula.past_horizon(),
             names: names.iter().map(|n| n.as_ref().to_owned()).collect(),
             used,
             pools: Mutex::default(),
@@ -176,10 +180,18 @@ impl Monitor {
                 len: n,
             });
         }
-        // Only samples t..=t+horizon can matter: evaluate on that slice alone.
-        let (from, to) = (t as usize, (last.min(n as u64 - 1) + 1) as usize);
+        // Only samples t - past ..= t + horizon can matter: evaluate on that slice alone.
+        let (from, to) =
+            (t.saturating_sub(self.past) as usize, (last.min(n as u64 - 1) + 1) as usize);
         let window: Vec<&[f64]> = columns.iter().map(|c| &c[from..to]).collect();
-        self.with_pools(|pools| offline::eval_first::<V>(&self.root, &window, to - from, pools))
+        if from == t as usize {
+            return self.with_pools(|pools| {
+                offline::eval_first::<V>(&self.root, &window, to - from, pools)
+            });
+        }
+        let values =
+            self.with_pools(|pools| offline::eval::<V>(&self.root, &window, to - from, pools))?;
+        Ok(values[t as usize - from])
     }
 
     /// Robustness at every time `mode` defines (`N - horizon` values in strict mode, `N` in
@@ -188,7 +200,8 @@ impl Monitor {
         self.signal(columns, mode)
     }
 
-    /// Robustness at time `t`; reads only samples `t..=t + horizon`.
+    /// Robustness at time `t`; reads only samples `t - past ..= t + horizon`, with `past` the
+    /// reach of the past-time operators (0 without them).
     pub fn robustness_at(&self, columns: &[&[f64]], t: u64, mode: Mode) -> Result<f64> {
         self.value_at(columns, t, mode)
     }

@@ -82,6 +82,17 @@ impl Evaluator<'_, '_> {
         out
     }
 
+    /// `once` (`Max`) or `historically` (`Min`) over `[t - hi, t - lo]`.
+    fn past<V: Value, D: Direction>(&mut self, child: &Node, lo: u64, hi: u64) -> Result<Vec<V>> {
+        let mut v = self.eval::<V>(child)?;
+        let mut scratch = self.take::<V>();
+        v.reverse();
+        blocks::window::<V, D>(&mut v, lo, hi, &mut scratch);
+        v.reverse();
+        self.give(scratch);
+        Ok(v)
+    }
+
     fn eval<V: Value>(&mut self, node: &Node) -> Result<Vec<V>> {
         Ok(match node {
             Node::Const(b) => {
@@ -149,6 +160,10 @@ impl Evaluator<'_, '_> {
                 self.give(scratch);
                 v
             }
+            // The past window at `t` is the future window at `n - 1 - t` of the reversed
+            // operand, cut at the trace's end as the truncated semantics cuts it.
+            Node::Once { lo, hi, child } => self.past::<V, Max>(child, *lo, *hi)?,
+            Node::Historically { lo, hi, child } => self.past::<V, Min>(child, *lo, *hi)?,
             Node::Until { lo, hi, lhs, rhs } => {
                 let mut p = self.eval::<V>(lhs)?;
                 let mut q = self.eval::<V>(rhs)?;

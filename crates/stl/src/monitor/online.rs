@@ -11,7 +11,7 @@ use std::collections::VecDeque;
 use super::plan::{Binder, Lin, Node};
 use super::until::Until;
 use super::value::{Direction, Max, Min, Value, vmax, vmin};
-use super::window::SlidingWindow;
+use super::window::{PastWindow, SlidingWindow};
 use crate::ast::{Cmp, Formula};
 use crate::error::{Error, Result};
 use crate::span::Span;
@@ -115,7 +115,11 @@ impl Instant {
                     Instant::Fold { and, children }
                 }
             }
-            Node::Always { .. } | Node::Eventually { .. } | Node::Until { .. } => return None,
+            Node::Always { .. }
+            | Node::Eventually { .. }
+            | Node::Once { .. }
+            | Node::Historically { .. }
+            | Node::Until { .. } => return None,
         })
     }
 
@@ -189,6 +193,8 @@ enum Stream<V> {
     Fold { and: bool, children: Vec<(Stream<V>, VecDeque<V>)>, scratch: Vec<V> },
     Always { window: SlidingWindow<V, Min>, child: Box<Stream<V>>, scratch: Vec<V> },
     Eventually { window: SlidingWindow<V, Max>, child: Box<Stream<V>>, scratch: Vec<V> },
+    Once { window: PastWindow<V, Max>, child: Box<Stream<V>>, scratch: Vec<V> },
+    Historically { window: PastWindow<V, Min>, child: Box<Stream<V>>, scratch: Vec<V> },
     Until { until: Box<Until<V>>, lhs: Box<Stream<V>>, rhs: Box<Stream<V>>, queues: Box<Pair<V>> },
 }
 
@@ -220,6 +226,16 @@ impl<V: Value> Stream<V> {
             },
             Node::Eventually { lo, hi, child } => Stream::Eventually {
                 window: SlidingWindow::new(*lo, *hi),
+                child: Box::new(Stream::new(child)),
+                scratch: Vec::new(),
+            },
+            Node::Once { lo, hi, child } => Stream::Once {
+                window: PastWindow::new(*lo, *hi),
+                child: Box::new(Stream::new(child)),
+                scratch: Vec::new(),
+            },
+            Node::Historically { lo, hi, child } => Stream::Historically {
+                window: PastWindow::new(*lo, *hi),
                 child: Box::new(Stream::new(child)),
                 scratch: Vec::new(),
             },
@@ -289,6 +305,12 @@ impl<V: Value> Stream<V> {
             Stream::Eventually { window, child, scratch } => {
                 slide(window, child, scratch, sample, t, out)?;
             }
+            Stream::Once { window, child, scratch } => {
+                look_back(window, child, scratch, sample, t, out)?;
+            }
+            Stream::Historically { window, child, scratch } => {
+                look_back(window, child, scratch, sample, t, out)?;
+            }
             Stream::Until { until, lhs, rhs, queues } => {
                 let Pair { p, q, scratch } = &mut **queues;
                 scratch.clear();
@@ -321,6 +343,7 @@ impl<V: Value> Stream<V> {
             Stream::Not(a) => a.single(),
             Stream::Always { child, .. } => child.single(),
             Stream::Eventually { child, .. } => child.single(),
+            Stream::Once { child, .. } | Stream::Historically { child, .. } => child.single(),
             Stream::Fold { .. } | Stream::Until { .. } => false,
         }
     }
@@ -350,6 +373,12 @@ impl<V: Value> Stream<V> {
             Stream::Eventually { window, child, .. } if child.single() => {
                 Ok(child.next_one(s, t)?.and_then(|v| window.push(v)))
             }
+            Stream::Once { window, child, .. } if child.single() => {
+                Ok(child.next_one(s, t)?.map(|v| window.push(v)))
+            }
+            Stream::Historically { window, child, .. } if child.single() => {
+                Ok(child.next_one(s, t)?.map(|v| window.push(v)))
+            }
             _ => {
                 let mut out = Vec::new();
                 self.step(Some(s), t, &mut out).map_err(|e| Fault::Other(Box::new(e)))?;
@@ -364,6 +393,21 @@ impl<V: Value> Stream<V> {
 enum Fault {
     Overflow(Span),
     Other(Box<Error>),
+}
+
+/// Feeds a past window: each new output of the child gives one output.
+fn look_back<V: Value, D: Direction>(
+    window: &mut PastWindow<V, D>,
+    child: &mut Stream<V>,
+    scratch: &mut Vec<V>,
+    sample: Option<&[f64]>,
+    t: u64,
+    out: &mut Vec<V>,
+) -> Result<()> {
+    scratch.clear();
+    child.step(sample, t, scratch)?;
+    out.extend(scratch.iter().map(|&v| window.push(v)));
+    Ok(())
 }
 
 /// Feeds a window node: the child's new outputs go through the window.

@@ -49,13 +49,43 @@ impl Lin {
 #[derive(Debug, Clone)]
 pub(crate) enum Node {
     Const(bool),
-    Pred { lhs: Lin, cmp: Cmp, rhs: Lin, span: Span },
+    Pred {
+        lhs: Lin,
+        cmp: Cmp,
+        rhs: Lin,
+        span: Span,
+    },
     Not(Box<Node>),
     And(Vec<Node>),
     Or(Vec<Node>),
-    Always { lo: u64, hi: u64, child: Box<Node> },
-    Eventually { lo: u64, hi: u64, child: Box<Node> },
-    Until { lo: u64, hi: u64, lhs: Box<Node>, rhs: Box<Node> },
+    Always {
+        lo: u64,
+        hi: u64,
+        child: Box<Node>,
+    },
+    Eventually {
+        lo: u64,
+        hi: u64,
+        child: Box<Node>,
+    },
+    /// `once[lo,hi]`: the maximum over the samples `t - hi ..= t - lo` (cut at 0).
+    Once {
+        lo: u64,
+        hi: u64,
+        child: Box<Node>,
+    },
+    /// `historically[lo,hi]`: the minimum over the same samples.
+    Historically {
+        lo: u64,
+        hi: u64,
+        child: Box<Node>,
+    },
+    Until {
+        lo: u64,
+        hi: u64,
+        lhs: Box<Node>,
+        rhs: Box<Node>,
+    },
 }
 
 /// Resolves signal names against `names` (the columns of the traces to come).
@@ -127,6 +157,14 @@ impl<'n, S: AsRef<str>> Binder<'n, S> {
                 Node::Always { lo: i.lo.into(), hi: i.hi.into(), child: Box::new(self.bind(a)?) }
             }
             FormulaKind::Eventually(i, a) => Node::Eventually {
+                lo: i.lo.into(),
+                hi: i.hi.into(),
+                child: Box::new(self.bind(a)?),
+            },
+            FormulaKind::Once(i, a) => {
+                Node::Once { lo: i.lo.into(), hi: i.hi.into(), child: Box::new(self.bind(a)?) }
+            }
+            FormulaKind::Historically(i, a) => Node::Historically {
                 lo: i.lo.into(),
                 hi: i.hi.into(),
                 child: Box::new(self.bind(a)?),

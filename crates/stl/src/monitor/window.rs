@@ -85,6 +85,48 @@ impl<V: Value, D: Direction> MonoDeque<V, D> {
     }
 }
 
+/// `once[lo,hi]` (with `Max`) or `historically[lo,hi]` (with `Min`) as a stream transformer:
+/// the output for `t` is the extremum of the inputs `t - hi ..= t - lo` (those that exist),
+/// emitted as soon as the input for `t` arrives. Inputs wait `lo` samples in a delay line
+/// before they enter the monotone deque; memory is bounded by `hi`.
+#[derive(Debug)]
+pub(crate) struct PastWindow<V, D> {
+    lo: u64,
+    hi: u64,
+    delay: std::collections::VecDeque<V>,
+    deque: MonoDeque<V, D>,
+    received: u64,
+}
+
+impl<V: Value, D: Direction> PastWindow<V, D> {
+    pub(crate) fn new(lo: u64, hi: u64) -> Self {
+        PastWindow {
+            lo,
+            hi,
+            delay: std::collections::VecDeque::new(),
+            deque: MonoDeque::new(),
+            received: 0,
+        }
+    }
+
+    /// Takes the input for the next sample `t` and returns the output for `t`.
+    #[inline]
+    pub(crate) fn push(&mut self, value: V) -> V {
+        let t = self.received;
+        self.received += 1;
+        self.delay.push_back(value);
+        if self.delay.len() as u64 > self.lo {
+            if let Some(v) = self.delay.pop_front() {
+                self.deque.push(t - self.lo, v);
+            }
+        }
+        if t >= self.hi {
+            self.deque.evict_below(t - self.hi);
+        }
+        self.deque.front().unwrap_or_else(D::empty)
+    }
+}
+
 /// `F[lo,hi]` (with `Max`) or `G[lo,hi]` (with `Min`) as a stream transformer: the output for
 /// time `t` is emitted as soon as the input for `t + hi` has arrived; [`finish`](Self::finish)
 /// emits the rest with windows cut at the last input (truncated semantics).

@@ -231,17 +231,23 @@ impl Parser<'_> {
                 let span = t.span.to(f.span);
                 Ok(Item::Formula(Formula::new(FormulaKind::Not(Box::new(f)), span)))
             }
-            Tok::Always | Tok::Eventually => {
+            Tok::Always | Tok::Eventually | Tok::Once | Tok::Historically => {
                 self.bump();
-                let context = if t.kind == Tok::Always { "after 'G'" } else { "after 'F'" };
+                let context = match t.kind {
+                    Tok::Always => "after 'G'",
+                    Tok::Eventually => "after 'F'",
+                    Tok::Once => "after 'once'",
+                    _ => "after 'historically'",
+                };
                 let interval = self.interval(context)?;
                 let operand = self.nested(CMP_BP)?;
                 let f = Box::new(self.formula(operand)?);
                 let span = t.span.to(f.span);
-                let kind = if t.kind == Tok::Always {
-                    FormulaKind::Always(interval, f)
-                } else {
-                    FormulaKind::Eventually(interval, f)
+                let kind = match t.kind {
+                    Tok::Always => FormulaKind::Always(interval, f),
+                    Tok::Eventually => FormulaKind::Eventually(interval, f),
+                    Tok::Once => FormulaKind::Once(interval, f),
+                    _ => FormulaKind::Historically(interval, f),
                 };
                 Ok(Item::Formula(Formula::new(kind, span)))
             }

@@ -90,6 +90,10 @@ pub(crate) fn formula(depth: u32, window: u32) -> BoxedStrategy<Formula> {
                     .prop_map(|(i, a)| f(FormulaKind::Always(i, Box::new(a)))),
                 (interval(window), inner.clone())
                     .prop_map(|(i, a)| f(FormulaKind::Eventually(i, Box::new(a)))),
+                (interval(window), inner.clone())
+                    .prop_map(|(i, a)| f(FormulaKind::Once(i, Box::new(a)))),
+                (interval(window), inner.clone())
+                    .prop_map(|(i, a)| f(FormulaKind::Historically(i, Box::new(a)))),
                 (interval(window), inner.clone(), inner)
                     .prop_map(|(i, a, b)| f(FormulaKind::Until(i, Box::new(a), Box::new(b)))),
             ]
@@ -126,6 +130,14 @@ fn expr(e: &Expr, tr: &[Vec<f64>], t: usize) -> f64 {
     v
 }
 
+/// Samples of a past window `[t-b, t-a]` cut at the start of the trace (empty for `t < a`).
+fn past(t: usize, i: &Interval) -> std::ops::Range<usize> {
+    match t.checked_sub(i.lo as usize) {
+        Some(hi) => t.saturating_sub(i.hi as usize)..hi + 1,
+        None => 0..0,
+    }
+}
+
 /// Values of a time window `[t+a, t+b]` cut at the end of the trace.
 fn window(t: usize, i: &Interval, n: usize) -> std::ops::Range<usize> {
     let lo = t + i.lo as usize;
@@ -156,6 +168,12 @@ pub(crate) fn rho(phi: &Formula, tr: &[Vec<f64>], t: usize) -> f64 {
         }
         FormulaKind::Eventually(i, a) => {
             window(t, i, n).map(|s| rho(a, tr, s)).fold(f64::NEG_INFINITY, f64::max)
+        }
+        FormulaKind::Once(i, a) => {
+            past(t, i).map(|s| rho(a, tr, s)).fold(f64::NEG_INFINITY, f64::max)
+        }
+        FormulaKind::Historically(i, a) => {
+            past(t, i).map(|s| rho(a, tr, s)).fold(f64::INFINITY, f64::min)
         }
         FormulaKind::Until(i, a, b) => window(t, i, n)
             .map(|s| {
@@ -188,6 +206,8 @@ pub(crate) fn sat(phi: &Formula, tr: &[Vec<f64>], t: usize) -> bool {
         FormulaKind::Implies(a, b) => !sat(a, tr, t) || sat(b, tr, t),
         FormulaKind::Always(i, a) => window(t, i, n).all(|s| sat(a, tr, s)),
         FormulaKind::Eventually(i, a) => window(t, i, n).any(|s| sat(a, tr, s)),
+        FormulaKind::Once(i, a) => past(t, i).any(|s| sat(a, tr, s)),
+        FormulaKind::Historically(i, a) => past(t, i).all(|s| sat(a, tr, s)),
         FormulaKind::Until(i, a, b) => {
             window(t, i, n).any(|s| sat(b, tr, s) && (t..=s).all(|u| sat(a, tr, u)))
         }
