@@ -60,12 +60,24 @@ def ours(n: Node) -> str:
     if n.op in ("O", "H"):
         word = "once" if n.op == "O" else "historically"
         return f"{word}[{n.a},{n.b}] {ours(n.kids[0])}"
+    if n.op in _UNARY_WORDS:
+        return f"{_UNARY_WORDS[n.op]} {ours(n.kids[0])}"
     if n.op == "U":
         return f"({ours(n.kids[0])} U[{n.a},{n.b}] {ours(n.kids[1])})"
     return f"({ours(n.kids[0])} {n.op} {ours(n.kids[1])})"
 
 
 _RT_BIN = {"&": "and", "|": "or", "->": "implies"}
+# Operators without an interval, spelled the same in both languages: unbounded `once` and
+# `historically` (the whole past), and RTAMT's one-step operators.
+_UNARY_WORDS = {
+    "O*": "once",
+    "H*": "historically",
+    "prev": "prev",
+    "next": "next",
+    "rise": "rise",
+    "fall": "fall",
+}
 
 
 def rt(n: Node, rewrite_until: bool = True) -> str:
@@ -81,6 +93,8 @@ def rt(n: Node, rewrite_until: bool = True) -> str:
     if n.op in ("O", "H"):
         word = "once" if n.op == "O" else "historically"
         return f"({word}[{n.a},{n.b}] {rt(n.kids[0], rewrite_until)})"
+    if n.op in _UNARY_WORDS:
+        return f"({_UNARY_WORDS[n.op]} {rt(n.kids[0], rewrite_until)})"
     if n.op == "U":
         p, q = rt(n.kids[0], rewrite_until), rt(n.kids[1], rewrite_until)
         rhs = f"({p} and {q})" if rewrite_until else q
@@ -181,8 +195,8 @@ def gen_interval(rng: random.Random) -> tuple[int, int]:
 
 FUTURE_OPS = (["!", "&", "|", "->", "G", "F", "U"], [1, 2, 2, 1.2, 2, 2, 2])
 WITH_PAST_OPS = (
-    ["!", "&", "|", "->", "G", "F", "U", "O", "H"],
-    [1, 2, 2, 1, 1.5, 1.5, 1.5, 2.5, 2.5],
+    ["!", "&", "|", "->", "G", "F", "U", "O", "H", "O*", "H*", "prev", "next", "rise", "fall"],
+    [1, 2, 2, 1, 1.5, 1.5, 1.5, 2.5, 2.5, 1, 1, 1, 1, 1, 1],
 )
 
 
@@ -196,8 +210,8 @@ def gen_formula(
     if d == 0 or rng.random() < leaf_p:
         return gen_pred(rng, sig)
     op = rng.choices(ops[0], weights=ops[1])[0]
-    if op == "!":
-        return Node("!", (gen_formula(rng, sig, d - 1, ops=ops),))
+    if op == "!" or op in _UNARY_WORDS:
+        return Node(op, (gen_formula(rng, sig, d - 1, ops=ops),))
     if op in ("G", "F", "O", "H"):
         a, b = gen_interval(rng)
         return Node(op, (gen_formula(rng, sig, d - 1, ops=ops),), a=a, b=b)
@@ -267,7 +281,8 @@ def make_past_case(i: int) -> Case:
     return Case(i, gen_formula(rng, names, rng.randint(1, 3), 0.04, WITH_PAST_OPS), signals)
 
 
-PAST_CASES = [c for c in (make_past_case(i) for i in range(200)) if ops_in(c.formula) & {"O", "H"}]
+PAST_OPS = {"O", "H", *_UNARY_WORDS}
+PAST_CASES = [c for c in (make_past_case(i) for i in range(300)) if ops_in(c.formula) & PAST_OPS]
 BATCHES = [CASES[k::N_BATCHES] for k in range(N_BATCHES)]
 
 
@@ -401,9 +416,10 @@ def test_crosscheck_batch(batch: int, shieldsim: Path, tmp_path: Path) -> None:
 def test_past_time_operators_against_rtamt(shieldsim: Path, tmp_path: Path) -> None:
     """`once[a,b]` and `historically[a,b]` (windows cut at the first sample), alone and nested
     with the future operators, against RTAMT on every sample."""
-    cases = PAST_CASES[:80]
-    assert len(cases) == 80
-    assert {"O", "H", "G", "F", "U"} <= set().union(*(ops_in(c.formula) for c in cases))
+    cases = PAST_CASES[:100]
+    assert len(cases) == 100
+    seen = set().union(*(ops_in(c.formula) for c in cases))
+    assert {"O", "H", "G", "F", "U", *_UNARY_WORDS} <= seen, seen
     failures = disagreements(cases, shieldsim, tmp_path)
     assert not failures, f"{len(failures)} formula(s) disagree with RTAMT:\n" + "\n".join(failures)
 

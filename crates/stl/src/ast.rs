@@ -53,7 +53,8 @@ pub enum FormulaKind {
     Until(Interval, Box<Formula>, Box<Formula>),
 }
 
-/// A closed interval `[lo, hi]` of whole time steps, `lo <= hi`.
+/// A closed interval `[lo, hi]` of whole time steps, `lo <= hi`. `once` and `historically`
+/// without an interval are `[0, UNBOUNDED]`: the whole past.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Interval {
     /// Lower bound (steps).
@@ -73,6 +74,15 @@ pub enum Cmp {
     Gt,
     /// `>=`
     Ge,
+}
+
+impl Interval {
+    /// The upper bound of a past-time operator written without an interval (`once phi`):
+    /// every earlier sample of any trace this crate can hold.
+    pub const UNBOUNDED: u32 = u32::MAX;
+
+    /// `[0, UNBOUNDED]`.
+    pub const ALL_PAST: Interval = Interval { lo: 0, hi: Interval::UNBOUNDED };
 }
 
 impl Cmp {

@@ -61,12 +61,17 @@ impl Display for Formula {
                 write!(f, "F{i} ")?;
                 operand(f, a, 5)
             }
-            FormulaKind::Once(i, a) => {
-                write!(f, "once{i} ")?;
-                operand(f, a, 5)
-            }
-            FormulaKind::Historically(i, a) => {
-                write!(f, "historically{i} ")?;
+            FormulaKind::Once(i, a) | FormulaKind::Historically(i, a) => {
+                let word = if matches!(self.kind, FormulaKind::Once(..)) {
+                    "once"
+                } else {
+                    "historically"
+                };
+                if *i == Interval::ALL_PAST {
+                    write!(f, "{word} ")?;
+                } else {
+                    write!(f, "{word}{i} ")?;
+                }
                 operand(f, a, 5)
             }
             FormulaKind::And(fs) | FormulaKind::Or(fs) => {

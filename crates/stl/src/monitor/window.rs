@@ -78,6 +78,14 @@ impl<V: Value, D: Direction> MonoDeque<V, D> {
         }
     }
 
+    /// Forgets everything but the extremum (nothing will ever be evicted).
+    #[inline]
+    pub(crate) fn keep_front(&mut self) {
+        if self.tail != self.head {
+            self.tail = self.head + 1;
+        }
+    }
+
     /// The extremum of the samples still held, if any.
     #[inline]
     pub(crate) fn front(&self) -> Option<V> {
@@ -120,7 +128,10 @@ impl<V: Value, D: Direction> PastWindow<V, D> {
                 self.deque.push(t - self.lo, v);
             }
         }
-        if t >= self.hi {
+        if self.hi >= u64::from(crate::ast::Interval::UNBOUNDED) {
+            // The whole past: only the running extremum can ever be the answer.
+            self.deque.keep_front();
+        } else if t >= self.hi {
             self.deque.evict_below(t - self.hi);
         }
         self.deque.front().unwrap_or_else(D::empty)

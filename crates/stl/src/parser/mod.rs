@@ -239,7 +239,13 @@ impl Parser<'_> {
                     Tok::Once => "after 'once'",
                     _ => "after 'historically'",
                 };
-                let interval = self.interval(context)?;
+                // The past-time operators without an interval reach over the whole past.
+                let past = matches!(t.kind, Tok::Once | Tok::Historically);
+                let interval = if past && self.peek().kind != Tok::LBracket {
+                    Interval::ALL_PAST
+                } else {
+                    self.interval(context)?
+                };
                 let operand = self.nested(CMP_BP)?;
                 let f = Box::new(self.formula(operand)?);
                 let span = t.span.to(f.span);
@@ -250,6 +256,31 @@ impl Parser<'_> {
                     _ => FormulaKind::Historically(interval, f),
                 };
                 Ok(Item::Formula(Formula::new(kind, span)))
+            }
+            // RTAMT's one-step operators, written with the others: `prev` is weak (true before
+            // the first sample), `next` too (true after the last), as RTAMT evaluates them.
+            Tok::Prev | Tok::Next | Tok::Rise | Tok::Fall => {
+                self.bump();
+                let operand = self.nested(CMP_BP)?;
+                let f = self.formula(operand)?;
+                let span = t.span.to(f.span);
+                let one = Interval { lo: 1, hi: 1 };
+                let node = |kind| Formula::new(kind, span);
+                let kind = match t.kind {
+                    Tok::Prev => FormulaKind::Historically(one, Box::new(f)),
+                    Tok::Next => FormulaKind::Always(one, Box::new(f)),
+                    // rise phi: phi now, and not at the sample before (none counts as not).
+                    Tok::Rise => {
+                        let before = node(FormulaKind::Once(one, Box::new(f.clone())));
+                        FormulaKind::And(flatten(f, node(FormulaKind::Not(Box::new(before))), true))
+                    }
+                    // fall phi: not phi now, and phi at the sample before (none counts as phi).
+                    _ => {
+                        let before = node(FormulaKind::Historically(one, Box::new(f.clone())));
+                        FormulaKind::And(flatten(node(FormulaKind::Not(Box::new(f))), before, true))
+                    }
+                };
+                Ok(Item::Formula(node(kind)))
             }
             Tok::Minus => {
                 // A run of minus signs is read in a loop: it folds into one sign.

@@ -94,6 +94,14 @@ pub(crate) fn formula(depth: u32, window: u32) -> BoxedStrategy<Formula> {
                     .prop_map(|(i, a)| f(FormulaKind::Once(i, Box::new(a)))),
                 (interval(window), inner.clone())
                     .prop_map(|(i, a)| f(FormulaKind::Historically(i, Box::new(a)))),
+                (any::<bool>(), inner.clone()).prop_map(|(once, a)| {
+                    let all = Interval::ALL_PAST;
+                    f(if once {
+                        FormulaKind::Once(all, Box::new(a))
+                    } else {
+                        FormulaKind::Historically(all, Box::new(a))
+                    })
+                }),
                 (interval(window), inner.clone(), inner)
                     .prop_map(|(i, a, b)| f(FormulaKind::Until(i, Box::new(a), Box::new(b)))),
             ]
