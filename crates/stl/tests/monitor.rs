@@ -203,6 +203,38 @@ fn online_overflow_names_the_predicate_that_overflowed() {
 }
 
 #[test]
+fn folds_of_windows_in_step_agree_with_the_offline_monitor() {
+    // Children with equal delays (the online fold's queue-free path) and unequal ones.
+    let texts = [
+        "G[0,3] (x >= 0) & F[1,3] (y >= 0) & !G[2,3] (x > y)",
+        "historically[0,4] (x >= 0) | once (y > 1) | rise (x > y)",
+        "G[0,3] (x >= 0) & F[0,5] (y >= 0)",
+        "prev (x >= 1) & fall (y <= 0) -> next (x < 2)",
+    ];
+    let mut state = 12_345u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        ((state >> 11) % 9) as f64 / 2.0 - 2.0
+    };
+    let n = 200;
+    let x: Vec<f64> = (0..n).map(|_| next()).collect();
+    let y: Vec<f64> = (0..n).map(|_| next()).collect();
+    for text in texts {
+        let f = parse(text).unwrap();
+        let want = Monitor::new(&f, &["x", "y"]).unwrap().robustness(&[&x, &y], Mode::Truncated);
+        let mut m = OnlineMonitor::new(&f, &["x", "y"]).unwrap();
+        let mut got = Vec::new();
+        for k in 0..n {
+            got.extend(m.push(&[x[k], y[k]]).unwrap().iter().map(|v| v.robustness));
+        }
+        got.extend(m.finish().iter().map(|v| v.robustness));
+        assert_eq!(got, want.unwrap(), "{text}");
+    }
+}
+
+#[test]
 fn online_monitor_refuses_bad_samples_and_late_pushes() {
     let f = parse("F[0,2] (x >= 1)").unwrap();
     let mut m = OnlineMonitor::new(&f, &["x"]).unwrap();

@@ -190,12 +190,40 @@ enum Stream<V> {
     Const(bool),
     Pred(Node),
     Not(Box<Stream<V>>),
-    Fold { and: bool, children: Vec<(Stream<V>, VecDeque<V>)>, scratch: Vec<V> },
-    Always { window: SlidingWindow<V, Min>, child: Box<Stream<V>>, scratch: Vec<V> },
-    Eventually { window: SlidingWindow<V, Max>, child: Box<Stream<V>>, scratch: Vec<V> },
-    Once { window: PastWindow<V, Max>, child: Box<Stream<V>>, scratch: Vec<V> },
-    Historically { window: PastWindow<V, Min>, child: Box<Stream<V>>, scratch: Vec<V> },
-    Until { until: Box<Until<V>>, lhs: Box<Stream<V>>, rhs: Box<Stream<V>>, queues: Box<Pair<V>> },
+    Fold {
+        and: bool,
+        children: Vec<(Stream<V>, VecDeque<V>)>,
+        scratch: Vec<V>,
+        /// `Some(d)` when every child is one-value with the same delay `d`: they decide the
+        /// same samples at the same time, so the fold needs no queues.
+        lockstep: Option<u64>,
+    },
+    Always {
+        window: SlidingWindow<V, Min>,
+        child: Box<Stream<V>>,
+        scratch: Vec<V>,
+    },
+    Eventually {
+        window: SlidingWindow<V, Max>,
+        child: Box<Stream<V>>,
+        scratch: Vec<V>,
+    },
+    Once {
+        window: PastWindow<V, Max>,
+        child: Box<Stream<V>>,
+        scratch: Vec<V>,
+    },
+    Historically {
+        window: PastWindow<V, Min>,
+        child: Box<Stream<V>>,
+        scratch: Vec<V>,
+    },
+    Until {
+        until: Box<Until<V>>,
+        lhs: Box<Stream<V>>,
+        rhs: Box<Stream<V>>,
+        queues: Box<Pair<V>>,
+    },
 }
 
 #[derive(Debug, Default)]
@@ -214,11 +242,21 @@ impl<V: Value> Stream<V> {
             Node::Const(b) => Stream::Const(*b),
             Node::Pred { .. } => Stream::Pred(node.clone()),
             Node::Not(a) => Stream::Not(Box::new(Stream::new(a))),
-            Node::And(cs) | Node::Or(cs) => Stream::Fold {
-                and: matches!(node, Node::And(_)),
-                children: cs.iter().map(|c| (Stream::new(c), VecDeque::new())).collect(),
-                scratch: Vec::new(),
-            },
+            Node::And(cs) | Node::Or(cs) => {
+                let children: Vec<(Stream<V>, VecDeque<V>)> =
+                    cs.iter().map(|c| (Stream::new(c), VecDeque::new())).collect();
+                let delays: Vec<Option<u64>> = children.iter().map(|(c, _)| c.delay()).collect();
+                let lockstep = match delays.first() {
+                    Some(&Some(d)) if delays.iter().all(|&x| x == Some(d)) => Some(d),
+                    _ => None,
+                };
+                Stream::Fold {
+                    and: matches!(node, Node::And(_)),
+                    children,
+                    scratch: Vec::new(),
+                    lockstep,
+                }
+            }
             Node::Always { lo, hi, child } => Stream::Always {
                 window: SlidingWindow::new(*lo, *hi),
                 child: Box::new(Stream::new(child)),
@@ -280,7 +318,7 @@ impl<V: Value> Stream<V> {
                 a.step(sample, t, out)?;
                 out[from..].iter_mut().for_each(|x| *x = x.negate());
             }
-            Stream::Fold { and, children, scratch } => {
+            Stream::Fold { and, children, scratch, .. } => {
                 for (child, queue) in children.iter_mut() {
                     scratch.clear();
                     child.step(sample, t, scratch)?;
@@ -336,15 +374,21 @@ impl<V: Value> Stream<V> {
     /// Whether this stream gives at most one value per sample, in step with its input:
     /// predicates and their connectives, and windows and negations over such streams.
     fn single(&self) -> bool {
+        self.delay().is_some()
+    }
+
+    /// For a [`single`](Self::single) stream, how many samples after its own the value for
+    /// `t` comes (`None` for the others).
+    fn delay(&self) -> Option<u64> {
         match self {
-            Stream::Instant(_) => true,
+            Stream::Instant(_) => Some(0),
             // Built only inside `Instant`s; not taken through the one-value path.
-            Stream::Const(_) | Stream::Pred(_) => false,
-            Stream::Not(a) => a.single(),
-            Stream::Always { child, .. } => child.single(),
-            Stream::Eventually { child, .. } => child.single(),
-            Stream::Once { child, .. } | Stream::Historically { child, .. } => child.single(),
-            Stream::Fold { .. } | Stream::Until { .. } => false,
+            Stream::Const(_) | Stream::Pred(_) | Stream::Until { .. } => None,
+            Stream::Not(a) => a.delay(),
+            Stream::Always { window, child, .. } => Some(child.delay()? + window.hi()),
+            Stream::Eventually { window, child, .. } => Some(child.delay()? + window.hi()),
+            Stream::Once { child, .. } | Stream::Historically { child, .. } => child.delay(),
+            Stream::Fold { lockstep, .. } => *lockstep,
         }
     }
 
@@ -366,18 +410,35 @@ impl<V: Value> Stream<V> {
                 Some(v) => Ok(Some(v)),
                 None => Err(Fault::Overflow(i.overflowed::<V>(s))),
             },
-            Stream::Not(a) if a.single() => Ok(a.next_one(s, t)?.map(V::negate)),
-            Stream::Always { window, child, .. } if child.single() => {
+            // A one-value stream's operands are one-value streams.
+            Stream::Not(a) => Ok(a.next_one(s, t)?.map(V::negate)),
+            Stream::Always { window, child, .. } => {
                 Ok(child.next_one(s, t)?.and_then(|v| window.push(v)))
             }
-            Stream::Eventually { window, child, .. } if child.single() => {
+            Stream::Eventually { window, child, .. } => {
                 Ok(child.next_one(s, t)?.and_then(|v| window.push(v)))
             }
-            Stream::Once { window, child, .. } if child.single() => {
+            Stream::Once { window, child, .. } => Ok(child.next_one(s, t)?.map(|v| window.push(v))),
+            Stream::Historically { window, child, .. } => {
                 Ok(child.next_one(s, t)?.map(|v| window.push(v)))
             }
-            Stream::Historically { window, child, .. } if child.single() => {
-                Ok(child.next_one(s, t)?.map(|v| window.push(v)))
+            Stream::Fold { and, children, lockstep: Some(_), .. } => {
+                // In child order, as the queued fold does; the children decide together.
+                let mut acc: Option<V> = None;
+                let mut missing = false;
+                for (c, _) in children.iter_mut() {
+                    match c.next_one(s, t)? {
+                        Some(v) => {
+                            acc = Some(match acc {
+                                None => v,
+                                Some(a) if *and => vmin(a, v),
+                                Some(a) => vmax(a, v),
+                            })
+                        }
+                        None => missing = true,
+                    }
+                }
+                Ok(if missing { None } else { acc })
             }
             _ => {
                 let mut out = Vec::new();

@@ -155,6 +155,11 @@ impl<V: Value, D: Direction> SlidingWindow<V, D> {
         SlidingWindow { lo, hi, deque: MonoDeque::new(), received: 0, emitted: 0 }
     }
 
+    /// The upper bound: an output comes `hi` inputs after its own.
+    pub(crate) fn hi(&self) -> u64 {
+        self.hi
+    }
+
     /// Takes the next input sample; returns the output it completes, if any.
     #[inline]
     pub(crate) fn push(&mut self, value: V) -> Option<V> {
