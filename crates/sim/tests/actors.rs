@@ -65,7 +65,15 @@ fn a_damaged_file_is_an_error_never_a_panic() {
 
 #[test]
 fn an_actor_rollout_is_the_same_for_any_thread_count() {
-    let sc = Arc::new(Scenario::load("case1").unwrap());
+    // A preset and scenarios of other shapes, motions and task kinds (and observation sizes).
+    for name in ["case1", "general", "warehouse", "corridor"] {
+        let path = format!("{}/../../scenarios/examples/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+        let sc = Arc::new(Scenario::load(if name == "case1" { name } else { &path }).unwrap());
+        rollouts_agree(&sc);
+    }
+}
+
+fn rollouts_agree(sc: &Arc<Scenario>) {
     let actor = Arc::new(actor(sc.obs_dim()));
     for noise in [0.0, 0.25] {
         let mut seen = Vec::new();
@@ -80,10 +88,9 @@ fn an_actor_rollout_is_the_same_for_any_thread_count() {
                 seed: 5,
                 record_episodes: 0,
             };
-            let r =
-                run(Arc::clone(&sc), &cfg, &|_| {}, &mut |_, _| Ok(()), &AtomicBool::new(false))
-                    .unwrap();
-            assert_eq!(r.summary.violations, 0);
+            let r = run(Arc::clone(sc), &cfg, &|_| {}, &mut |_, _| Ok(()), &AtomicBool::new(false))
+                .unwrap();
+            assert_eq!(r.summary.violations, 0, "{}", sc.name);
             assert_eq!(r.summary.policy_noise, noise);
             seen.push(r.episodes);
         }

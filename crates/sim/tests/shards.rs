@@ -30,7 +30,10 @@ fn without_timing(mut s: Summary) -> Summary {
 
 #[test]
 fn shards_merge_to_the_whole_for_every_mode() {
-    for preset in ["case1", "case2"] {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/examples");
+    let files = ["general", "obstacles", "detour"].map(|n| format!("{dir}/{n}.toml"));
+    let names = ["case1", "case2"].into_iter().chain(files.iter().map(String::as_str));
+    for preset in names {
         let sc = Arc::new(Scenario::load(preset).unwrap());
         for mode in shield::Mode::ALL {
             let whole = summary(&sc, mode, 0, 150);

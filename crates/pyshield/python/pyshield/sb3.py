@@ -71,7 +71,8 @@ class VecEnvAdapter(_batch.BatchBacked, VecEnv):
         rewards = core.rewards.astype(np.float32)
         dones = core.truncated.copy()
         u = core.executed
-        executed = np.clip(u / self.u_max, -1.0, 1.0).astype(np.float32)
+        # clip(u / u_max, -1, 1) in float32, computed by the batch beside the step.
+        executed = core.executed_action.copy()
         barrier, slack, intervened = core.barrier, core.slack, core.intervened
         now = time.monotonic()
         infos: list[dict[str, Any]] = []

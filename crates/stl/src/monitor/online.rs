@@ -198,15 +198,19 @@ enum Stream<V> {
         /// same samples at the same time, so the fold needs no queues.
         lockstep: Option<u64>,
     },
+    /// `fast`: the child is one-value ([`Stream::single`]), decided once at construction so
+    /// that no sample walks the subtree to ask.
     Always {
         window: SlidingWindow<V, Min>,
         child: Box<Stream<V>>,
         scratch: Vec<V>,
+        fast: bool,
     },
     Eventually {
         window: SlidingWindow<V, Max>,
         child: Box<Stream<V>>,
         scratch: Vec<V>,
+        fast: bool,
     },
     Once {
         window: PastWindow<V, Max>,
@@ -257,16 +261,26 @@ impl<V: Value> Stream<V> {
                     lockstep,
                 }
             }
-            Node::Always { lo, hi, child } => Stream::Always {
-                window: SlidingWindow::new(*lo, *hi),
-                child: Box::new(Stream::new(child)),
-                scratch: Vec::new(),
-            },
-            Node::Eventually { lo, hi, child } => Stream::Eventually {
-                window: SlidingWindow::new(*lo, *hi),
-                child: Box::new(Stream::new(child)),
-                scratch: Vec::new(),
-            },
+            Node::Always { lo, hi, child } => {
+                let child = Box::new(Stream::new(child));
+                let fast = child.single();
+                Stream::Always {
+                    window: SlidingWindow::new(*lo, *hi),
+                    child,
+                    scratch: Vec::new(),
+                    fast,
+                }
+            }
+            Node::Eventually { lo, hi, child } => {
+                let child = Box::new(Stream::new(child));
+                let fast = child.single();
+                Stream::Eventually {
+                    window: SlidingWindow::new(*lo, *hi),
+                    child,
+                    scratch: Vec::new(),
+                    fast,
+                }
+            }
             Node::Once { lo, hi, child } => Stream::Once {
                 window: PastWindow::new(*lo, *hi),
                 child: Box::new(Stream::new(child)),
@@ -337,11 +351,11 @@ impl<V: Value> Stream<V> {
                     }
                 }
             }
-            Stream::Always { window, child, scratch } => {
-                slide(window, child, scratch, sample, t, out)?;
+            Stream::Always { window, child, scratch, fast } => {
+                slide(window, child, scratch, *fast, sample, t, out)?;
             }
-            Stream::Eventually { window, child, scratch } => {
-                slide(window, child, scratch, sample, t, out)?;
+            Stream::Eventually { window, child, scratch, fast } => {
+                slide(window, child, scratch, *fast, sample, t, out)?;
             }
             Stream::Once { window, child, scratch } => {
                 look_back(window, child, scratch, sample, t, out)?;
@@ -476,6 +490,7 @@ fn slide<V: Value, D: Direction>(
     window: &mut SlidingWindow<V, D>,
     child: &mut Stream<V>,
     scratch: &mut Vec<V>,
+    fast: bool,
     sample: Option<&[f64]>,
     t: u64,
     out: &mut Vec<V>,
@@ -483,7 +498,7 @@ fn slide<V: Value, D: Direction>(
     match sample {
         // The common case, a window over predicates or over such windows: no buffer between
         // the two.
-        Some(s) if child.single() => {
+        Some(s) if fast => {
             if let Some(v) = child.step_one(s, t)? {
                 out.extend(window.push(v));
             }
