@@ -326,6 +326,37 @@ def test_vector_env_copy_semantics() -> None:
     assert a is b, "copy=False returns the buffer Rust writes in place"
 
 
+def test_vector_env_fresh_arrays_equal_the_shared_buffers_and_stay_put() -> None:
+    """copy=True has Rust write each step into new arrays: the values equal copy=False's bit
+    for bit (across an episode's end and a reset), and no later step or reset changes an
+    array returned before."""
+    n, keys = 5, ("u", "u_cbf", "executed_action", "barrier", "slack", "intervened")
+    fresh = pyshield.VectorEnv("case2", num_envs=n, seed=4, copy=True)
+    shared = pyshield.VectorEnv("case2", num_envs=n, seed=4, copy=False)
+    rng = np.random.default_rng(1)
+    kept: list[tuple[np.ndarray, bytes]] = []
+    ended = False
+    for round_ in range(2):
+        a, _ = fresh.reset(seed=4 + round_)
+        b, _ = shared.reset(seed=4 + round_)
+        assert a.tobytes() == b.tobytes()
+        kept.append((a, a.tobytes()))
+        for _ in range(310 if round_ == 0 else 20):  # past the end of the 300-step episode
+            act = rng.uniform(-1, 1, size=(n, 2))
+            out_f, out_s = fresh.step(act), shared.step(act)
+            for x, y in zip(out_f[:4], out_s[:4]):
+                assert x.tobytes() == y.tobytes()
+                kept.append((x, x.tobytes()))
+            for k in keys:
+                assert out_f[4][k].tobytes() == out_s[4][k].tobytes(), k
+                kept.append((out_f[4][k], out_f[4][k].tobytes()))
+            assert ("episode_stats" in out_f[4]) == ("episode_stats" in out_s[4])
+            ended = ended or "episode_stats" in out_f[4]
+    assert ended, "the run crossed an episode's end"
+    for array, snapshot in kept:
+        assert array.tobytes() == snapshot, "an array returned with copy=True was overwritten"
+
+
 def test_a_buffer_rust_cannot_write_is_a_state_error() -> None:
     venv = pyshield.VectorEnv("case1", num_envs=2, seed=0, copy=False)
     venv.reset()

@@ -38,8 +38,9 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
     ``robustness`` and ``episode_stats`` (a dict of arrays, keys in ``EPISODE_KEYS``).
 
     Rust writes every result into buffers it owns. With ``copy=True`` (the default) each call
-    returns fresh copies; with ``copy=False`` it returns the buffers themselves, which the next
-    call overwrites. ``shield_params`` replaces ``[shield]`` parameters, as for
+    has Rust write into new arrays, which no later call touches (the same as copies, without
+    the copying); with ``copy=False`` it returns one set of buffers, which the next call
+    overwrites. ``shield_params`` replaces ``[shield]`` parameters, as for
     :class:`pyshield.ShieldedEnv`.
     """
 
@@ -65,9 +66,6 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
         self.render_mode = None
         self._all = np.ones(self.num_envs, dtype=bool)
 
-    def _out(self, a: np.ndarray) -> np.ndarray:
-        return a.copy() if self.copy else a
-
     def reset(
         self,
         *,
@@ -82,21 +80,21 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
         if seed is not None:
             seed = integer("seed", seed)
             super().reset(seed=seed)
-        self._core.reset(None if seed is None else integer("seed", seed))
-        return self._out(self._core.obs), {}
+        self._core.reset(None if seed is None else integer("seed", seed), fresh=self.copy)
+        return self._core.obs, {}
 
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        finished = self._core.step_vector(actions)
+        finished = self._core.step_vector(actions, fresh=self.copy)
         core = self._core
         info: dict[str, Any] = {
-            "u": self._out(core.executed),
-            "u_cbf": self._out(core.u_cbf),
-            "executed_action": self._out(core.executed_action),
-            "barrier": self._out(core.barrier),
-            "slack": self._out(core.slack),
-            "intervened": self._out(core.intervened),
+            "u": core.executed,
+            "u_cbf": core.u_cbf,
+            "executed_action": core.executed_action,
+            "barrier": core.barrier,
+            "slack": core.slack,
+            "intervened": core.intervened,
         }
         for key in ("u", "u_cbf", "executed_action", "barrier", "slack", "intervened"):
             info["_" + key] = self._all
@@ -112,13 +110,7 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
             info["_episode_stats"] = mask
             info["satisfied"], info["_satisfied"] = stats["satisfied"], mask
             info["robustness"], info["_robustness"] = stats["robustness"], mask
-        return (
-            self._out(core.obs),
-            self._out(core.rewards),
-            self._out(core.terminated),
-            self._out(core.truncated),
-            info,
-        )
+        return core.obs, core.rewards, core.terminated, core.truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:
         pass

@@ -76,6 +76,54 @@ fn falses<'py>(py: Python<'py>, n: usize) -> Py<PyArray1<bool>> {
     PyArray1::from_vec(py, vec![false; n]).unbind()
 }
 
+/// A new array of `dims`, to be written whole before Python sees it.
+fn fresh<'py, T: Element, D: Dimension, const N: usize>(
+    py: Python<'py>,
+    dims: [usize; N],
+) -> Py<PyArray<T, D>>
+where
+    [usize; N]: numpy::ndarray::IntoDimension<Dim = D>,
+{
+    // SAFETY: `PyArray::new` leaves the elements uninitialised; every caller hands the array
+    // to a writer that fills every element (`Batch::step` writes every row of every buffer,
+    // `Batch::reset` every row of the observations) or, if that fails, the array
+    // is replaced by zeroed buffers (`Buffers::zeros`) before any Python code can read it.
+    unsafe { PyArray::<T, D>::new(py, dims, false) }.unbind()
+}
+
+impl Buffers {
+    /// Replaces every buffer a step writes with a new array, so that the arrays returned by
+    /// earlier steps are never written again (Gymnasium's `copy=True` without a copy).
+    fn renew(&mut self, py: Python<'_>, n: usize, dim: usize) {
+        self.obs = fresh(py, [n, dim]);
+        self.rewards = fresh(py, [n]);
+        self.terminated = fresh(py, [n]);
+        self.truncated = fresh(py, [n]);
+        self.executed = fresh(py, [n, 2]);
+        self.u_cbf = fresh(py, [n, 2]);
+        self.barrier = fresh(py, [n]);
+        self.slack = fresh(py, [n]);
+        self.intervened = fresh(py, [n]);
+        self.executed_action = fresh(py, [n, 2]);
+    }
+
+    /// Buffers of `n` environments with `dim` values per observation, all zero.
+    fn zeros(py: Python<'_>, n: usize, dim: usize) -> Buffers {
+        Buffers {
+            obs: zeros2(py, n, dim),
+            rewards: zeros1(py, n),
+            terminated: falses(py, n),
+            truncated: falses(py, n),
+            executed: zeros2(py, n, 2),
+            u_cbf: zeros2(py, n, 2),
+            barrier: zeros1(py, n),
+            slack: zeros1(py, n),
+            intervened: falses(py, n),
+            executed_action: PyArray2::zeros(py, [n, 2], false).unbind(),
+        }
+    }
+}
+
 #[pymethods]
 impl BatchCore {
     #[new]
@@ -99,18 +147,7 @@ impl BatchCore {
             Batch::new(Arc::clone(&scenario.inner), num_envs, parse_mode(shield)?, seed, threads)?;
         let dim = inner.obs_dim();
         let n = num_envs;
-        let buffers = Buffers {
-            obs: zeros2(py, n, dim),
-            rewards: zeros1(py, n),
-            terminated: falses(py, n),
-            truncated: falses(py, n),
-            executed: zeros2(py, n, 2),
-            u_cbf: zeros2(py, n, 2),
-            barrier: zeros1(py, n),
-            slack: zeros1(py, n),
-            intervened: falses(py, n),
-            executed_action: PyArray2::zeros(py, [n, 2], false).unbind(),
-        };
+        let buffers = Buffers::zeros(py, n, dim);
         Ok(BatchCore {
             inner,
             buffers,
@@ -187,13 +224,24 @@ impl BatchCore {
     }
 
     /// Resets every environment (re-seeding the run if `seed` is given) and writes the first
-    /// observations into `obs`.
-    #[pyo3(signature = (seed = None))]
-    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
-        let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
-        let obs = flat(&mut lock, "obs")?;
-        let batch = &mut self.inner;
-        py.detach(|| batch.reset(seed, obs)).map_err(Failure::Batch)?;
+    /// observations into `obs`; with `fresh`, into a new `obs` array, leaving the one returned
+    /// before untouched.
+    #[pyo3(signature = (seed = None, *, fresh = false))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>, fresh: bool) -> PyResult<()> {
+        if fresh {
+            let (n, dim) = (self.inner.len(), self.inner.obs_dim());
+            self.buffers.obs = self::fresh(py, [n, dim]);
+        }
+        let result = {
+            let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
+            let obs = flat(&mut lock, "obs")?;
+            let batch = &mut self.inner;
+            py.detach(|| batch.reset(seed, obs))
+        };
+        if result.is_err() && fresh {
+            self.buffers.obs = zeros2(py, self.inner.len(), self.inner.obs_dim());
+        }
+        result.map_err(Failure::Batch)?;
         Ok(())
     }
 
@@ -206,7 +254,7 @@ impl BatchCore {
         actions: &Bound<'py, PyAny>,
     ) -> PyResult<Vec<(usize, Bound<'py, PyDict>)>> {
         let mut finished = Vec::new();
-        for (i, s) in self.advance(py, actions)? {
+        for (i, s) in self.advance(py, actions, false)? {
             finished.push((i, stats_dict(py, &s)?));
         }
         Ok(finished)
@@ -216,12 +264,17 @@ impl BatchCore {
     /// `(indices, {key: values})` with one value per ended episode for every key of
     /// `EPISODE_KEYS` (`satisfied` as bool, the others as float64), what a vector
     /// environment's info scatters without a loop in Python.
+    ///
+    /// With `fresh`, every buffer is a new array written by this step alone, so the arrays
+    /// of earlier steps stay as they were: Gymnasium's `copy=True` without copying.
+    #[pyo3(signature = (actions, *, fresh = false))]
     fn step_vector<'py>(
         &mut self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
+        fresh: bool,
     ) -> PyResult<Option<Ended<'py>>> {
-        let finished = self.advance(py, actions)?;
+        let finished = self.advance(py, actions, fresh)?;
         if finished.is_empty() {
             return Ok(None);
         }
@@ -283,11 +336,13 @@ fn stat_f64(s: Stat) -> f64 {
 }
 
 impl BatchCore {
-    /// One step of every environment; the episodes that ended.
+    /// One step of every environment (into renewed buffers with `fresh`); the episodes that
+    /// ended.
     fn advance(
         &mut self,
         py: Python<'_>,
         actions: &Bound<'_, PyAny>,
+        fresh: bool,
     ) -> PyResult<Vec<(usize, sim::EpisodeStats)>> {
         let n = self.inner.len();
         let a = f64_array(actions, "actions")?;
@@ -300,6 +355,19 @@ impl BatchCore {
                 *d = s * self.scale;
             }
         }
+        if fresh {
+            self.buffers.renew(py, n, self.inner.obs_dim());
+        }
+        let result = self.write_step(py);
+        if result.is_err() && fresh {
+            self.buffers = Buffers::zeros(py, n, self.inner.obs_dim());
+        }
+        result?;
+        Ok(self.inner.take_finished())
+    }
+
+    /// Steps the batch with the scaled actions into the current buffers.
+    fn write_step(&mut self, py: Python<'_>) -> PyResult<()> {
         let b = &self.buffers;
         let mut obs = write_lock(py, &b.obs, "obs")?;
         let mut rew = write_lock(py, &b.rewards, "rewards")?;
@@ -310,27 +378,25 @@ impl BatchCore {
         let mut bar = write_lock(py, &b.barrier, "barrier")?;
         let mut slack = write_lock(py, &b.slack, "slack")?;
         let mut inter = write_lock(py, &b.intervened, "intervened")?;
-        let out = StepBuffers {
-            obs: flat(&mut obs, "obs")?,
-            rewards: flat(&mut rew, "rewards")?,
-            terminated: flat(&mut term, "terminated")?,
-            truncated: flat(&mut trunc, "truncated")?,
-            info: Some(InfoBuffers {
-                executed: flat(&mut exe, "executed")?,
-                u_cbf: flat(&mut cbf, "u_cbf")?,
-                barrier: flat(&mut bar, "barrier")?,
-                slack: flat(&mut slack, "slack")?,
-                intervened: flat(&mut inter, "intervened")?,
-            }),
-        };
-        let (batch, actions) = (&mut self.inner, &self.actions);
-        py.detach(|| batch.step(actions, out)).map_err(Failure::Batch)?;
         let mut act = write_lock(py, &b.executed_action, "executed_action")?;
+        let (obs, rewards) = (flat(&mut obs, "obs")?, flat(&mut rew, "rewards")?);
+        let (terminated, truncated) =
+            (flat(&mut term, "terminated")?, flat(&mut trunc, "truncated")?);
+        let (executed, u_cbf) = (flat(&mut exe, "executed")?, flat(&mut cbf, "u_cbf")?);
+        let (barrier, slack) = (flat(&mut bar, "barrier")?, flat(&mut slack, "slack")?);
+        let intervened = flat(&mut inter, "intervened")?;
         let executed_action = flat(&mut act, "executed_action")?;
-        let scale = self.scale;
-        for (a, u) in executed_action.iter_mut().zip(flat(&mut exe, "executed")?.iter()) {
-            *a = (u / scale).clamp(-1.0, 1.0) as f32;
-        }
-        Ok(self.inner.take_finished())
+        let (batch, actions, scale) = (&mut self.inner, &self.actions, self.scale);
+        py.detach(|| {
+            let info = InfoBuffers { executed: &mut *executed, u_cbf, barrier, slack, intervened };
+            let out = StepBuffers { obs, rewards, terminated, truncated, info: Some(info) };
+            batch.step(actions, out)?;
+            for (a, u) in executed_action.iter_mut().zip(executed.iter()) {
+                *a = (u / scale).clamp(-1.0, 1.0) as f32;
+            }
+            Ok(())
+        })
+        .map_err(Failure::Batch)?;
+        Ok(())
     }
 }
