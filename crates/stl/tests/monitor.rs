@@ -317,3 +317,39 @@ fn a_name_given_twice_is_refused() {
     assert_eq!(err.to_string(), "signal 'x' is given twice");
     assert!(stl::Monitor::new(&f, &["x", "y"]).is_ok());
 }
+
+#[test]
+fn online_verdicts_at_zero_robustness_follow_the_comparison() {
+    // One tree carries robustness and satisfaction (satisfaction breaks the robustness's
+    // ties): where every value is exactly 0, only the comparisons decide.
+    let x = [0.0, 0.0, 0.0, 0.0, 0.0];
+    for (text, want) in [
+        ("F[0,2] (x > 0)", false),
+        ("F[0,2] (x >= 0)", true),
+        ("G[0,2] (x > 0 | x >= 0)", true),
+        ("G[0,2] (x > 0 & x >= 0)", false),
+        ("!F[0,2] (x > 0)", true),
+        ("(x >= 0) U[1,2] (x > 0)", false),
+        ("(x > 0) U[0,2] (x <= 0)", false), // p is asked at t' too (docs/stl.md)
+        ("once[0,2] (x < 0) | historically (x <= 0)", true),
+    ] {
+        let f = parse(text).unwrap();
+        let mut m = OnlineMonitor::new(&f, &["x"]).unwrap();
+        let mut verdicts = Vec::new();
+        for v in x {
+            verdicts.extend_from_slice(m.push(&[v]).unwrap());
+        }
+        verdicts.extend_from_slice(m.finish());
+        let tr = Trace::new().with("x", x.to_vec()).unwrap();
+        let (rho, sat) = (
+            f.robustness(&tr, Mode::Truncated).unwrap(),
+            f.satisfied(&tr, Mode::Truncated).unwrap(),
+        );
+        assert_eq!(verdicts.len(), x.len(), "{text}");
+        assert_eq!((verdicts[0].robustness, verdicts[0].satisfied), (0.0, want), "{text}");
+        for v in &verdicts {
+            let t = v.t as usize;
+            assert_eq!((v.robustness, v.satisfied), (rho[t], sat[t]), "{text} at {t}");
+        }
+    }
+}

@@ -10,7 +10,7 @@ use std::collections::VecDeque;
 
 use super::plan::{Binder, Lin, Node};
 use super::until::Until;
-use super::value::{Direction, Max, Min, Value, vmax, vmin};
+use super::value::{Direction, Dual, Max, Min, Value, vmax, vmin};
 use super::window::{PastWindow, SlidingWindow};
 use crate::ast::{Cmp, Formula};
 use crate::error::{Error, Result};
@@ -55,21 +55,65 @@ impl Term {
     }
 }
 
-/// A predicate `lhs cmp rhs` on one sample.
+/// A predicate `lhs cmp rhs` on one sample, as the difference that is its robustness:
+/// `lhs - rhs` for `>=`/`>`, `rhs - lhs` for `<=`/`<` (the operations of
+/// [`Value::compare`] for `f64`, so the same bits).
 #[derive(Debug)]
 struct Pred {
-    lhs: Term,
-    cmp: Cmp,
-    rhs: Term,
+    sides: Sides,
+    /// `<=`/`<`: the difference is `rhs - lhs`.
+    flip: bool,
+    /// `>=`/`<=`: a zero difference satisfies it.
+    inclusive: bool,
     span: Span,
 }
 
+/// The two sides of a predicate, with the common shape (a column against a constant)
+/// unrolled.
+#[derive(Debug)]
+enum Sides {
+    /// `c0 + c1 * s[k]` against the constant `r`.
+    ColumnConst {
+        c0: f64,
+        c1: f64,
+        k: usize,
+        r: f64,
+    },
+    General {
+        lhs: Term,
+        rhs: Term,
+    },
+}
+
 impl Pred {
+    fn new(lhs: &Lin, cmp: Cmp, rhs: &Lin, span: Span) -> Pred {
+        let sides = match (Term::new(lhs), Term::new(rhs)) {
+            (Term::Affine(c0, c1, k), Term::Const(r)) => Sides::ColumnConst { c0, c1, k, r },
+            (lhs, rhs) => Sides::General { lhs, rhs },
+        };
+        Pred {
+            sides,
+            flip: matches!(cmp, Cmp::Le | Cmp::Lt),
+            inclusive: matches!(cmp, Cmp::Ge | Cmp::Le),
+            span,
+        }
+    }
+
     /// Its value, `None` if the arithmetic overflowed (a NaN robustness).
     #[inline(always)]
     fn value<V: Value>(&self, s: &[f64]) -> Option<V> {
-        let v = V::compare(self.lhs.at(s), self.cmp, self.rhs.at(s));
+        let v: V = self.raw(s);
         if v.is_invalid() { None } else { Some(v) }
+    }
+
+    /// Its value, invalid if the arithmetic overflowed.
+    #[inline(always)]
+    fn raw<V: Value>(&self, s: &[f64]) -> V {
+        let (l, r) = match self.sides {
+            Sides::ColumnConst { c0, c1, k, r } => (c0 + c1 * s[k], r),
+            Sides::General { ref lhs, ref rhs } => (lhs.at(s), rhs.at(s)),
+        };
+        V::difference(if self.flip { r - l } else { l - r }, self.inclusive)
     }
 }
 
@@ -95,12 +139,7 @@ impl Instant {
     fn new(node: &Node) -> Option<Instant> {
         Some(match node {
             Node::Const(b) => Instant::Const(*b),
-            Node::Pred { lhs, cmp, rhs, span } => Instant::Pred(Pred {
-                lhs: Term::new(lhs),
-                cmp: *cmp,
-                rhs: Term::new(rhs),
-                span: *span,
-            }),
+            Node::Pred { lhs, cmp, rhs, span } => Instant::Pred(Pred::new(lhs, *cmp, rhs, *span)),
             Node::Not(a) => Instant::Not(Box::new(Instant::new(a)?)),
             Node::And(cs) | Node::Or(cs) => {
                 let and = matches!(node, Node::And(_));
@@ -140,13 +179,17 @@ impl Instant {
             Instant::Pred(p) => p.value(s),
             Instant::Not(a) => Some(a.value::<V>(s)?.negate()),
             Instant::Preds { and, preds } => {
+                // Every predicate is evaluated and checked once at the end, without a branch
+                // per predicate (an invalid value would vanish in the fold, hence the flag).
                 let (first, rest) = preds.split_first()?;
-                let mut acc = first.value::<V>(s)?;
+                let mut acc = first.raw::<V>(s);
+                let mut bad = acc.is_invalid();
                 for p in rest {
-                    let v = p.value(s)?;
+                    let v: V = p.raw(s);
+                    bad |= v.is_invalid();
                     acc = if *and { vmin(acc, v) } else { vmax(acc, v) };
                 }
-                Some(acc)
+                if bad { None } else { Some(acc) }
             }
             Instant::Fold { and, children } => {
                 let Some((first, rest)) = children.split_first() else {
@@ -411,37 +454,46 @@ impl<V: Value> Stream<V> {
     /// callers ask `single` first).
     #[inline]
     fn step_one(&mut self, s: &[f64], t: u64) -> Result<Option<V>> {
-        self.next_one(s, t).map_err(|e| match e {
-            Fault::Overflow(span) => Error::Overflow { span, t },
-            Fault::Other(e) => *e,
-        })
+        let mut fault = None;
+        let v = self.next_one(s, t, &mut fault);
+        match fault {
+            None => Ok(v),
+            Some(e) => Err(e.into_error(t)),
+        }
     }
 
-    /// [`step_one`](Self::step_one) with a small error, so that values return in registers.
-    fn next_one(&mut self, s: &[f64], t: u64) -> std::result::Result<Option<V>, Fault> {
+    /// [`step_one`](Self::step_one) with the error written aside (`None` returned with it),
+    /// so that the value returns in registers and the common path tests one flag per level.
+    fn next_one(&mut self, s: &[f64], t: u64, fault: &mut Option<Fault>) -> Option<V> {
         match self {
-            Stream::Instant(i) => match i.value(s) {
-                Some(v) => Ok(Some(v)),
-                None => Err(Fault::Overflow(i.overflowed::<V>(s))),
-            },
-            // A one-value stream's operands are one-value streams.
-            Stream::Not(a) => Ok(a.next_one(s, t)?.map(V::negate)),
+            Stream::Instant(i) => {
+                let v = i.value(s);
+                if v.is_none() {
+                    *fault = Some(Fault::Overflow(i.overflowed::<V>(s)));
+                }
+                v
+            }
+            // A one-value stream's operands are one-value streams; a child that failed
+            // returns `None`, so no window takes a value after a fault.
+            Stream::Not(a) => a.next_one(s, t, fault).map(V::negate),
             Stream::Always { window, child, .. } => {
-                Ok(child.next_one(s, t)?.and_then(|v| window.push(v)))
+                child.next_one(s, t, fault).and_then(|v| window.push(v))
             }
             Stream::Eventually { window, child, .. } => {
-                Ok(child.next_one(s, t)?.and_then(|v| window.push(v)))
+                child.next_one(s, t, fault).and_then(|v| window.push(v))
             }
-            Stream::Once { window, child, .. } => Ok(child.next_one(s, t)?.map(|v| window.push(v))),
+            Stream::Once { window, child, .. } => {
+                child.next_one(s, t, fault).map(|v| window.push(v))
+            }
             Stream::Historically { window, child, .. } => {
-                Ok(child.next_one(s, t)?.map(|v| window.push(v)))
+                child.next_one(s, t, fault).map(|v| window.push(v))
             }
             Stream::Fold { and, children, lockstep: Some(_), .. } => {
                 // In child order, as the queued fold does; the children decide together.
                 let mut acc: Option<V> = None;
                 let mut missing = false;
                 for (c, _) in children.iter_mut() {
-                    match c.next_one(s, t)? {
+                    match c.next_one(s, t, fault) {
                         Some(v) => {
                             acc = Some(match acc {
                                 None => v,
@@ -449,15 +501,21 @@ impl<V: Value> Stream<V> {
                                 Some(a) => vmax(a, v),
                             })
                         }
+                        None if fault.is_some() => return None,
                         None => missing = true,
                     }
                 }
-                Ok(if missing { None } else { acc })
+                if missing { None } else { acc }
             }
             _ => {
                 let mut out = Vec::new();
-                self.step(Some(s), t, &mut out).map_err(|e| Fault::Other(Box::new(e)))?;
-                Ok(out.pop())
+                match self.step(Some(s), t, &mut out) {
+                    Ok(()) => out.pop(),
+                    Err(e) => {
+                        *fault = Some(Fault::Other(Box::new(e)));
+                        None
+                    }
+                }
             }
         }
     }
@@ -468,6 +526,16 @@ impl<V: Value> Stream<V> {
 enum Fault {
     Overflow(Span),
     Other(Box<Error>),
+}
+
+impl Fault {
+    #[cold]
+    fn into_error(self, t: u64) -> Error {
+        match self {
+            Fault::Overflow(span) => Error::Overflow { span, t },
+            Fault::Other(e) => *e,
+        }
+    }
 }
 
 /// Feeds a past window: each new output of the child gives one output.
@@ -535,17 +603,15 @@ fn slide<V: Value, D: Direction>(
 #[derive(Debug)]
 pub struct OnlineMonitor {
     names: Vec<String>,
-    robustness: Stream<f64>,
-    satisfaction: Stream<bool>,
-    rho: VecDeque<f64>,
-    sat: VecDeque<bool>,
-    rho_scratch: Vec<f64>,
-    sat_scratch: Vec<bool>,
+    /// Robustness and satisfaction in one tree ([`Dual`]: the satisfaction breaks the
+    /// robustness's ties), so each sample walks the formula once.
+    tree: Stream<Dual>,
+    scratch: Vec<Dual>,
     next_verdict: u64,
     samples: u64,
     finished: bool,
     verdicts: Vec<Verdict>,
-    /// Both trees are [`Stream::single`]: a sample goes through without buffers.
+    /// The tree is [`Stream::single`]: a sample goes through without buffers.
     single: bool,
 }
 
@@ -555,13 +621,9 @@ impl OnlineMonitor {
         let node = Binder::new(names)?.bind(formula)?;
         Ok(OnlineMonitor {
             names: names.iter().map(|n| n.as_ref().to_owned()).collect(),
-            single: Stream::<f64>::new(&node).single(),
-            robustness: Stream::new(&node),
-            satisfaction: Stream::new(&node),
-            rho: VecDeque::new(),
-            sat: VecDeque::new(),
-            rho_scratch: Vec::new(),
-            sat_scratch: Vec::new(),
+            single: Stream::<Dual>::new(&node).single(),
+            tree: Stream::new(&node),
+            scratch: Vec::new(),
             next_verdict: 0,
             samples: 0,
             finished: false,
@@ -618,41 +680,26 @@ impl OnlineMonitor {
     fn step(&mut self, sample: Option<&[f64]>, t: u64) -> Result<()> {
         self.verdicts.clear();
         if let (Some(s), true) = (sample, self.single) {
-            // Both trees give at most one value per sample, at the same samples.
-            let r = self.robustness.step_one(s, t)?;
-            let b = self.satisfaction.step_one(s, t)?;
-            if let (Some(robustness), Some(satisfied)) = (r, b) {
-                self.verdicts.push(Verdict { t: self.next_verdict, robustness, satisfied });
-                self.next_verdict += 1;
+            if let Some(v) = self.tree.step_one(s, t)? {
+                let v = self.verdict(v);
+                self.verdicts.push(v);
             }
             return Ok(());
         }
-        self.rho_scratch.clear();
-        self.sat_scratch.clear();
-        self.robustness.step(sample, t, &mut self.rho_scratch)?;
-        self.satisfaction.step(sample, t, &mut self.sat_scratch)?;
-        if self.rho.is_empty() && self.sat.is_empty() {
-            // Both semantics decided the same samples (always, without an until): pair them
-            // up directly.
-            let n = self.rho_scratch.len().min(self.sat_scratch.len());
-            for (&r, &s) in self.rho_scratch[..n].iter().zip(&self.sat_scratch[..n]) {
-                self.verdicts.push(Verdict { t: self.next_verdict, robustness: r, satisfied: s });
-                self.next_verdict += 1;
-            }
-            if n < self.rho_scratch.len() || n < self.sat_scratch.len() {
-                self.rho.extend(self.rho_scratch.drain(n..));
-                self.sat.extend(self.sat_scratch.drain(n..));
-            }
-            return Ok(());
-        }
-        self.rho.extend(self.rho_scratch.drain(..));
-        self.sat.extend(self.sat_scratch.drain(..));
-        while let (Some(&r), Some(&s)) = (self.rho.front(), self.sat.front()) {
-            self.rho.pop_front();
-            self.sat.pop_front();
-            self.verdicts.push(Verdict { t: self.next_verdict, robustness: r, satisfied: s });
-            self.next_verdict += 1;
+        self.scratch.clear();
+        self.tree.step(sample, t, &mut self.scratch)?;
+        for k in 0..self.scratch.len() {
+            let v = self.verdict(self.scratch[k]);
+            self.verdicts.push(v);
         }
         Ok(())
+    }
+
+    /// The verdict for the next time from its value.
+    #[inline]
+    fn verdict(&mut self, v: Dual) -> Verdict {
+        let t = self.next_verdict;
+        self.next_verdict += 1;
+        Verdict { t, robustness: v.rho, satisfied: v.sat }
     }
 }

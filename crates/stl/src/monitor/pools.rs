@@ -7,6 +7,7 @@
 pub(crate) struct Pools {
     pub(crate) f64s: Vec<Vec<f64>>,
     pub(crate) bools: Vec<Vec<bool>>,
+    pub(crate) duals: Vec<Vec<super::value::Dual>>,
 }
 
 impl Pools {
@@ -17,5 +18,7 @@ impl Pools {
         self.f64s.truncate(KEEP);
         self.bools.extend(other.bools);
         self.bools.truncate(KEEP);
+        self.duals.extend(other.duals);
+        self.duals.truncate(KEEP);
     }
 }

@@ -14,6 +14,13 @@ pub(crate) trait Value: Copy + PartialOrd + std::fmt::Debug + 'static {
     fn negate(self) -> Self;
     /// The predicate `lhs cmp rhs` on one sample.
     fn compare(lhs: f64, cmp: Cmp, rhs: f64) -> Self;
+    /// A predicate's value from the difference of its sides that is its robustness
+    /// (`lhs - rhs` for `>=`, `rhs - lhs` for `<=`), `inclusive` for `>=`/`<=`. The same as
+    /// [`compare`](Self::compare) for finite sides: a floating-point difference of finite
+    /// numbers is zero exactly when they are equal and otherwise has their order's sign
+    /// (gradual underflow; rounding never crosses zero). Equal infinite sides give a NaN
+    /// difference, which the robustness refuses as an overflow; used where it does (online).
+    fn difference(rho: f64, inclusive: bool) -> Self;
     /// The value of a Boolean constant.
     fn constant(b: bool) -> Self {
         if b { Self::TOP } else { Self::BOTTOM }
@@ -40,6 +47,11 @@ impl Value for f64 {
             Cmp::Ge | Cmp::Gt => lhs - rhs,
             Cmp::Le | Cmp::Lt => rhs - lhs,
         }
+    }
+
+    #[inline]
+    fn difference(rho: f64, _inclusive: bool) -> f64 {
+        rho
     }
 
     #[inline]
@@ -72,12 +84,96 @@ impl Value for bool {
     }
 
     #[inline]
+    fn difference(rho: f64, inclusive: bool) -> bool {
+        if inclusive { rho >= 0.0 } else { rho > 0.0 }
+    }
+
+    #[inline]
     fn is_invalid(self) -> bool {
         false
     }
 
     fn pool(pools: &mut Pools) -> &mut Vec<Vec<bool>> {
         &mut pools.bools
+    }
+}
+
+/// Robustness and satisfaction in one value, ordered by robustness with ties broken by
+/// satisfaction (`false < true`): think of `rho + e` for an infinitesimal `e` that is
+/// positive where the formula holds and negative where it does not.
+///
+/// Every value the monitors build is *consistent*: `sat` is `true` where `rho > 0` and
+/// `false` where `rho < 0` (predicates are, exactly: a floating-point difference of finite
+/// numbers is zero only when they are equal; negation, minimum and maximum keep it, and every
+/// operator is made of these). On consistent values both projections are monotone, so a
+/// minimum or maximum in this order projects onto the minimum or maximum of the robustness and
+/// onto the conjunction or disjunction of the satisfaction: one tree of `Dual`s gives what the
+/// `f64` tree and the `bool` tree give (the robustness equal in value; where equal values
+/// `0.0` and `-0.0` tie, the sign bit of the zero may differ). docs/DESIGN.md §2.5.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Dual {
+    pub(crate) rho: f64,
+    pub(crate) sat: bool,
+}
+
+impl PartialOrd for Dual {
+    #[inline]
+    fn partial_cmp(&self, other: &Dual) -> Option<std::cmp::Ordering> {
+        match self.rho.partial_cmp(&other.rho)? {
+            std::cmp::Ordering::Equal => Some(self.sat.cmp(&other.sat)),
+            order => Some(order),
+        }
+    }
+
+    #[inline]
+    fn lt(&self, other: &Dual) -> bool {
+        // Bitwise, not short-circuit: no branch in the windows' innermost loop.
+        (self.rho < other.rho) | ((self.rho == other.rho) & !self.sat & other.sat)
+    }
+
+    #[inline]
+    fn gt(&self, other: &Dual) -> bool {
+        other.lt(self)
+    }
+
+    #[inline]
+    fn le(&self, other: &Dual) -> bool {
+        !other.lt(self)
+    }
+
+    #[inline]
+    fn ge(&self, other: &Dual) -> bool {
+        !self.lt(other)
+    }
+}
+
+impl Value for Dual {
+    const BOTTOM: Dual = Dual { rho: f64::NEG_INFINITY, sat: false };
+    const TOP: Dual = Dual { rho: f64::INFINITY, sat: true };
+
+    #[inline]
+    fn negate(self) -> Dual {
+        Dual { rho: -self.rho, sat: !self.sat }
+    }
+
+    #[inline]
+    fn compare(lhs: f64, cmp: Cmp, rhs: f64) -> Dual {
+        Dual::difference(f64::compare(lhs, cmp, rhs), matches!(cmp, Cmp::Ge | Cmp::Le))
+    }
+
+    /// The satisfaction from the sign of the difference (see [`Value::difference`]).
+    #[inline]
+    fn difference(rho: f64, inclusive: bool) -> Dual {
+        Dual { rho, sat: bool::difference(rho, inclusive) }
+    }
+
+    #[inline]
+    fn is_invalid(self) -> bool {
+        self.rho.is_nan()
+    }
+
+    fn pool(pools: &mut Pools) -> &mut Vec<Vec<Dual>> {
+        &mut pools.duals
     }
 }
 
