@@ -62,8 +62,12 @@ def ours(n: Node) -> str:
         return f"{word}[{n.a},{n.b}] {ours(n.kids[0])}"
     if n.op in _UNARY_WORDS:
         return f"{_UNARY_WORDS[n.op]} {ours(n.kids[0])}"
-    if n.op == "U":
-        return f"({ours(n.kids[0])} U[{n.a},{n.b}] {ours(n.kids[1])})"
+    if n.op in ("U", "S", "W"):
+        return f"({ours(n.kids[0])} {n.op}[{n.a},{n.b}] {ours(n.kids[1])})"
+    if n.op in ("G*", "F*"):
+        return f"{n.op[0]} {ours(n.kids[0])}"
+    if n.op in ("U*", "S*", "W*"):
+        return f"({ours(n.kids[0])} {n.op[0]} {ours(n.kids[1])})"
     return f"({ours(n.kids[0])} {n.op} {ours(n.kids[1])})"
 
 
@@ -95,10 +99,28 @@ def rt(n: Node, rewrite_until: bool = True) -> str:
         return f"({word}[{n.a},{n.b}] {rt(n.kids[0], rewrite_until)})"
     if n.op in _UNARY_WORDS:
         return f"({_UNARY_WORDS[n.op]} {rt(n.kids[0], rewrite_until)})"
-    if n.op == "U":
+    if n.op in ("G*", "F*"):
+        word = "always" if n.op == "G*" else "eventually"
+        return f"({word} {rt(n.kids[0], rewrite_until)})"
+    if n.op in ("U", "S", "W", "U*", "S*", "W*"):
+        # Ours takes p at the witness too (until and since alike): RTAMT's `p until q` and
+        # `p since q` leave it out, so q becomes `p and q`. Unless is written out as
+        # `always[0,b] p or p until[a,b] q` over our until (RTAMT's `unless` uses its own).
         p, q = rt(n.kids[0], rewrite_until), rt(n.kids[1], rewrite_until)
         rhs = f"({p} and {q})" if rewrite_until else q
-        return f"({p} until[{n.a},{n.b}] {rhs})"
+        bounds = "" if n.op.endswith("*") else f"[{n.a},{n.b}]"
+        if n.op[0] == "W":
+            keep = "always" if n.op == "W*" else f"always[0,{n.b}]"
+            return f"(({keep} {p}) or ({p} until{bounds} {rhs}))"
+        word = "until" if n.op[0] == "U" else "since"
+        return f"({p} {word}{bounds} {rhs})"
+    if n.op in ("<->", "xor"):
+        # RTAMT's iff is -|a - b|, not a robustness of the equivalence (both sides strongly
+        # true gives a negative value): ours is (a & b) | (!a & !b), equal to
+        # (a -> b) & (b -> a), which RTAMT evaluates as we define it.
+        a, b = rt(n.kids[0], rewrite_until), rt(n.kids[1], rewrite_until)
+        iff = f"(({a} implies {b}) and ({b} implies {a}))"
+        return iff if n.op == "<->" else f"(not {iff})"
     return f"({rt(n.kids[0], rewrite_until)} {_RT_BIN[n.op]} {rt(n.kids[1], rewrite_until)})"
 
 
@@ -180,6 +202,30 @@ def gen_pred(rng: random.Random, sig: list[str]) -> Node:
     return Node("pred", ours_text=o, rt_text=r)
 
 
+def gen_nonlinear_pred(rng: random.Random, sig: list[str]) -> Node:
+    """A predicate with products, quotients, square roots, exponentials or powers."""
+    cmp = rng.choice(_CMPS)
+    v, w = rng.choice(sig), rng.choice(sig)
+    c = _const(rng)
+    kind = rng.randrange(6)
+    if kind == 0:
+        o, r = f"{v} * {w} {cmp} {c}", f"{v}*{w} {cmp} {c}"
+    elif kind == 1:
+        o = f"sqrt(abs({v}) + 0.5 * abs({w})) {cmp} {c}"
+        r = f"sqrt(abs({v}) + 0.5*abs({w})) {cmp} {c}"
+    elif kind == 2:
+        o, r = f"exp({v}) {cmp} {w} + 1", f"exp({v}) {cmp} ({w} + 1)"
+    elif kind == 3:
+        k = rng.choice(["2", "0.5", "3"])
+        o, r = f"pow(abs({v}), {k}) {cmp} {w}", f"pow(abs({v}), {k}) {cmp} {w}"
+    elif kind == 4:
+        # RTAMT 0.4.10 reads `x/(` as part of a name (ROS topics): the dividend is bracketed.
+        o, r = f"{v} / (1 + abs({w})) {cmp} {c}", f"({v})/(1 + abs({w})) {cmp} {c}"
+    else:
+        o, r = f"2 * ({v} * {w}) - {v} {cmp} {c}", f"(2*({v}*{w}) - {v}) {cmp} {c}"
+    return Node("pred", ours_text=o, rt_text=r)
+
+
 def gen_interval(rng: random.Random) -> tuple[int, int]:
     r = rng.random()
     if r < 0.15:  # a == b (point window), sometimes at 0
@@ -200,26 +246,52 @@ WITH_PAST_OPS = (
 )
 
 
+EXTENDED_OPS = (
+    [
+        "!",
+        "&",
+        "|",
+        "G",
+        "F",
+        "U",
+        "O",
+        "H",
+        "prev",
+        "S",
+        "S*",
+        "W",
+        "W*",
+        "G*",
+        "F*",
+        "U*",
+        "<->",
+        "xor",
+    ],
+    [1, 1.5, 1.5, 1, 1, 1, 1, 1, 0.5, 2.5, 1.5, 2, 1, 1, 1, 1, 1.5, 1.5],
+)
+
+
 def gen_formula(
     rng: random.Random,
     sig: list[str],
     d: int,
     leaf_p: float = 0.15,
     ops: tuple[list[str], list[float]] = FUTURE_OPS,
+    nonlinear: float = 0.0,
 ) -> Node:
     if d == 0 or rng.random() < leaf_p:
-        return gen_pred(rng, sig)
+        return gen_nonlinear_pred(rng, sig) if rng.random() < nonlinear else gen_pred(rng, sig)
     op = rng.choices(ops[0], weights=ops[1])[0]
-    if op == "!" or op in _UNARY_WORDS:
-        return Node(op, (gen_formula(rng, sig, d - 1, ops=ops),))
+    sub = lambda: gen_formula(rng, sig, d - 1, ops=ops, nonlinear=nonlinear)  # noqa: E731
+    if op == "!" or op in _UNARY_WORDS or op in ("G*", "F*"):
+        return Node(op, (sub(),))
     if op in ("G", "F", "O", "H"):
         a, b = gen_interval(rng)
-        return Node(op, (gen_formula(rng, sig, d - 1, ops=ops),), a=a, b=b)
-    left = gen_formula(rng, sig, d - 1, ops=ops)
-    right = gen_formula(rng, sig, d - 1, ops=ops)
-    if op == "U":
+        return Node(op, (sub(),), a=a, b=b)
+    left, right = sub(), sub()
+    if op in ("U", "S", "W"):
         a, b = gen_interval(rng)
-        return Node("U", (left, right), a=a, b=b)
+        return Node(op, (left, right), a=a, b=b)
     return Node(op, (left, right))
 
 
@@ -282,6 +354,22 @@ def make_past_case(i: int) -> Case:
 
 
 PAST_OPS = {"O", "H", *_UNARY_WORDS}
+
+
+def make_extended_case(i: int) -> Case:
+    """Since, unless, unbounded G/F/U/W, iff, xor and nonlinear predicates among the others."""
+    rng = random.Random(SEED * 13 + i)
+    names = ["x", "y"]
+    n = rng.randint(60, 160)
+    signals = {s: gen_signal(rng, n) for s in names}
+    formula = gen_formula(rng, names, rng.randint(1, 3), 0.04, EXTENDED_OPS, nonlinear=0.4)
+    return Case(i, formula, signals)
+
+
+NEW_OPS = {"S", "S*", "W", "W*", "G*", "F*", "U*", "<->", "xor"}
+EXTENDED_CASES = [
+    c for c in (make_extended_case(i) for i in range(300)) if ops_in(c.formula) & NEW_OPS
+]
 PAST_CASES = [c for c in (make_past_case(i) for i in range(300)) if ops_in(c.formula) & PAST_OPS]
 BATCHES = [CASES[k::N_BATCHES] for k in range(N_BATCHES)]
 
@@ -422,6 +510,86 @@ def test_past_time_operators_against_rtamt(shieldsim: Path, tmp_path: Path) -> N
     assert {"O", "H", "G", "F", "U", *_UNARY_WORDS} <= seen, seen
     failures = disagreements(cases, shieldsim, tmp_path)
     assert not failures, f"{len(failures)} formula(s) disagree with RTAMT:\n" + "\n".join(failures)
+
+
+def test_new_operators_and_nonlinear_predicates_against_rtamt(
+    shieldsim: Path, tmp_path: Path
+) -> None:
+    """Since (bounded and the whole past), unless, unbounded always/eventually/until/unless,
+    iff, xor and predicates with *, /, sqrt, exp, pow, nested with the other operators, against
+    RTAMT on every sample (through the identities in `rt`)."""
+    cases = EXTENDED_CASES[:120]
+    assert len(cases) == 120
+    seen = set().union(*(ops_in(c.formula) for c in cases))
+    assert NEW_OPS <= seen, NEW_OPS - seen
+    preds = " ".join(ours(c.formula) for c in cases)
+    for needle in ("sqrt(", "exp(", "pow(", " / ", " * "):
+        assert needle in preds, needle
+    failures = disagreements(cases, shieldsim, tmp_path)
+    assert not failures, f"{len(failures)} formula(s) disagree with RTAMT:\n" + "\n".join(failures)
+
+
+def ours_for_rtamt(n: Node) -> str:
+    """Our syntax for the formula *as RTAMT means it* (its until and since leave the left
+    operand out at the witness), through the identities of crates/stl/README.md:
+    `rtamt(p until[a,b] q) = p U[a-1,b-1] s_next q` for `a >= 1`, and
+    `q | p U[0,b-1] s_next q` for `a = 0` (`q` alone for `b = 0`); since alike with `s_prev`."""
+    if n.op in ("U", "S"):
+        p, q = ours_for_rtamt(n.kids[0]), ours_for_rtamt(n.kids[1])
+        step = "s_next" if n.op == "U" else "s_prev"
+        if n.a >= 1:
+            return f"({p} {n.op}[{n.a - 1},{n.b - 1}] {step} {q})"
+        if n.b == 0:
+            return q
+        return f"({q} | ({p} {n.op}[0,{n.b - 1}] {step} {q}))"
+    if n.op == "pred":
+        return ours(n)
+    if n.op == "!":
+        return f"!{ours_for_rtamt(n.kids[0])}"
+    if len(n.kids) == 1:
+        return ours(Node(n.op, (Node("pred", ours_text=ours_for_rtamt(n.kids[0])),), n.a, n.b))
+    a, b = ours_for_rtamt(n.kids[0]), ours_for_rtamt(n.kids[1])
+    return f"({a} {n.op} {b})"
+
+
+def test_rtamt_until_and_since_through_the_identities(shieldsim: Path, tmp_path: Path) -> None:
+    """RTAMT's own until and since (left operand not asked at the witness), written in our
+    language through the identities, equal RTAMT on every sample."""
+    ops = (["!", "&", "|", "G", "F", "U", "S", "O", "H"], [1, 1.5, 1.5, 1, 1, 3, 3, 1, 1])
+    cases = []
+    for i in range(100):
+        rng = random.Random(SEED * 17 + i)
+        names = ["x", "y"]
+        n = rng.randint(60, 160)
+        signals = {s: gen_signal(rng, n) for s in names}
+        cases.append(Case(i, gen_formula(rng, names, rng.randint(1, 3), 0.04, ops), signals))
+    cases = [c for c in cases if ops_in(c.formula) & {"U", "S"}]
+    assert len(cases) >= 40
+    failures = []
+    for case in cases:
+        csv = tmp_path / f"id{case.index:03d}.csv"
+        write_csv(csv, case.signals)
+        text = ours_for_rtamt(case.formula)
+        ours_v = run_ours(shieldsim, text, csv)
+        raw = rt(case.formula, rewrite_until=False)
+        theirs = run_rtamt(raw, case.signals)
+        t = first_diff(ours_v, theirs)
+        if t is not None:
+            failures.append(f"#{case.index}: ours {text}\n  rtamt {raw}\n  t={t}")
+    assert not failures, "\n".join(failures)
+
+
+def test_since_semantics_hand_case(shieldsim: Path, tmp_path: Path) -> None:
+    """Where our since (p at the witness too) and RTAMT's differ: ours holds p at t'."""
+    signals = {"x": [-1.0, 3.0], "y": [2.0, -4.0]}
+    csv = tmp_path / "since.csv"
+    write_csv(csv, signals)
+    # p = x >= 0, q = y >= 0, window [0,1] at t = 1:
+    #   ours:  max(min(q0, p0, p1), min(q1, p1)) = max(-1, -4) = -1
+    #   RTAMT: max(min(q0, p1), q1)              = max( 2, -4) =  2
+    ours_v = run_ours(shieldsim, "(x >= 0) S[0,1] (y >= 0)", csv)
+    raw = run_rtamt("(x >= 0) since[0,1] (y >= 0)", signals)
+    assert ours_v[1] == -1.0 and raw[1] == 2.0
 
 
 def test_until_semantics_hand_case(shieldsim: Path, tmp_path: Path) -> None:

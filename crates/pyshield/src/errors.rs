@@ -157,7 +157,9 @@ fn stl_error(e: stl::Error) -> Raise {
         | stl::Error::TraceTooShort { .. }
         | stl::Error::TimeOutOfRange { .. }
         | stl::Error::Overflow { .. }
-        | stl::Error::SampleWidth { .. } => Raise::new("STLError", message),
+        | stl::Error::SampleWidth { .. }
+        | stl::Error::Unbounded { .. }
+        | stl::Error::TooLarge { .. } => Raise::new("STLError", message),
     }
 }
 

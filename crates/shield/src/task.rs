@@ -151,6 +151,13 @@ pub fn compile(spec: &Formula, regions: &[Region]) -> Result<Vec<Task>> {
 }
 
 fn compile_one(f: &Formula, regions: &[Region]) -> Result<Task> {
+    if let Some(op) = f.unbounded_future() {
+        return Err(unsupported(
+            op,
+            "an operator without an interval (G phi, F phi, p U q, p W q) has no deadline to \
+             plan for; the shield needs bounded windows such as F[0,100]",
+        ));
+    }
     let kind = match &f.kind {
         FormulaKind::Eventually(i, inner) => {
             let (a, b) = (i64::from(i.lo), i64::from(i.hi));
@@ -209,11 +216,11 @@ fn compile_one(f: &Formula, regions: &[Region]) -> Result<Task> {
                 deadline: i64::from(i.hi),
             }
         }
-        FormulaKind::Once(..) | FormulaKind::Historically(..) => {
+        FormulaKind::Once(..) | FormulaKind::Historically(..) | FormulaKind::Since(..) => {
             return Err(unsupported(
                 f,
-                "past-time operators (once, historically) are for monitoring; the shield \
-                 enforces future-time tasks only",
+                "past-time operators (once, historically, since) are for monitoring; the \
+                 shield enforces future-time tasks only",
             ));
         }
         _ => {

@@ -49,8 +49,18 @@ pub enum FormulaKind {
     /// `historically[a,b] phi`: `phi` held at every sample between `b` and `a` steps ago.
     Historically(Interval, Box<Formula>),
     /// `phi1 U[a,b] phi2`, with the paper's semantics: `phi1` holds up to and including the
-    /// witness of `phi2`.
+    /// witness of `phi2`. Without an interval (`[0, UNBOUNDED]`): over the rest of the trace.
     Until(Interval, Box<Formula>, Box<Formula>),
+    /// `phi1 S[a,b] phi2` (`since`), the past mirror of until: `phi2` held at some sample
+    /// between `b` and `a` steps ago, and `phi1` from that sample up to now, both included.
+    /// Without an interval: over the whole past.
+    Since(Interval, Box<Formula>, Box<Formula>),
+    /// `phi1 W[a,b] phi2` (`unless`, weak until): `G[0,b] phi1 | phi1 U[a,b] phi2`.
+    Unless(Interval, Box<Formula>, Box<Formula>),
+    /// `phi1 <-> phi2` (`iff`): `(phi1 & phi2) | (!phi1 & !phi2)`.
+    Iff(Box<Formula>, Box<Formula>),
+    /// `phi1 xor phi2`: `!(phi1 <-> phi2)`.
+    Xor(Box<Formula>, Box<Formula>),
 }
 
 /// A closed interval `[lo, hi]` of whole time steps, `lo <= hi`. `once` and `historically`
@@ -83,6 +93,15 @@ impl Interval {
 
     /// `[0, UNBOUNDED]`.
     pub const ALL_PAST: Interval = Interval { lo: 0, hi: Interval::UNBOUNDED };
+
+    /// `[0, UNBOUNDED]` of a future-time operator written without an interval (`G phi`): the
+    /// rest of the trace. The same value as [`ALL_PAST`](Self::ALL_PAST).
+    pub const ALL_FUTURE: Interval = Interval::ALL_PAST;
+
+    /// Whether the upper bound is [`UNBOUNDED`](Self::UNBOUNDED).
+    pub fn is_unbounded(self) -> bool {
+        self.hi == Interval::UNBOUNDED
+    }
 }
 
 impl Cmp {
@@ -146,6 +165,16 @@ pub enum Atom {
     },
     /// `abs(expr)`.
     Abs(Box<Expr>),
+    /// `sqrt(expr)`.
+    Sqrt(Box<Expr>),
+    /// `exp(expr)`.
+    Exp(Box<Expr>),
+    /// `a * b` with neither side constant.
+    Mul(Box<Expr>, Box<Expr>),
+    /// `a / b` with a non-constant divisor.
+    Div(Box<Expr>, Box<Expr>),
+    /// `pow(a, b)`: `a` to the power `b`, not both constant.
+    Pow(Box<Expr>, Box<Expr>),
 }
 
 impl PartialEq for Formula {
@@ -158,7 +187,12 @@ impl PartialEq for Atom {
     fn eq(&self, other: &Self) -> bool {
         match (self, other) {
             (Atom::Signal { name: a, .. }, Atom::Signal { name: b, .. }) => a == b,
-            (Atom::Abs(a), Atom::Abs(b)) => a == b,
+            (Atom::Abs(a), Atom::Abs(b))
+            | (Atom::Sqrt(a), Atom::Sqrt(b))
+            | (Atom::Exp(a), Atom::Exp(b)) => a == b,
+            (Atom::Mul(a, b), Atom::Mul(c, d))
+            | (Atom::Div(a, b), Atom::Div(c, d))
+            | (Atom::Pow(a, b), Atom::Pow(c, d)) => a == c && b == d,
             _ => false,
         }
     }
@@ -183,6 +217,17 @@ impl Expr {
         }
     }
 
+    /// Whether every term is linear in the signals (no `*`, `/`, `sqrt`, `exp`, `pow` of
+    /// signals; `abs` of a linear expression counts as linear): the first offending term's
+    /// atom otherwise.
+    pub fn nonlinear_atom(&self) -> Option<&Atom> {
+        self.terms.iter().map(|t| &t.atom).find(|a| match a {
+            Atom::Signal { .. } => false,
+            Atom::Abs(e) => e.nonlinear_atom().is_some(),
+            _ => true,
+        })
+    }
+
     /// Whether the expression has no terms.
     pub fn is_constant(&self) -> bool {
         self.terms.is_empty()
@@ -205,7 +250,11 @@ impl Expr {
         for term in &self.terms {
             match &term.atom {
                 Atom::Signal { name, span } => f(name, *span),
-                Atom::Abs(inner) => inner.visit_signals(f),
+                Atom::Abs(a) | Atom::Sqrt(a) | Atom::Exp(a) => a.visit_signals(f),
+                Atom::Mul(a, b) | Atom::Div(a, b) | Atom::Pow(a, b) => {
+                    a.visit_signals(f);
+                    b.visit_signals(f);
+                }
             }
         }
     }
@@ -233,13 +282,59 @@ impl Formula {
             FormulaKind::And(fs) | FormulaKind::Or(fs) => {
                 fs.iter().map(Formula::horizon).max().unwrap_or(0)
             }
-            FormulaKind::Implies(a, b) => a.horizon().max(b.horizon()),
             FormulaKind::Always(i, f) | FormulaKind::Eventually(i, f) => {
                 u64::from(i.hi) + f.horizon()
             }
-            FormulaKind::Until(i, a, b) => u64::from(i.hi) + a.horizon().max(b.horizon()),
+            FormulaKind::Until(i, a, b) | FormulaKind::Unless(i, a, b) => {
+                u64::from(i.hi) + a.horizon().max(b.horizon())
+            }
+            FormulaKind::Implies(a, b) | FormulaKind::Iff(a, b) | FormulaKind::Xor(a, b) => {
+                a.horizon().max(b.horizon())
+            }
             // The past costs no future samples.
             FormulaKind::Once(_, f) | FormulaKind::Historically(_, f) => f.horizon(),
+            FormulaKind::Since(_, a, b) => a.horizon().max(b.horizon()),
+        }
+    }
+
+    /// Whether no future-time operator is unbounded (`G phi`, `F phi`, `p U q`, `p W q`
+    /// without an interval): the formulas with a finite horizon, which strict mode and the
+    /// online monitor need.
+    pub fn is_bounded_future(&self) -> bool {
+        self.unbounded_future().is_none()
+    }
+
+    /// The first future-time operator without an upper bound, if any.
+    pub fn unbounded_future(&self) -> Option<&Formula> {
+        match &self.kind {
+            FormulaKind::True
+            | FormulaKind::False
+            | FormulaKind::Region(_)
+            | FormulaKind::Predicate(_) => None,
+            FormulaKind::Always(i, a) | FormulaKind::Eventually(i, a) => {
+                if i.is_unbounded() {
+                    Some(self)
+                } else {
+                    a.unbounded_future()
+                }
+            }
+            FormulaKind::Until(i, a, b) | FormulaKind::Unless(i, a, b) => {
+                if i.is_unbounded() {
+                    Some(self)
+                } else {
+                    a.unbounded_future().or_else(|| b.unbounded_future())
+                }
+            }
+            FormulaKind::Not(a) | FormulaKind::Once(_, a) | FormulaKind::Historically(_, a) => {
+                a.unbounded_future()
+            }
+            FormulaKind::And(fs) | FormulaKind::Or(fs) => {
+                fs.iter().find_map(Formula::unbounded_future)
+            }
+            FormulaKind::Implies(a, b)
+            | FormulaKind::Since(_, a, b)
+            | FormulaKind::Iff(a, b)
+            | FormulaKind::Xor(a, b) => a.unbounded_future().or_else(|| b.unbounded_future()),
         }
     }
 
@@ -255,9 +350,12 @@ impl Formula {
             FormulaKind::And(fs) | FormulaKind::Or(fs) => {
                 fs.iter().map(Formula::past_horizon).max().unwrap_or(0)
             }
-            FormulaKind::Implies(a, b) | FormulaKind::Until(_, a, b) => {
-                a.past_horizon().max(b.past_horizon())
-            }
+            FormulaKind::Implies(a, b)
+            | FormulaKind::Until(_, a, b)
+            | FormulaKind::Unless(_, a, b)
+            | FormulaKind::Iff(a, b)
+            | FormulaKind::Xor(a, b) => a.past_horizon().max(b.past_horizon()),
+            FormulaKind::Since(i, a, b) => u64::from(i.hi) + a.past_horizon().max(b.past_horizon()),
             // A future window at `t` looks from `t + a` on: it reaches no earlier than its
             // operand does.
             FormulaKind::Always(_, f) | FormulaKind::Eventually(_, f) => f.past_horizon(),
@@ -296,7 +394,12 @@ impl Formula {
             FormulaKind::And(fs) | FormulaKind::Or(fs) => {
                 fs.iter().for_each(|c| c.visit_signals(f))
             }
-            FormulaKind::Implies(a, b) | FormulaKind::Until(_, a, b) => {
+            FormulaKind::Implies(a, b)
+            | FormulaKind::Until(_, a, b)
+            | FormulaKind::Since(_, a, b)
+            | FormulaKind::Unless(_, a, b)
+            | FormulaKind::Iff(a, b)
+            | FormulaKind::Xor(a, b) => {
                 a.visit_signals(f);
                 b.visit_signals(f);
             }
@@ -318,7 +421,12 @@ impl Formula {
             FormulaKind::And(fs) | FormulaKind::Or(fs) => {
                 fs.iter().map(Formula::depth).max().unwrap_or(0)
             }
-            FormulaKind::Implies(a, b) | FormulaKind::Until(_, a, b) => a.depth().max(b.depth()),
+            FormulaKind::Implies(a, b)
+            | FormulaKind::Until(_, a, b)
+            | FormulaKind::Since(_, a, b)
+            | FormulaKind::Unless(_, a, b)
+            | FormulaKind::Iff(a, b)
+            | FormulaKind::Xor(a, b) => a.depth().max(b.depth()),
         }
     }
 }

@@ -11,10 +11,10 @@ use crate::ast::{Atom, Expr, Formula, FormulaKind, Interval, Predicate};
 /// Binding strength of a node as printed; a child weaker than its context gets parentheses.
 fn precedence(kind: &FormulaKind) -> u8 {
     match kind {
-        FormulaKind::Implies(..) => 1,
+        FormulaKind::Implies(..) | FormulaKind::Iff(..) | FormulaKind::Xor(..) => 1,
         FormulaKind::Or(_) => 2,
         FormulaKind::And(_) => 3,
-        FormulaKind::Until(..) => 4,
+        FormulaKind::Until(..) | FormulaKind::Since(..) | FormulaKind::Unless(..) => 4,
         FormulaKind::Not(_)
         | FormulaKind::Always(..)
         | FormulaKind::Eventually(..)
@@ -42,6 +42,15 @@ impl Display for Interval {
     }
 }
 
+/// An operator's interval as written: nothing for `[0, UNBOUNDED]` (`G phi`, `once phi`).
+struct Bounds(Interval);
+
+impl Display for Bounds {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        if self.0 == Interval::ALL_PAST { Ok(()) } else { write!(f, "{}", self.0) }
+    }
+}
+
 impl Display for Formula {
     fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
         match &self.kind {
@@ -54,11 +63,11 @@ impl Display for Formula {
                 operand(f, a, 5)
             }
             FormulaKind::Always(i, a) => {
-                write!(f, "G{i} ")?;
+                write!(f, "G{} ", Bounds(*i))?;
                 operand(f, a, 5)
             }
             FormulaKind::Eventually(i, a) => {
-                write!(f, "F{i} ")?;
+                write!(f, "F{} ", Bounds(*i))?;
                 operand(f, a, 5)
             }
             FormulaKind::Once(i, a) | FormulaKind::Historically(i, a) => {
@@ -67,11 +76,7 @@ impl Display for Formula {
                 } else {
                     "historically"
                 };
-                if *i == Interval::ALL_PAST {
-                    write!(f, "{word} ")?;
-                } else {
-                    write!(f, "{word}{i} ")?;
-                }
+                write!(f, "{word}{} ", Bounds(*i))?;
                 operand(f, a, 5)
             }
             FormulaKind::And(fs) | FormulaKind::Or(fs) => {
@@ -90,9 +95,22 @@ impl Display for Formula {
                 f.write_str(" -> ")?;
                 child(f, b, 1)
             }
-            FormulaKind::Until(i, a, b) => {
+            FormulaKind::Iff(a, b) | FormulaKind::Xor(a, b) => {
+                let word = if matches!(self.kind, FormulaKind::Iff(..)) { "<->" } else { "xor" };
+                child(f, a, 2)?;
+                write!(f, " {word} ")?;
+                child(f, b, 1)
+            }
+            FormulaKind::Until(i, a, b)
+            | FormulaKind::Since(i, a, b)
+            | FormulaKind::Unless(i, a, b) => {
+                let word = match self.kind {
+                    FormulaKind::Until(..) => "U",
+                    FormulaKind::Since(..) => "S",
+                    _ => "W",
+                };
                 operand(f, a, 5)?;
-                write!(f, " U{i} ")?;
+                write!(f, " {word}{} ", Bounds(*i))?;
                 operand(f, b, 4)
             }
         }
@@ -119,7 +137,30 @@ impl Display for Atom {
         match self {
             Atom::Signal { name, .. } => f.write_str(name),
             Atom::Abs(e) => write!(f, "abs({e})"),
+            Atom::Sqrt(e) => write!(f, "sqrt({e})"),
+            Atom::Exp(e) => write!(f, "exp({e})"),
+            Atom::Pow(a, b) => write!(f, "pow({a}, {b})"),
+            // Factors in parentheses unless they are one atom with coefficient 1: the printed
+            // product parses back to the same tree.
+            Atom::Mul(a, b) => write!(f, "{} * {}", Factor(a), Factor(b)),
+            Atom::Div(a, b) => write!(f, "{} / {}", Factor(a), Factor(b)),
         }
+    }
+}
+
+/// A factor of a product or quotient: bare when it is a single atom with coefficient 1 and no
+/// constant (not itself a product or quotient, which would re-associate), parenthesised
+/// otherwise.
+struct Factor<'a>(&'a Expr);
+
+impl Display for Factor<'_> {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let e = self.0;
+        let one_atom = e.constant == 0.0
+            && matches!(e.terms.as_slice(), [t] if t.coeff == 1.0
+                && !matches!(t.atom, Atom::Mul(..) | Atom::Div(..)));
+        let bare = one_atom || (e.terms.is_empty() && e.constant >= 0.0);
+        if bare { write!(f, "{e}") } else { write!(f, "({e})") }
     }
 }
 
@@ -140,7 +181,14 @@ impl Display for Expr {
             if magnitude != 1.0 {
                 write!(f, "{} * ", number(magnitude))?;
             }
-            write!(f, "{}", term.atom)?;
+            // `2 * (x * y)` and `-(x * y)`: without the parentheses the coefficient or the
+            // sign would bind to the first factor.
+            let product = matches!(term.atom, Atom::Mul(..) | Atom::Div(..));
+            if product && (magnitude != 1.0 || (k == 0 && negative)) {
+                write!(f, "({})", term.atom)?;
+            } else {
+                write!(f, "{}", term.atom)?;
+            }
         }
         if self.constant != 0.0 {
             let sign = if self.constant < 0.0 { " - " } else { " + " };

@@ -73,8 +73,11 @@ pub enum Error {
         /// The trace length.
         len: usize,
     },
-    /// A predicate's arithmetic gave NaN (for example `inf - inf` after an overflow).
-    #[error("predicate arithmetic overflows at sample {t}")]
+    /// A predicate's arithmetic gave NaN (for example `inf - inf` after an overflow, the
+    /// square root of a negative number, `0 / 0`).
+    #[error(
+        "predicate arithmetic is not a number at sample {t} (an overflow, a square root of a negative number, 0/0, ...)"
+    )]
     Overflow {
         /// The predicate.
         span: Span,
@@ -88,6 +91,28 @@ pub enum Error {
         got: usize,
         /// Signals expected.
         expected: usize,
+    },
+    /// An operator without an upper bound (`G phi`, `F phi`, `p U q`, `p W q`) where a finite
+    /// horizon is needed: strict mode and the online monitor.
+    #[error("'{operator}' has no upper bound: {why}")]
+    Unbounded {
+        /// The operator as written.
+        operator: String,
+        /// Where it is.
+        span: Span,
+        /// Why it cannot be evaluated here, and what to do instead.
+        why: &'static str,
+    },
+    /// The formula expands (`unless`, `iff`, `xor` repeat their operands) to more nodes than
+    /// a monitor builds.
+    #[error(
+        "the formula expands to more than {limit} nodes (nested unless/iff/xor repeat their operands)"
+    )]
+    TooLarge {
+        /// The limit.
+        limit: usize,
+        /// The operator where the limit was passed.
+        span: Span,
     },
     /// A sample pushed after the online monitor was finished (or failed).
     #[error("the online monitor has finished; create a new one for a new trace")]
@@ -114,7 +139,10 @@ impl Error {
     pub fn span(&self) -> Option<Span> {
         match self {
             Error::Parse(e) => Some(e.span),
-            Error::UnknownSignal { span, .. } | Error::Overflow { span, .. } => Some(*span),
+            Error::UnknownSignal { span, .. }
+            | Error::Overflow { span, .. }
+            | Error::Unbounded { span, .. }
+            | Error::TooLarge { span, .. } => Some(*span),
             _ => None,
         }
     }

@@ -37,7 +37,7 @@ impl Lcg {
     }
 }
 
-const TOKENS: [&[u8]; 20] = [
+const TOKENS: [&[u8]; 30] = [
     b"G[0,5] ",
     b"F[1,2] ",
     b" U[0,3] ",
@@ -58,6 +58,16 @@ const TOKENS: [&[u8]; 20] = [
     b"x",
     b"\xe2\x89\xa5",
     b"\xff",
+    b" S[1,4] ",
+    b" W ",
+    b" <-> ",
+    b" xor ",
+    b"sqrt(",
+    b"pow(x, ",
+    b"x * y",
+    b" / ",
+    b"G ",
+    b"since ",
 ];
 
 #[test]

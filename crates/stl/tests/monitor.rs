@@ -45,6 +45,7 @@ proptest! {
         let full = m.robustness(&cols, Mode::Truncated).unwrap();
         let n = tr[0].len() as u64;
         match m.robustness(&cols, Mode::Strict) {
+            Err(Error::Unbounded { .. }) => prop_assert!(!phi.is_bounded_future()),
             Ok(strict) => {
                 prop_assert_eq!(strict.len() as u64, n - m.horizon());
                 prop_assert_eq!(&strict[..], &full[..strict.len()]);
@@ -78,6 +79,12 @@ proptest! {
         let cols = columns(&tr);
         let rob = m.robustness(&cols, Mode::Truncated).unwrap();
         let sats = m.satisfied(&cols, Mode::Truncated).unwrap();
+        if !phi.is_bounded_future() {
+            // The rest of the trace is not a bounded wait: refused, naming the operator.
+            let refused = matches!(OnlineMonitor::new(&phi, &SIGNALS), Err(Error::Unbounded { .. }));
+            prop_assert!(refused);
+            return Ok(());
+        }
         let mut online = OnlineMonitor::new(&phi, &SIGNALS).unwrap();
         let mut verdicts = Vec::new();
         for j in 0..tr[0].len() {

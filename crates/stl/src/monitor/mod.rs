@@ -11,7 +11,7 @@ mod window;
 
 pub use online::{OnlineMonitor, Verdict};
 
-use crate::ast::Formula;
+use crate::ast::{Formula, FormulaKind};
 use crate::error::{Error, Result};
 use crate::trace::Trace;
 use plan::{Binder, Node};
@@ -57,6 +57,8 @@ pub struct Monitor {
     past: u64,
     names: Vec<String>,
     used: Vec<usize>,
+    /// The first future-time operator without an upper bound (strict mode refuses it).
+    unbounded: Option<Error>,
     /// Work buffers reused across evaluations (a few trace-length buffers at most).
     pools: Mutex<Pools>,
 }
@@ -69,9 +71,23 @@ impl Clone for Monitor {
             past: self.past,
             names: self.names.clone(),
             used: self.used.clone(),
+            unbounded: self.unbounded.clone(),
             pools: Mutex::default(),
         }
     }
+}
+
+/// [`Error::Unbounded`] at the first future-time operator of `formula` without an upper
+/// bound, with `why`; `None` if there is none.
+pub(crate) fn unbounded_error(formula: &Formula, why: &'static str) -> Option<Error> {
+    let op = formula.unbounded_future()?;
+    let operator = match op.kind {
+        FormulaKind::Always(..) => "G",
+        FormulaKind::Eventually(..) => "F",
+        FormulaKind::Until(..) => "U",
+        _ => "W",
+    };
+    Some(Error::Unbounded { operator: operator.to_owned(), span: op.span, why })
 }
 
 impl Monitor {
@@ -92,6 +108,11 @@ impl Monitor {
             past: formula.past_horizon(),
             names: names.iter().map(|n| n.as_ref().to_owned()).collect(),
             used,
+            unbounded: unbounded_error(
+                formula,
+                "strict mode needs every window complete, and this one never is; use truncated \
+                 mode (`--truncate`, `truncate=True`) or give the operator an interval",
+            ),
             pools: Mutex::default(),
         })
     }
@@ -138,6 +159,9 @@ impl Monitor {
         match mode {
             Mode::Truncated => Ok(n),
             Mode::Strict => {
+                if let Some(e) = &self.unbounded {
+                    return Err(e.clone());
+                }
                 let count = (n as u64).checked_sub(self.horizon).filter(|&c| c > 0);
                 count.map(|c| c as usize).ok_or(Error::TraceTooShort {
                     t: 0,
@@ -172,6 +196,9 @@ impl Monitor {
             return Err(Error::TimeOutOfRange { t, len: n });
         }
         let last = t.saturating_add(self.horizon);
+        if let (Mode::Strict, Some(e)) = (mode, &self.unbounded) {
+            return Err(e.clone());
+        }
         if mode == Mode::Strict && last >= n as u64 {
             return Err(Error::TraceTooShort {
                 t,

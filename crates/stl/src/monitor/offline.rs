@@ -60,26 +60,53 @@ impl Evaluator<'_, '_> {
         b
     }
 
-    /// `constant + sum(c * column)` at every sample, in vector passes (the order of `Lin::at`).
+    /// `constant + sum(c * atom)` at every sample, in vector passes (the order of `Lin::at`).
     fn linear(&mut self, e: &Lin) -> Vec<f64> {
         let mut out = self.take::<f64>();
         out.clear();
         out.resize(self.n, e.constant);
         for (c, atom) in &e.terms {
             let c = *c;
-            match atom {
-                LinAtom::Column(k) => {
-                    let xs = &self.columns[*k][..self.n];
-                    out.iter_mut().zip(xs).for_each(|(o, &x)| *o += c * x);
-                }
-                LinAtom::Abs(inner) => {
-                    let xs = self.linear(inner);
-                    out.iter_mut().zip(&xs).for_each(|(o, &x)| *o += c * x.abs());
-                    self.give(xs);
-                }
+            if let LinAtom::Column(k) = atom {
+                let xs = &self.columns[*k][..self.n];
+                out.iter_mut().zip(xs).for_each(|(o, &x)| *o += c * x);
+            } else {
+                let xs = self.atom(atom);
+                out.iter_mut().zip(&xs).for_each(|(o, &x)| *o += c * x);
+                self.give(xs);
             }
         }
         out
+    }
+
+    /// An atom other than a column at every sample (the operations of `LinAtom::at`).
+    fn atom(&mut self, atom: &LinAtom) -> Vec<f64> {
+        let unary = |ev: &mut Self, inner: &Lin, f: fn(f64) -> f64| {
+            let mut v = ev.linear(inner);
+            v.iter_mut().for_each(|x| *x = f(*x));
+            v
+        };
+        let binary = |ev: &mut Self, a: &Lin, b: &Lin, f: fn(f64, f64) -> f64| {
+            let mut v = ev.linear(a);
+            let w = ev.linear(b);
+            v.iter_mut().zip(&w).for_each(|(x, &y)| *x = f(*x, y));
+            ev.give(w);
+            v
+        };
+        match atom {
+            LinAtom::Column(k) => {
+                let mut v = self.take::<f64>();
+                v.clear();
+                v.extend_from_slice(&self.columns[*k][..self.n]);
+                v
+            }
+            LinAtom::Abs(inner) => unary(self, inner, f64::abs),
+            LinAtom::Sqrt(inner) => unary(self, inner, f64::sqrt),
+            LinAtom::Exp(inner) => unary(self, inner, f64::exp),
+            LinAtom::Mul(a, b) => binary(self, a, b, |x, y| x * y),
+            LinAtom::Div(a, b) => binary(self, a, b, |x, y| x / y),
+            LinAtom::Pow(a, b) => binary(self, a, b, f64::powf),
+        }
     }
 
     /// `once` (`Max`) or `historically` (`Min`) over `[t - hi, t - lo]`.
@@ -164,17 +191,38 @@ impl Evaluator<'_, '_> {
             // operand, cut at the trace's end as the truncated semantics cuts it.
             Node::Once { lo, hi, child } => self.past::<V, Max>(child, *lo, *hi)?,
             Node::Historically { lo, hi, child } => self.past::<V, Min>(child, *lo, *hi)?,
-            Node::Until { lo, hi, lhs, rhs } => {
-                let mut p = self.eval::<V>(lhs)?;
-                let mut q = self.eval::<V>(rhs)?;
-                let mut s: [Vec<V>; 3] = std::array::from_fn(|_| self.take::<V>());
-                let [s0, s1, s2] = &mut s;
-                blocks::until(&mut p, &mut q, *lo, *hi, [s0, s1, s2]);
-                s.into_iter().for_each(|b| self.give(b));
-                self.give(q);
-                p
-            }
+            Node::Until { lo, hi, lhs, rhs } => self.until::<V>(lhs, rhs, *lo, *hi, false)?,
+            // The since at `t` is the until at `n - 1 - t` of the reversed operands, cut at
+            // the trace's end as the truncated semantics cuts it.
+            Node::Since { lo, hi, lhs, rhs } => self.until::<V>(lhs, rhs, *lo, *hi, true)?,
         })
+    }
+
+    /// `lhs U[lo,hi] rhs`, or with `reversed` `lhs S[lo,hi] rhs` (the until of the reversed
+    /// operands, reversed).
+    fn until<V: Value>(
+        &mut self,
+        lhs: &Node,
+        rhs: &Node,
+        lo: u64,
+        hi: u64,
+        reversed: bool,
+    ) -> Result<Vec<V>> {
+        let mut p = self.eval::<V>(lhs)?;
+        let mut q = self.eval::<V>(rhs)?;
+        if reversed {
+            p.reverse();
+            q.reverse();
+        }
+        let mut s: [Vec<V>; 3] = std::array::from_fn(|_| self.take::<V>());
+        let [s0, s1, s2] = &mut s;
+        blocks::until(&mut p, &mut q, lo, hi, [s0, s1, s2]);
+        s.into_iter().for_each(|b| self.give(b));
+        self.give(q);
+        if reversed {
+            p.reverse();
+        }
+        Ok(p)
     }
 
     /// The value of `node` at sample 0 (see [`eval_first`]).

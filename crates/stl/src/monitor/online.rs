@@ -9,7 +9,7 @@
 use std::collections::VecDeque;
 
 use super::plan::{Binder, Lin, Node};
-use super::until::Until;
+use super::until::{SinceWindow, Until};
 use super::value::{Direction, Dual, Max, Min, Value, vmax, vmin};
 use super::window::{PastWindow, SlidingWindow};
 use crate::ast::{Cmp, Formula};
@@ -158,7 +158,8 @@ impl Instant {
             | Node::Eventually { .. }
             | Node::Once { .. }
             | Node::Historically { .. }
-            | Node::Until { .. } => return None,
+            | Node::Until { .. }
+            | Node::Since { .. } => return None,
         })
     }
 
@@ -271,6 +272,14 @@ enum Stream<V> {
         rhs: Box<Stream<V>>,
         queues: Box<Pair<V>>,
     },
+    /// `lockstep`: both operands are one-value streams with the same delay.
+    Since {
+        since: Box<SinceWindow<V>>,
+        lhs: Box<Stream<V>>,
+        rhs: Box<Stream<V>>,
+        queues: Box<Pair<V>>,
+        lockstep: Option<u64>,
+    },
 }
 
 #[derive(Debug, Default)]
@@ -278,6 +287,32 @@ struct Pair<V> {
     p: VecDeque<V>,
     q: VecDeque<V>,
     scratch: Vec<V>,
+}
+
+impl<V: Value> Pair<V> {
+    /// Steps both operands, queues their values and hands every aligned pair to `f`, in
+    /// time order.
+    fn feed(
+        &mut self,
+        lhs: &mut Stream<V>,
+        rhs: &mut Stream<V>,
+        sample: Option<&[f64]>,
+        t: u64,
+        mut f: impl FnMut(V, V),
+    ) -> Result<()> {
+        let Pair { p, q, scratch } = self;
+        scratch.clear();
+        lhs.step(sample, t, scratch)?;
+        p.extend(scratch.drain(..));
+        rhs.step(sample, t, scratch)?;
+        q.extend(scratch.drain(..));
+        while let (Some(&pv), Some(&qv)) = (p.front(), q.front()) {
+            p.pop_front();
+            q.pop_front();
+            f(pv, qv);
+        }
+        Ok(())
+    }
 }
 
 impl<V: Value> Stream<V> {
@@ -334,6 +369,24 @@ impl<V: Value> Stream<V> {
                 child: Box::new(Stream::new(child)),
                 scratch: Vec::new(),
             },
+            Node::Since { lo, hi, lhs, rhs } => {
+                let (lhs, rhs) = (Box::new(Stream::new(lhs)), Box::new(Stream::new(rhs)));
+                let lockstep = match (lhs.delay(), rhs.delay()) {
+                    (Some(a), Some(b)) if a == b => Some(a),
+                    _ => None,
+                };
+                Stream::Since {
+                    since: Box::new(SinceWindow::new(*lo, *hi)),
+                    lhs,
+                    rhs,
+                    queues: Box::new(Pair {
+                        p: VecDeque::new(),
+                        q: VecDeque::new(),
+                        scratch: Vec::new(),
+                    }),
+                    lockstep,
+                }
+            }
             Node::Until { lo, hi, lhs, rhs } => Stream::Until {
                 until: Box::new(Until::new(*lo, *hi)),
                 lhs: Box::new(Stream::new(lhs)),
@@ -407,20 +460,13 @@ impl<V: Value> Stream<V> {
                 look_back(window, child, scratch, sample, t, out)?;
             }
             Stream::Until { until, lhs, rhs, queues } => {
-                let Pair { p, q, scratch } = &mut **queues;
-                scratch.clear();
-                lhs.step(sample, t, scratch)?;
-                p.extend(scratch.drain(..));
-                rhs.step(sample, t, scratch)?;
-                q.extend(scratch.drain(..));
-                while let (Some(&pv), Some(&qv)) = (p.front(), q.front()) {
-                    p.pop_front();
-                    q.pop_front();
-                    until.push(pv, qv, out);
-                }
+                queues.feed(lhs, rhs, sample, t, |pv, qv| until.push(pv, qv, out))?;
                 if sample.is_none() {
                     until.finish(out);
                 }
+            }
+            Stream::Since { since, lhs, rhs, queues, .. } => {
+                queues.feed(lhs, rhs, sample, t, |pv, qv| out.push(since.push(pv, qv)))?;
             }
         }
         Ok(())
@@ -445,7 +491,7 @@ impl<V: Value> Stream<V> {
             Stream::Always { window, child, .. } => Some(child.delay()? + window.hi()),
             Stream::Eventually { window, child, .. } => Some(child.delay()? + window.hi()),
             Stream::Once { child, .. } | Stream::Historically { child, .. } => child.delay(),
-            Stream::Fold { lockstep, .. } => *lockstep,
+            Stream::Fold { lockstep, .. } | Stream::Since { lockstep, .. } => *lockstep,
         }
     }
 
@@ -487,6 +533,17 @@ impl<V: Value> Stream<V> {
             }
             Stream::Historically { window, child, .. } => {
                 child.next_one(s, t, fault).map(|v| window.push(v))
+            }
+            Stream::Since { since, lhs, rhs, lockstep: Some(_), .. } => {
+                let p = lhs.next_one(s, t, fault);
+                if fault.is_some() {
+                    return None;
+                }
+                let q = rhs.next_one(s, t, fault);
+                match (p, q) {
+                    (Some(p), Some(q)) => Some(since.push(p, q)),
+                    _ => None,
+                }
             }
             Stream::Fold { and, children, lockstep: Some(_), .. } => {
                 // In child order, as the queued fold does; the children decide together.
@@ -618,6 +675,13 @@ pub struct OnlineMonitor {
 impl OnlineMonitor {
     /// A monitor for `formula` over samples whose values come in the order of `names`.
     pub fn new<S: AsRef<str>>(formula: &Formula, names: &[S]) -> Result<Self> {
+        if let Some(e) = super::unbounded_error(
+            formula,
+            "an online verdict must come a bounded number of samples later, and this one would \
+             wait for the end of the trace; give the operator an interval or evaluate offline",
+        ) {
+            return Err(e);
+        }
         let node = Binder::new(names)?.bind(formula)?;
         Ok(OnlineMonitor {
             names: names.iter().map(|n| n.as_ref().to_owned()).collect(),

@@ -16,6 +16,27 @@ pub(crate) struct Lin {
 pub(crate) enum LinAtom {
     Column(usize),
     Abs(Lin),
+    Sqrt(Lin),
+    Exp(Lin),
+    Mul(Lin, Lin),
+    Div(Lin, Lin),
+    Pow(Lin, Lin),
+}
+
+impl LinAtom {
+    /// The atom's value on one sample.
+    #[inline]
+    fn at(&self, sample: &[f64]) -> f64 {
+        match self {
+            LinAtom::Column(k) => sample[*k],
+            LinAtom::Abs(inner) => inner.at(sample).abs(),
+            LinAtom::Sqrt(inner) => inner.at(sample).sqrt(),
+            LinAtom::Exp(inner) => inner.at(sample).exp(),
+            LinAtom::Mul(a, b) => a.at(sample) * b.at(sample),
+            LinAtom::Div(a, b) => a.at(sample) / b.at(sample),
+            LinAtom::Pow(a, b) => a.at(sample).powf(b.at(sample)),
+        }
+    }
 }
 
 impl Lin {
@@ -25,11 +46,7 @@ impl Lin {
     pub(crate) fn at(&self, sample: &[f64]) -> f64 {
         let mut v = self.constant;
         for (c, atom) in &self.terms {
-            let x = match atom {
-                LinAtom::Column(k) => sample[*k],
-                LinAtom::Abs(inner) => inner.at(sample).abs(),
-            };
-            v += c * x;
+            v += c * atom.at(sample);
         }
         v
     }
@@ -86,11 +103,41 @@ pub(crate) enum Node {
         lhs: Box<Node>,
         rhs: Box<Node>,
     },
+    /// `lhs S[lo,hi] rhs`: the maximum over `t' in [t - hi, t - lo]` (cut at 0) of
+    /// `min(rhs(t'), min of lhs over [t', t])`.
+    Since {
+        lo: u64,
+        hi: u64,
+        lhs: Box<Node>,
+        rhs: Box<Node>,
+    },
+}
+
+/// The most nodes a bound formula may have: `unless`, `iff` and `xor` repeat their operands,
+/// so nesting them could otherwise grow the tree exponentially.
+pub(crate) const MAX_NODES: usize = 1 << 20;
+
+impl Node {
+    /// How many nodes the tree has.
+    pub(crate) fn size(&self) -> usize {
+        1 + match self {
+            Node::Const(_) | Node::Pred { .. } => 0,
+            Node::Not(a)
+            | Node::Always { child: a, .. }
+            | Node::Eventually { child: a, .. }
+            | Node::Once { child: a, .. }
+            | Node::Historically { child: a, .. } => a.size(),
+            Node::And(cs) | Node::Or(cs) => cs.iter().map(Node::size).sum(),
+            Node::Until { lhs, rhs, .. } | Node::Since { lhs, rhs, .. } => lhs.size() + rhs.size(),
+        }
+    }
 }
 
 /// Resolves signal names against `names` (the columns of the traces to come).
 pub(crate) struct Binder<'n, S> {
     pub(crate) names: &'n [S],
+    /// Nodes built so far (see [`MAX_NODES`]).
+    nodes: std::cell::Cell<usize>,
 }
 
 impl<'n, S: AsRef<str>> Binder<'n, S> {
@@ -100,7 +147,7 @@ impl<'n, S: AsRef<str>> Binder<'n, S> {
         for (k, n) in names.iter().enumerate() {
             crate::trace::check_new_name(&names[..k], n.as_ref())?;
         }
-        Ok(Binder { names })
+        Ok(Binder { names, nodes: std::cell::Cell::new(0) })
     }
 
     fn column(&self, name: &str, span: Span) -> Result<usize> {
@@ -118,13 +165,29 @@ impl<'n, S: AsRef<str>> Binder<'n, S> {
             let atom = match &t.atom {
                 Atom::Signal { name, span } => LinAtom::Column(self.column(name, *span)?),
                 Atom::Abs(inner) => LinAtom::Abs(self.lin(inner)?),
+                Atom::Sqrt(inner) => LinAtom::Sqrt(self.lin(inner)?),
+                Atom::Exp(inner) => LinAtom::Exp(self.lin(inner)?),
+                Atom::Mul(a, b) => LinAtom::Mul(self.lin(a)?, self.lin(b)?),
+                Atom::Div(a, b) => LinAtom::Div(self.lin(a)?, self.lin(b)?),
+                Atom::Pow(a, b) => LinAtom::Pow(self.lin(a)?, self.lin(b)?),
             };
             terms.push((t.coeff, atom));
         }
         Ok(Lin { constant: e.constant, terms })
     }
 
+    /// Counts `n` more nodes of the formula at `span`, within [`MAX_NODES`].
+    fn count(&self, n: usize, span: Span) -> Result<()> {
+        let total = self.nodes.get().saturating_add(n);
+        if total > MAX_NODES {
+            return Err(Error::TooLarge { limit: MAX_NODES, span });
+        }
+        self.nodes.set(total);
+        Ok(())
+    }
+
     pub(crate) fn bind(&self, f: &Formula) -> Result<Node> {
+        self.count(1, f.span)?;
         Ok(match &f.kind {
             FormulaKind::True => Node::Const(true),
             FormulaKind::False => Node::Const(false),
@@ -175,7 +238,38 @@ impl<'n, S: AsRef<str>> Binder<'n, S> {
                 lhs: Box::new(self.bind(a)?),
                 rhs: Box::new(self.bind(b)?),
             },
+            FormulaKind::Since(i, a, b) => Node::Since {
+                lo: i.lo.into(),
+                hi: i.hi.into(),
+                lhs: Box::new(self.bind(a)?),
+                rhs: Box::new(self.bind(b)?),
+            },
+            // G[0,b] p | p U[a,b] q
+            FormulaKind::Unless(i, a, b) => {
+                let p = self.bind(a)?;
+                self.count(p.size(), f.span)?;
+                Node::Or(vec![
+                    Node::Always { lo: 0, hi: i.hi.into(), child: Box::new(p.clone()) },
+                    Node::Until {
+                        lo: i.lo.into(),
+                        hi: i.hi.into(),
+                        lhs: Box::new(p),
+                        rhs: Box::new(self.bind(b)?),
+                    },
+                ])
+            }
+            FormulaKind::Iff(a, b) => self.iff(a, b, f.span)?,
+            FormulaKind::Xor(a, b) => Node::Not(Box::new(self.iff(a, b, f.span)?)),
         })
+    }
+
+    /// `(a & b) | (!a & !b)`.
+    fn iff(&self, a: &Formula, b: &Formula, span: Span) -> Result<Node> {
+        let (a, b) = (self.bind(a)?, self.bind(b)?);
+        self.count(a.size() + b.size(), span)?;
+        let not = |n: &Node| Node::Not(Box::new(n.clone()));
+        let negated = Node::And(vec![not(&a), not(&b)]);
+        Ok(Node::Or(vec![Node::And(vec![a, b]), negated]))
     }
 }
 

@@ -133,3 +133,107 @@ impl<V: Value> Until<V> {
         out.extend(self.held.drain(..).map(|h| vmin(h, V::BOTTOM)));
     }
 }
+
+/// `p S[a,b] q` online: the output for `t` is
+/// `max over t' in [t - b, t - a] (t' >= 0) of min(q(t'), min p[t'..=t])`, emitted with the
+/// input for `t`.
+///
+/// Bounded: a *candidate* `t'` enters when `t = t' + a`, valued `min(q(t'), min p[t'..=t])`
+/// (`q` through a delay line of `a`, the minimum of `p` through a `historically[0,a]`
+/// window); every later `p(t)` clamps every candidate, and a candidate older than `t - b` is
+/// dropped. An older candidate whose value is at most a newer one's can never be the maximum
+/// again (the clamps are common to both and it expires first), so the candidates kept have
+/// increasing `t'` and strictly decreasing values: the clamp by `p(t)` cuts a prefix (the
+/// values above `p(t)`), which collapses into its newest member valued `p(t)`, and the front is
+/// the maximum. Each candidate enters and leaves once: O(1) amortised, memory bounded by
+/// `b - a` candidates and the `a`-long delay line.
+///
+/// Unbounded (`b` = [`Interval::UNBOUNDED`](crate::ast::Interval::UNBOUNDED)): with
+/// `S0(s) = min(p(s), max(q(s), S0(s - 1)))` the since of the whole past from `s`, the output
+/// is `min(min p[t - a..=t], S0(t - a))`, so the state is `S0` and the delay lines.
+#[derive(Debug)]
+pub(crate) struct SinceWindow<V> {
+    lo: u64,
+    hi: u64,
+    t: u64,
+    /// `q` (and in the unbounded form `p`) delayed by `lo` samples.
+    delay_q: VecDeque<V>,
+    delay_p: VecDeque<V>,
+    /// `historically[0, lo] p`.
+    hold: super::window::PastWindow<V, Min>,
+    /// Bounded: `(t', value)`, `t'` increasing, values strictly decreasing.
+    candidates: VecDeque<(u64, V)>,
+    /// Unbounded: `S0(t - lo - 1)`.
+    whole: V,
+}
+
+impl<V: Value> SinceWindow<V> {
+    pub(crate) fn new(lo: u64, hi: u64) -> Self {
+        SinceWindow {
+            lo,
+            hi,
+            t: 0,
+            delay_q: VecDeque::new(),
+            delay_p: VecDeque::new(),
+            hold: super::window::PastWindow::new(0, lo),
+            candidates: VecDeque::new(),
+            whole: V::BOTTOM,
+        }
+    }
+
+    fn unbounded(&self) -> bool {
+        self.hi >= u64::from(crate::ast::Interval::UNBOUNDED)
+    }
+
+    /// Takes `p(t)` and `q(t)` for the next `t`; returns the output for `t`.
+    #[inline]
+    pub(crate) fn push(&mut self, p: V, q: V) -> V {
+        let t = self.t;
+        self.t += 1;
+        let held = self.hold.push(p);
+        self.delay_q.push_back(q);
+        if self.unbounded() {
+            self.delay_p.push_back(p);
+            if (self.delay_q.len() as u64) <= self.lo {
+                return V::BOTTOM;
+            }
+            let (Some(dp), Some(dq)) = (self.delay_p.pop_front(), self.delay_q.pop_front()) else {
+                return V::BOTTOM;
+            };
+            self.whole = vmin(dp, vmax(dq, self.whole));
+            return vmin(held, self.whole);
+        }
+        // Clamp by p(t): the prefix above it collapses into its newest member.
+        let mut newest = None;
+        while let Some(&(at, v)) = self.candidates.front() {
+            if v > p {
+                newest = Some(at);
+                self.candidates.pop_front();
+            } else {
+                break;
+            }
+        }
+        if let Some(at) = newest {
+            if self.candidates.front().is_none_or(|&(_, v)| v < p) {
+                self.candidates.push_front((at, p));
+            }
+        }
+        // The candidate t' = t - lo, with p up to t already in its value.
+        if (self.delay_q.len() as u64) > self.lo {
+            if let Some(dq) = self.delay_q.pop_front() {
+                let value = vmin(dq, held);
+                while self.candidates.back().is_some_and(|&(_, v)| v <= value) {
+                    self.candidates.pop_back();
+                }
+                self.candidates.push_back((t - self.lo, value));
+            }
+        }
+        if t >= self.hi {
+            let oldest = t - self.hi;
+            while self.candidates.front().is_some_and(|&(at, _)| at < oldest) {
+                self.candidates.pop_front();
+            }
+        }
+        self.candidates.front().map_or(V::BOTTOM, |&(_, v)| v)
+    }
+}

@@ -55,10 +55,8 @@ pub enum ParseErrorKind {
     ExpectedExpression,
     /// `a < b < c`.
     ChainedComparison,
-    /// A product of two non-constant expressions.
-    Nonlinear,
-    /// Division by an expression that is not a constant.
-    DivisionByNonConstant,
+    /// A function of constants that is not a number (`sqrt(-1)`).
+    NotANumber,
     /// Division by the constant zero.
     DivisionByZero,
     /// Arithmetic on constants that overflows `f64`.
@@ -162,12 +160,7 @@ impl fmt::Display for ParseError {
             ParseErrorKind::ChainedComparison => {
                 f.write_str("comparisons cannot be chained: join them with '&'")
             }
-            ParseErrorKind::Nonlinear => {
-                f.write_str("product of two non-constant expressions: predicates must be linear")
-            }
-            ParseErrorKind::DivisionByNonConstant => {
-                f.write_str("division by a non-constant expression: predicates must be linear")
-            }
+            ParseErrorKind::NotANumber => f.write_str("constant arithmetic is not a number"),
             ParseErrorKind::DivisionByZero => f.write_str("division by zero"),
             ParseErrorKind::Overflow => f.write_str("constant arithmetic overflows f64"),
         }

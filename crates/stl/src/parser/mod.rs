@@ -61,7 +61,7 @@ pub fn parse(src: &str) -> Result<Formula, ParseError> {
     }
     if next.kind != Tok::Eof {
         return Err(parser.unexpected(
-            vec!["'&'", "'|'", "'->'", "'U'", "end of input"],
+            vec!["'&'", "'|'", "'->'", "'<->'", "'U'", "'S'", "'W'", "end of input"],
             "after a complete formula",
         ));
     }
@@ -198,10 +198,10 @@ impl Parser<'_> {
         loop {
             let op = self.peek();
             let (lbp, rbp) = match op.kind {
-                Tok::Arrow => (1, 1),
+                Tok::Arrow | Tok::Iff | Tok::Xor => (1, 1),
                 Tok::Or => (2, 3),
                 Tok::And => (3, 4),
-                Tok::Until => (4, 4),
+                Tok::Until | Tok::Since | Tok::Unless => (4, 4),
                 Tok::Lt | Tok::Le | Tok::Gt | Tok::Ge => (5, 6),
                 Tok::Plus | Tok::Minus => (6, 7),
                 Tok::Star | Tok::Slash => (7, 8),
@@ -211,8 +211,17 @@ impl Parser<'_> {
                 break;
             }
             self.bump();
-            let interval =
-                if op.kind == Tok::Until { Some(self.interval("after 'U'")?) } else { None };
+            let interval = match op.kind {
+                // Without an interval: the rest of the trace (until, unless) or the whole past
+                // (since).
+                Tok::Until | Tok::Since | Tok::Unless if self.peek().kind != Tok::LBracket => {
+                    Some(Interval::ALL_FUTURE)
+                }
+                Tok::Until => Some(self.interval("after 'U'")?),
+                Tok::Since => Some(self.interval("after 'S'")?),
+                Tok::Unless => Some(self.interval("after 'W'")?),
+                _ => None,
+            };
             // A right-associative chain nests in the tree; a left-associative operand cannot
             // nest deeper than the few precedence levels above it without a counted operator.
             let rhs = if lbp == rbp { self.nested(rbp)? } else { self.parse_bp(rbp)? };
@@ -239,9 +248,9 @@ impl Parser<'_> {
                     Tok::Once => "after 'once'",
                     _ => "after 'historically'",
                 };
-                // The past-time operators without an interval reach over the whole past.
-                let past = matches!(t.kind, Tok::Once | Tok::Historically);
-                let interval = if past && self.peek().kind != Tok::LBracket {
+                // Without an interval: the whole past (once, historically) or the rest of the
+                // trace (G, F).
+                let interval = if self.peek().kind != Tok::LBracket {
                     Interval::ALL_PAST
                 } else {
                     self.interval(context)?
@@ -259,7 +268,7 @@ impl Parser<'_> {
             }
             // RTAMT's one-step operators, written with the others: `prev` is weak (true before
             // the first sample), `next` too (true after the last), as RTAMT evaluates them.
-            Tok::Prev | Tok::Next | Tok::Rise | Tok::Fall => {
+            Tok::Prev | Tok::Next | Tok::Rise | Tok::Fall | Tok::StrongPrev | Tok::StrongNext => {
                 self.bump();
                 let operand = self.nested(CMP_BP)?;
                 let f = self.formula(operand)?;
@@ -269,6 +278,9 @@ impl Parser<'_> {
                 let kind = match t.kind {
                     Tok::Prev => FormulaKind::Historically(one, Box::new(f)),
                     Tok::Next => FormulaKind::Always(one, Box::new(f)),
+                    // The strong forms are false where there is no such sample.
+                    Tok::StrongPrev => FormulaKind::Once(one, Box::new(f)),
+                    Tok::StrongNext => FormulaKind::Eventually(one, Box::new(f)),
                     // rise phi: phi now, and not at the sample before (none counts as not).
                     Tok::Rise => {
                         let before = node(FormulaKind::Once(one, Box::new(f.clone())));
@@ -307,21 +319,27 @@ impl Parser<'_> {
                     Item::Expr(e, _) => Item::Expr(e, span),
                 })
             }
-            Tok::Abs => {
+            Tok::Abs | Tok::Sqrt | Tok::Exp | Tok::Pow => {
                 self.bump();
-                self.expect(Tok::LParen, "after 'abs'")?;
+                let (open, close, comma) = match t.kind {
+                    Tok::Abs => ("after 'abs'", "to close 'abs('", ""),
+                    Tok::Sqrt => ("after 'sqrt'", "to close 'sqrt('", ""),
+                    Tok::Exp => ("after 'exp'", "to close 'exp('", ""),
+                    _ => ("after 'pow'", "to close 'pow('", "between the arguments of 'pow'"),
+                };
+                self.expect(Tok::LParen, open)?;
                 let inner = self.nested(0)?;
                 let (e, _) = self.expr(inner)?;
-                let close = self.expect(Tok::RParen, "to close 'abs('")?;
-                let span = t.span.to(close.span);
-                let e = if e.is_constant() {
-                    Expr::constant(e.constant.abs())
+                let second = if t.kind == Tok::Pow {
+                    self.expect(Tok::Comma, comma)?;
+                    let inner = self.nested(0)?;
+                    Some(self.expr(inner)?.0)
                 } else {
-                    Expr {
-                        terms: vec![Term { coeff: 1.0, atom: Atom::Abs(Box::new(e)) }],
-                        constant: 0.0,
-                    }
+                    None
                 };
+                let end = self.expect(Tok::RParen, close)?;
+                let span = t.span.to(end.span);
+                let e = function(t.kind, e, second).map_err(|kind| ParseError::new(kind, span))?;
                 Ok(Item::Expr(e, span))
             }
             Tok::Number => {
@@ -428,7 +446,11 @@ impl Parser<'_> {
                 let b = self.formula(rhs)?;
                 let kind = match (op.kind, interval) {
                     (Tok::Arrow, _) => FormulaKind::Implies(Box::new(a), Box::new(b)),
+                    (Tok::Iff, _) => FormulaKind::Iff(Box::new(a), Box::new(b)),
+                    (Tok::Xor, _) => FormulaKind::Xor(Box::new(a), Box::new(b)),
                     (Tok::Until, Some(i)) => FormulaKind::Until(i, Box::new(a), Box::new(b)),
+                    (Tok::Since, Some(i)) => FormulaKind::Since(i, Box::new(a), Box::new(b)),
+                    (Tok::Unless, Some(i)) => FormulaKind::Unless(i, Box::new(a), Box::new(b)),
                     (Tok::And, _) => FormulaKind::And(flatten(a, b, true)),
                     _ => FormulaKind::Or(flatten(a, b, false)),
                 };
@@ -477,19 +499,53 @@ fn scale(mut e: Expr, k: f64) -> Result<Expr, ParseErrorKind> {
     Ok(e)
 }
 
+/// The expression `1 * atom`.
+fn atom(atom: Atom) -> Expr {
+    Expr { terms: vec![Term { coeff: 1.0, atom }], constant: 0.0 }
+}
+
 fn multiply(a: Expr, b: Expr) -> Result<Expr, ParseErrorKind> {
     if a.is_constant() {
         scale(b, a.constant)
     } else if b.is_constant() {
         scale(a, b.constant)
     } else {
-        Err(ParseErrorKind::Nonlinear)
+        // A product of signals: monitored as written; the shield refuses it (not linear).
+        Ok(atom(Atom::Mul(Box::new(a), Box::new(b))))
     }
+}
+
+/// `abs`, `sqrt`, `exp` of `e`, or `pow(e, second)`: folded when the arguments are constant.
+fn function(kind: Tok, e: Expr, second: Option<Expr>) -> Result<Expr, ParseErrorKind> {
+    let constant = e.is_constant() && second.as_ref().is_none_or(Expr::is_constant);
+    if constant {
+        let x = e.constant;
+        let v = match (kind, &second) {
+            (Tok::Abs, _) => x.abs(),
+            (Tok::Sqrt, _) => x.sqrt(),
+            (Tok::Exp, _) => x.exp(),
+            (_, Some(y)) => x.powf(y.constant),
+            (_, None) => x,
+        };
+        if v.is_nan() {
+            return Err(ParseErrorKind::NotANumber);
+        }
+        return Ok(Expr::constant(finite(v)?));
+    }
+    let e = Box::new(e);
+    Ok(atom(match (kind, second) {
+        (Tok::Abs, _) => Atom::Abs(e),
+        (Tok::Sqrt, _) => Atom::Sqrt(e),
+        (Tok::Exp, _) => Atom::Exp(e),
+        (_, Some(y)) => Atom::Pow(e, Box::new(y)),
+        (_, None) => Atom::Abs(e),
+    }))
 }
 
 fn divide(mut a: Expr, b: Expr) -> Result<Expr, ParseErrorKind> {
     if !b.is_constant() {
-        return Err(ParseErrorKind::DivisionByNonConstant);
+        // A quotient by a signal: monitored as written; the shield refuses it.
+        return Ok(atom(Atom::Div(Box::new(a), Box::new(b))));
     }
     if b.constant == 0.0 {
         return Err(ParseErrorKind::DivisionByZero);

@@ -25,9 +25,28 @@ fn linear(depth: u32) -> BoxedStrategy<Expr> {
     let atom = if depth == 0 {
         signal().prop_map(|name| Atom::Signal { name, span: Span::default() }).boxed()
     } else {
+        let inner = || linear(depth - 1);
+        let abs = |e: Expr| {
+            Box::new(Expr {
+                terms: vec![Term { coeff: 1.0, atom: Atom::Abs(Box::new(e)) }],
+                constant: 0.0,
+            })
+        };
+        // Nonlinear atoms with operands that keep the arithmetic a number: square roots and
+        // powers of absolute values, quotients by `1 + |e|`.
         prop_oneof![
-            3 => signal().prop_map(|name| Atom::Signal { name, span: Span::default() }),
-            1 => linear(depth - 1).prop_map(|e| Atom::Abs(Box::new(e))),
+            6 => signal().prop_map(|name| Atom::Signal { name, span: Span::default() }),
+            2 => inner().prop_map(|e| Atom::Abs(Box::new(e))),
+            1 => (inner(), inner()).prop_map(|(a, b)| Atom::Mul(Box::new(a), Box::new(b))),
+            1 => (inner(), inner()).prop_map(move |(a, b)| {
+                let mut d = *abs(b);
+                d.constant = 1.0;
+                Atom::Div(Box::new(a), Box::new(d))
+            }),
+            1 => inner().prop_map(move |e| Atom::Sqrt(abs(e))),
+            1 => inner().prop_map(|e| Atom::Exp(Box::new(e))),
+            1 => (inner(), prop_oneof![Just(2.0), Just(0.5), Just(3.0)])
+                .prop_map(move |(e, k)| Atom::Pow(abs(e), Box::new(Expr::constant(k)))),
         ]
         .boxed()
     };
@@ -51,6 +70,11 @@ fn cmp() -> impl Strategy<Value = Cmp> {
 
 fn interval(max: u32) -> impl Strategy<Value = Interval> {
     (0..=max, 0..=max).prop_map(|(a, b)| Interval { lo: a.min(b), hi: a.max(b) })
+}
+
+/// A past interval, or the whole past.
+fn past_interval(max: u32) -> impl Strategy<Value = Interval> {
+    prop_oneof![3 => interval(max), 1 => Just(Interval::ALL_PAST)]
 }
 
 fn leaf() -> impl Strategy<Value = Formula> {
@@ -102,8 +126,26 @@ pub(crate) fn formula(depth: u32, window: u32) -> BoxedStrategy<Formula> {
                         FormulaKind::Historically(all, Box::new(a))
                     })
                 }),
-                (interval(window), inner.clone(), inner)
+                (interval(window), inner.clone(), inner.clone())
                     .prop_map(|(i, a, b)| f(FormulaKind::Until(i, Box::new(a), Box::new(b)))),
+                (past_interval(window), inner.clone(), inner.clone())
+                    .prop_map(|(i, a, b)| f(FormulaKind::Since(i, Box::new(a), Box::new(b)))),
+                (interval(window), inner.clone(), inner.clone())
+                    .prop_map(|(i, a, b)| f(FormulaKind::Unless(i, Box::new(a), Box::new(b)))),
+                (any::<bool>(), inner.clone(), inner.clone()).prop_map(|(iff, a, b)| {
+                    let (a, b) = (Box::new(a), Box::new(b));
+                    f(if iff { FormulaKind::Iff(a, b) } else { FormulaKind::Xor(a, b) })
+                }),
+                // Unbounded future operators (the rest of the trace): offline only.
+                (0..4u8, inner.clone(), inner).prop_map(|(k, a, b)| {
+                    let (all, a) = (Interval::ALL_FUTURE, Box::new(a));
+                    f(match k {
+                        0 => FormulaKind::Always(all, a),
+                        1 => FormulaKind::Eventually(all, a),
+                        2 => FormulaKind::Until(all, a, Box::new(b)),
+                        _ => FormulaKind::Unless(all, a, Box::new(b)),
+                    })
+                }),
             ]
         })
         .boxed()
@@ -132,6 +174,11 @@ fn expr(e: &Expr, tr: &[Vec<f64>], t: usize) -> f64 {
         let x = match &term.atom {
             Atom::Signal { name, .. } => tr[column(name)][t],
             Atom::Abs(inner) => expr(inner, tr, t).abs(),
+            Atom::Sqrt(inner) => expr(inner, tr, t).sqrt(),
+            Atom::Exp(inner) => expr(inner, tr, t).exp(),
+            Atom::Mul(a, b) => expr(a, tr, t) * expr(b, tr, t),
+            Atom::Div(a, b) => expr(a, tr, t) / expr(b, tr, t),
+            Atom::Pow(a, b) => expr(a, tr, t).powf(expr(b, tr, t)),
         };
         v += term.coeff * x;
     }
@@ -189,6 +236,26 @@ pub(crate) fn rho(phi: &Formula, tr: &[Vec<f64>], t: usize) -> f64 {
                 rho(b, tr, s).min(hold)
             })
             .fold(f64::NEG_INFINITY, f64::max),
+        FormulaKind::Since(i, a, b) => past(t, i)
+            .map(|s| {
+                let hold = (s..=t).map(|u| rho(a, tr, u)).fold(f64::INFINITY, f64::min);
+                rho(b, tr, s).min(hold)
+            })
+            .fold(f64::NEG_INFINITY, f64::max),
+        FormulaKind::Unless(i, a, b) => {
+            let keep = Interval { lo: 0, hi: i.hi };
+            let always = window(t, &keep, n).map(|s| rho(a, tr, s)).fold(f64::INFINITY, f64::min);
+            let until = f(FormulaKind::Until(*i, a.clone(), b.clone()));
+            always.max(rho(&until, tr, t))
+        }
+        FormulaKind::Iff(a, b) => {
+            let (x, y) = (rho(a, tr, t), rho(b, tr, t));
+            x.min(y).max((-x).min(-y))
+        }
+        FormulaKind::Xor(a, b) => {
+            let (x, y) = (rho(a, tr, t), rho(b, tr, t));
+            -(x.min(y).max((-x).min(-y)))
+        }
     }
 }
 
@@ -219,6 +286,16 @@ pub(crate) fn sat(phi: &Formula, tr: &[Vec<f64>], t: usize) -> bool {
         FormulaKind::Until(i, a, b) => {
             window(t, i, n).any(|s| sat(b, tr, s) && (t..=s).all(|u| sat(a, tr, u)))
         }
+        FormulaKind::Since(i, a, b) => {
+            past(t, i).any(|s| sat(b, tr, s) && (s..=t).all(|u| sat(a, tr, u)))
+        }
+        FormulaKind::Unless(i, a, b) => {
+            let keep = Interval { lo: 0, hi: i.hi };
+            window(t, &keep, n).all(|s| sat(a, tr, s))
+                || sat(&f(FormulaKind::Until(*i, a.clone(), b.clone())), tr, t)
+        }
+        FormulaKind::Iff(a, b) => sat(a, tr, t) == sat(b, tr, t),
+        FormulaKind::Xor(a, b) => sat(a, tr, t) != sat(b, tr, t),
     }
 }
 
