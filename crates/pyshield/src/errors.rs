@@ -159,7 +159,8 @@ fn stl_error(e: stl::Error) -> Raise {
         | stl::Error::Overflow { .. }
         | stl::Error::SampleWidth { .. }
         | stl::Error::Unbounded { .. }
-        | stl::Error::TooLarge { .. } => Raise::new("STLError", message),
+        | stl::Error::TooLarge { .. }
+        | stl::Error::Pastify { .. } => Raise::new("STLError", message),
     }
 }
 

@@ -7,10 +7,30 @@ use pyo3::types::PyMapping;
 use crate::arrays::{expect_shape, f64_array, finite, str_items, values};
 use crate::errors::{Failure, Result};
 
-/// Parses an STL formula.
+/// Parses an STL formula. With `sampling_period` (seconds per sample) interval bounds may be
+/// times (`F[0.5s, 1.5s]`), and `unit` (`"s"`, `"ms"`, `"us"`, `"ns"`) gives the unit of bounds
+/// written without one; `rtamt=True` reads `until`, `since` and `unless` with RTAMT's meaning.
 #[pyfunction]
-pub(crate) fn parse(text: &str) -> Result<Formula> {
-    Formula::parse(text)
+#[pyo3(signature = (text, *, sampling_period = None, unit = None, rtamt = false))]
+pub(crate) fn parse(
+    text: &str,
+    sampling_period: Option<f64>,
+    unit: Option<&str>,
+    rtamt: bool,
+) -> Result<Formula> {
+    let unit = match unit {
+        None => None,
+        Some(u) => Some(stl::TimeUnit::from_name(u).ok_or_else(|| {
+            Failure::Parameter(format!("unit: {u:?} is not one of \"s\", \"ms\", \"us\", \"ns\""))
+        })?),
+    };
+    if unit.is_some() && sampling_period.is_none() {
+        return Err(Failure::Parameter(
+            "unit: bounds in a unit need sampling_period= to become steps".into(),
+        ));
+    }
+    let options = stl::ParseOptions { sampling_period, unit, rtamt };
+    Formula::parse_with(text, &options)
 }
 
 /// A parsed STL formula. Signals are read from a mapping of names to 1-D arrays, or from a 2-D
@@ -25,9 +45,17 @@ pub(crate) struct Formula {
 
 impl Formula {
     pub(crate) fn parse(text: &str) -> Result<Formula> {
-        let inner =
-            stl::parse(text).map_err(|error| Failure::Syntax { error, source: text.to_owned() })?;
-        Ok(Formula { inner, text: text.to_owned(), monitor: std::sync::Mutex::new(None) })
+        Formula::parse_with(text, &stl::ParseOptions::default())
+    }
+
+    fn parse_with(text: &str, options: &stl::ParseOptions) -> Result<Formula> {
+        let inner = stl::parse_with(text, options)
+            .map_err(|error| Failure::Syntax { error, source: text.to_owned() })?;
+        Ok(Formula::from_inner(inner, text.to_owned()))
+    }
+
+    fn from_inner(inner: stl::Formula, text: String) -> Formula {
+        Formula { inner, text, monitor: std::sync::Mutex::new(None) }
     }
 }
 
@@ -137,6 +165,20 @@ impl Formula {
     #[getter]
     fn horizon(&self) -> u64 {
         self.inner.horizon()
+    }
+
+    /// The past-time form (RTAMT's `pastify`): past operators only, its value at `t` that of
+    /// this formula at `t - horizon`, so an online monitor gives it with sample `t`.
+    fn pastify(&self) -> Result<Formula> {
+        let past = self.inner.pastify()?;
+        let text = past.to_string();
+        Ok(Formula::from_inner(past, text))
+    }
+
+    /// Whether every future-time operator has an upper bound (a finite horizon).
+    #[getter]
+    fn bounded_future(&self) -> bool {
+        self.inner.is_bounded_future()
     }
 
     /// Signal names the formula reads, in order of first use.

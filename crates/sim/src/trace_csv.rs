@@ -1,6 +1,7 @@
 //! Reading a trace from CSV: a header of signal names, one row per sample.
 //!
-//! A column named `t`, if present, is the sample index and is ignored. Every other cell must be
+//! A column named `t` (or another name given to [`read_timed`]), if present, holds the time
+//! stamps: [`read`] ignores it, [`read_timed`] returns it (strictly increasing). Every other cell must be
 //! a finite number. Errors name the file, the line and the column.
 
 use std::path::{Path, PathBuf};
@@ -54,13 +55,28 @@ pub enum CsvError {
 
 /// Reads the CSV trace at `path`.
 pub fn read(path: &Path) -> Result<Trace, CsvError> {
+    Ok(read_timed(path, "t")?.0)
+}
+
+/// Reads the CSV trace at `path`, with the column `time` (if the file has it) as the samples'
+/// time stamps rather than a signal.
+pub fn read_timed(path: &Path, time: &str) -> Result<(Trace, Option<Vec<f64>>), CsvError> {
     let file =
         std::fs::File::open(path).map_err(|error| CsvError::Io { path: path.to_owned(), error })?;
-    from_reader(file, path)
+    from_reader_timed(file, path, time)
 }
 
 /// Reads a CSV trace from `reader`; `path` is only used in messages.
 pub fn from_reader(reader: impl std::io::Read, path: &Path) -> Result<Trace, CsvError> {
+    Ok(from_reader_timed(reader, path, "t")?.0)
+}
+
+/// [`from_reader`] with the column named `time` as time stamps, returned apart.
+pub fn from_reader_timed(
+    reader: impl std::io::Read,
+    path: &Path,
+    time: &str,
+) -> Result<(Trace, Option<Vec<f64>>), CsvError> {
     let malformed = |e: csv::Error| {
         let line = e.position().map_or(1, csv::Position::line);
         let message = match e.kind() {
@@ -81,9 +97,10 @@ pub fn from_reader(reader: impl std::io::Read, path: &Path) -> Result<Trace, Csv
     if headers.iter().all(String::is_empty) {
         return Err(header_error("no header: the first line must name the signals".into()));
     }
-    let keep: Vec<usize> = (0..headers.len()).filter(|&k| headers[k] != "t").collect();
+    let stamps = headers.iter().position(|h| h == time);
+    let keep: Vec<usize> = (0..headers.len()).filter(|&k| Some(k) != stamps).collect();
     if keep.is_empty() {
-        return Err(header_error("no signal columns (only 't')".into()));
+        return Err(header_error(format!("no signal columns (only '{time}')")));
     }
     for (i, &k) in keep.iter().enumerate() {
         if headers[k].is_empty() {
@@ -95,10 +112,13 @@ pub fn from_reader(reader: impl std::io::Read, path: &Path) -> Result<Trace, Csv
     }
 
     let mut columns: Vec<Vec<f64>> = vec![Vec::new(); keep.len()];
+    let mut times = Vec::new();
     let mut record = csv::StringRecord::new();
     while rdr.read_record(&mut record).map_err(malformed)? {
         let line = record.position().map_or(0, csv::Position::line);
-        for (col, &k) in columns.iter_mut().zip(&keep) {
+        let wanted = columns.iter_mut().zip(&keep).map(|(c, &k)| (c, k));
+        let stamp = stamps.map(|k| (&mut times, k));
+        for (col, k) in wanted.chain(stamp) {
             let cell = record.get(k).unwrap_or("");
             let bad = |problem: String| CsvError::BadCell {
                 path: path.to_owned(),
@@ -111,6 +131,9 @@ pub fn from_reader(reader: impl std::io::Read, path: &Path) -> Result<Trace, Csv
             if !value.is_finite() {
                 return Err(bad(format!("'{cell}' is not a finite number")));
             }
+            if Some(k) == stamps && col.last().is_some_and(|&prev| value <= prev) {
+                return Err(bad(format!("time {cell} does not come after the one before")));
+            }
             col.push(value);
         }
     }
@@ -120,5 +143,5 @@ pub fn from_reader(reader: impl std::io::Read, path: &Path) -> Result<Trace, Csv
         // Names are distinct and lengths equal by construction.
         trace.push(headers[k].clone(), col).map_err(|e| header_error(e.to_string()))?;
     }
-    Ok(trace)
+    Ok((trace, stamps.map(|_| times)))
 }

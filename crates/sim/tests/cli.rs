@@ -377,3 +377,53 @@ fn a_region_to_avoid_that_can_reach_a_target_is_refused_unless_best_effort_is_as
     let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(j["guarantee"], "none");
 }
+
+#[test]
+fn robustness_with_a_sampling_period_reads_bounds_in_time() {
+    let csv =
+        temp_csv("timed.csv", "t,req,gnt\n0,0.1,0.3\n0.5,4,0.12\n1,0.78,3.5\n1.5,0,0\n2.2,5,4\n");
+    let csv = csv.to_str().unwrap();
+    let run = |args: &[&str]| {
+        let mut all = vec!["robustness", "--trace", csv, "--truncate"];
+        all.extend_from_slice(args);
+        shieldsim(&all)
+    };
+    // The same bounds in seconds, in milliseconds, and in steps of 0.5 s.
+    let seconds = run(&["(req >= 3) -> F[0.5s:1s] (gnt >= 3)", "--period", "0.5", "--with-time"]);
+    assert!(seconds.status.success(), "{}", stderr(&seconds));
+    let ms = run(&["(req >= 3) -> F[500:1000] (gnt >= 3)", "--period", "0.5", "--unit", "ms"]);
+    let steps = run(&["(req >= 3) -> F[1,2] (gnt >= 3)"]);
+    let (text, ms, steps) = (stdout(&seconds), stdout(&ms), stdout(&steps));
+    let values: Vec<&str> = text.lines().map(|l| l.split_once(',').unwrap().1).collect();
+    let times: Vec<&str> = text.lines().map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(times, ["0", "0.5", "1", "1.5", "2.2"]);
+    assert_eq!(values, ms.lines().collect::<Vec<_>>());
+    assert_eq!(values, steps.lines().collect::<Vec<_>>());
+    // The irregular last step is reported; the values are those of the sample index.
+    assert!(stderr(&seconds).contains("1 of 4 time steps differ from the period 0.5 s"));
+    // A bound between two samples, and a time without a period, are errors with a caret.
+    let between = run(&["F[0.7s,1s] (gnt >= 3)", "--period", "0.5"]);
+    assert_eq!(between.status.code(), Some(2));
+    assert!(stderr(&between).contains("not a whole number of sampling periods"));
+    assert!(stderr(&between).contains("^^^^"));
+    let no_period = run(&["F[1s,2s] gnt"]);
+    assert!(stderr(&no_period).contains("no sampling period"), "{}", stderr(&no_period));
+}
+
+#[test]
+fn robustness_in_rtamt_meaning() {
+    // RTAMT's until leaves the left side out at the witness: here only the witness fails it.
+    let csv = temp_csv("rtamt.csv", "x,y\n1,-1\n-1,2\n3,-4\n");
+    let csv = csv.to_str().unwrap();
+    let run = |args: &[&str]| {
+        let mut all =
+            vec!["robustness", "(x >= 0) until[0,1] (y >= 0)", "--trace", csv, "--at", "0"];
+        all.extend_from_slice(args);
+        shieldsim(&all)
+    };
+    assert_eq!(stdout(&run(&[])).trim(), "-1");
+    assert_eq!(stdout(&run(&["--rtamt"])).trim(), "1");
+    let iff = shieldsim(&["robustness", "x iff y", "--trace", csv, "--rtamt"]);
+    assert_eq!(iff.status.code(), Some(2));
+    assert!(stderr(&iff).contains("(a implies b) and (b implies a)"), "{}", stderr(&iff));
+}

@@ -380,53 +380,51 @@ impl Formula {
     /// Calls `f` with every signal reference and its span, in source order.
     pub(crate) fn visit_signals<'a>(&'a self, f: &mut impl FnMut(&'a str, Span)) {
         match &self.kind {
-            FormulaKind::True | FormulaKind::False => {}
             FormulaKind::Region(name) => f(name, self.span),
             FormulaKind::Predicate(p) => {
                 p.lhs.visit_signals(f);
                 p.rhs.visit_signals(f);
             }
+            _ => self.for_each_child(|c| c.visit_signals(f)),
+        }
+    }
+
+    /// Calls `f` with each operand (none for a leaf), in order.
+    pub fn for_each_child<'a>(&'a self, mut f: impl FnMut(&'a Formula)) {
+        match &self.kind {
+            FormulaKind::True
+            | FormulaKind::False
+            | FormulaKind::Region(_)
+            | FormulaKind::Predicate(_) => {}
             FormulaKind::Not(a)
             | FormulaKind::Always(_, a)
             | FormulaKind::Eventually(_, a)
             | FormulaKind::Once(_, a)
-            | FormulaKind::Historically(_, a) => a.visit_signals(f),
-            FormulaKind::And(fs) | FormulaKind::Or(fs) => {
-                fs.iter().for_each(|c| c.visit_signals(f))
-            }
+            | FormulaKind::Historically(_, a) => f(a),
+            FormulaKind::And(fs) | FormulaKind::Or(fs) => fs.iter().for_each(f),
             FormulaKind::Implies(a, b)
             | FormulaKind::Until(_, a, b)
             | FormulaKind::Since(_, a, b)
             | FormulaKind::Unless(_, a, b)
             | FormulaKind::Iff(a, b)
             | FormulaKind::Xor(a, b) => {
-                a.visit_signals(f);
-                b.visit_signals(f);
+                f(a);
+                f(b);
             }
         }
     }
 
+    /// How many formula nodes the tree has (predicates count one).
+    pub fn size(&self) -> usize {
+        let mut n = 1;
+        self.for_each_child(|c| n += c.size());
+        n
+    }
+
     /// Nesting depth of the tree (a leaf has depth 1).
     pub fn depth(&self) -> usize {
-        1 + match &self.kind {
-            FormulaKind::True
-            | FormulaKind::False
-            | FormulaKind::Region(_)
-            | FormulaKind::Predicate(_) => 0,
-            FormulaKind::Not(a)
-            | FormulaKind::Always(_, a)
-            | FormulaKind::Eventually(_, a)
-            | FormulaKind::Once(_, a)
-            | FormulaKind::Historically(_, a) => a.depth(),
-            FormulaKind::And(fs) | FormulaKind::Or(fs) => {
-                fs.iter().map(Formula::depth).max().unwrap_or(0)
-            }
-            FormulaKind::Implies(a, b)
-            | FormulaKind::Until(_, a, b)
-            | FormulaKind::Since(_, a, b)
-            | FormulaKind::Unless(_, a, b)
-            | FormulaKind::Iff(a, b)
-            | FormulaKind::Xor(a, b) => a.depth().max(b.depth()),
-        }
+        let mut d = 0;
+        self.for_each_child(|c| d = d.max(c.depth()));
+        1 + d
     }
 }

@@ -114,6 +114,14 @@ pub enum Error {
         /// The operator where the limit was passed.
         span: Span,
     },
+    /// A formula without a past-time form ([`Formula::pastify`](crate::Formula::pastify)).
+    #[error("no past-time form: {why}")]
+    Pastify {
+        /// The operator.
+        span: Span,
+        /// Why.
+        why: &'static str,
+    },
     /// A sample pushed after the online monitor was finished (or failed).
     #[error("the online monitor has finished; create a new one for a new trace")]
     Finished,
@@ -142,7 +150,8 @@ impl Error {
             Error::UnknownSignal { span, .. }
             | Error::Overflow { span, .. }
             | Error::Unbounded { span, .. }
-            | Error::TooLarge { span, .. } => Some(*span),
+            | Error::TooLarge { span, .. }
+            | Error::Pastify { span, .. } => Some(*span),
             _ => None,
         }
     }

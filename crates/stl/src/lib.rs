@@ -7,6 +7,7 @@ mod display;
 mod error;
 mod monitor;
 pub mod parser;
+mod pastify;
 mod span;
 mod trace;
 
@@ -14,6 +15,9 @@ pub use ast::{Formula, FormulaKind};
 pub use diagnostic::{line_column, render};
 pub use error::{Error, Result};
 pub use monitor::{Mode, Monitor, OnlineMonitor, Verdict};
-pub use parser::{MAX_DEPTH, MAX_PARENS, ParseError, ParseErrorKind, parse, parse_bytes};
+pub use parser::{
+    MAX_DEPTH, MAX_PARENS, ParseError, ParseErrorKind, ParseOptions, TimeUnit, parse, parse_bytes,
+    parse_with,
+};
 pub use span::Span;
 pub use trace::Trace;

@@ -74,6 +74,38 @@ proptest! {
     }
 
     #[test]
+    fn the_past_form_at_t_is_the_formula_at_t_minus_the_horizon(phi in formula(3, 6), tr in trace(40)) {
+        let past = match phi.pastify() {
+            Ok(p) => p,
+            // Until and unbounded future operators have no past form; the error names them.
+            Err(Error::Pastify { .. } | Error::Unbounded { .. }) => return Ok(()),
+            Err(e) => return Err(TestCaseError::fail(format!("unexpected error {e}"))),
+        };
+        prop_assert_eq!(past.horizon(), 0, "{}", past);
+        // In the parser's normal form: the printed past form parses back to it.
+        prop_assert_eq!(&stl::parse(&past.to_string()).unwrap(), &past);
+        let cols = columns(&tr);
+        let n = tr[0].len();
+        let h = phi.horizon() as usize;
+        // Before `h + past_horizon` a past window of the past form also sees the warm-up
+        // values of its operand (times before the original's first sample), as RTAMT's does.
+        let from = phi.past_horizon().saturating_add(phi.horizon()).min(n as u64) as usize;
+        let now = Monitor::new(&past, &SIGNALS).unwrap().robustness(&cols, Mode::Truncated).unwrap();
+        let rob = Monitor::new(&phi, &SIGNALS).unwrap().robustness(&cols, Mode::Truncated).unwrap();
+        for t in from..n {
+            prop_assert!(same(now[t], rob[t - h]), "t={} past {} original {} for {} -> {}", t, now[t], rob[t - h], phi, past);
+        }
+        // Online, the past form gives one verdict per sample, with the sample.
+        let mut online = OnlineMonitor::new(&past, &SIGNALS).unwrap();
+        for j in 0..n {
+            let sample: Vec<f64> = tr.iter().map(|c| c[j]).collect();
+            let v = online.push(&sample).unwrap();
+            prop_assert_eq!(v.len(), 1);
+            prop_assert!(same(v[0].robustness, now[j]));
+        }
+    }
+
+    #[test]
     fn online_gives_the_offline_values_on_time(phi in formula(4, 8), tr in trace(40)) {
         let m = Monitor::new(&phi, &SIGNALS).unwrap();
         let cols = columns(&tr);

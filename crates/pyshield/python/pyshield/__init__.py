@@ -9,6 +9,8 @@
   does; :func:`export_policy` writes a trained SBX/Stable-Baselines3 actor as a policy file,
   :func:`load_policy` reads one back as an :class:`Actor`.
 * :mod:`pyshield.sb3` adapts :class:`VectorEnv` to Stable-Baselines3 (imported on use only).
+* :mod:`pyshield.rtamt` is RTAMT's discrete-time specification API over these monitors:
+  ``from pyshield import rtamt`` in place of ``import rtamt`` (docs/rtamt.md).
 """
 
 from __future__ import annotations

@@ -57,6 +57,27 @@ pub enum ParseErrorKind {
     ChainedComparison,
     /// A function of constants that is not a number (`sqrt(-1)`).
     NotANumber,
+    /// A time (`1.5s`) where no sampling period converts it to steps.
+    TimeWithoutPeriod(String),
+    /// A time bound that is not a whole number of sampling periods.
+    BoundNotMultiple {
+        /// The bound as written.
+        text: String,
+        /// The sampling period, in seconds, as printed.
+        period: String,
+    },
+    /// A time (`1.5s`) outside an interval.
+    TimeOutsideInterval,
+    /// A sampling period that is not a positive finite time (as printed, in seconds).
+    BadSamplingPeriod(String),
+    /// RTAMT's `iff` or `xor` in the RTAMT dialect: its robustness (`-|a - b|`, `|a - b|`) is
+    /// not one this crate evaluates.
+    RtamtIff(&'static str),
+    /// The formula expands (RTAMT's until and since repeat an operand) to too many nodes.
+    TooLarge {
+        /// The limit.
+        limit: usize,
+    },
     /// Division by the constant zero.
     DivisionByZero,
     /// Arithmetic on constants that overflows `f64`.
@@ -161,6 +182,38 @@ impl fmt::Display for ParseError {
                 f.write_str("comparisons cannot be chained: join them with '&'")
             }
             ParseErrorKind::NotANumber => f.write_str("constant arithmetic is not a number"),
+            ParseErrorKind::TimeWithoutPeriod(text) => write!(
+                f,
+                "interval bound {text} is a time, but no sampling period is set to turn it into \
+                 steps (give one, or write the bound in steps)"
+            ),
+            ParseErrorKind::BoundNotMultiple { text, period } => write!(
+                f,
+                "interval bound {text} is not a whole number of sampling periods ({period} s)"
+            ),
+            ParseErrorKind::TimeOutsideInterval => f.write_str(
+                "a time is only allowed as an interval bound (for a product write '2 * s')",
+            ),
+            ParseErrorKind::BadSamplingPeriod(p) => {
+                write!(f, "sampling period {p} s: it must be a positive, finite time")
+            }
+            ParseErrorKind::RtamtIff(word) => write!(
+                f,
+                "RTAMT's '{word}' has the robustness {}, which is not a robustness of the \
+                 connective (its sign is not its truth) and is not supported; write \
+                 {}",
+                if *word == "xor" { "|a - b|" } else { "-|a - b|" },
+                if *word == "xor" {
+                    "'not ((a implies b) and (b implies a))'"
+                } else {
+                    "'(a implies b) and (b implies a)'"
+                }
+            ),
+            ParseErrorKind::TooLarge { limit } => write!(
+                f,
+                "the formula expands to more than {limit} nodes (RTAMT's until and since repeat \
+                 their right operand)"
+            ),
             ParseErrorKind::DivisionByZero => f.write_str("division by zero"),
             ParseErrorKind::Overflow => f.write_str("constant arithmetic overflows f64"),
         }

@@ -8,6 +8,9 @@ use crate::span::Span;
 pub(crate) enum Tok {
     Ident,
     Number,
+    /// A number with a time unit directly after it: `1.5s`, `500ms`.
+    Duration,
+    Colon,
     LParen,
     RParen,
     LBracket,
@@ -55,6 +58,8 @@ impl Tok {
         match self {
             Tok::Ident => "a name",
             Tok::Number => "a number",
+            Tok::Duration => "a time",
+            Tok::Colon => "':'",
             Tok::LParen => "'('",
             Tok::RParen => "')'",
             Tok::LBracket => "'['",
@@ -157,6 +162,7 @@ pub(crate) fn tokenize(src: &str) -> Result<Vec<Token>, ParseError> {
             b'[' => single(Tok::LBracket),
             b']' => single(Tok::RBracket),
             b',' => single(Tok::Comma),
+            b':' => single(Tok::Colon),
             b'+' => single(Tok::Plus),
             b'*' => single(Tok::Star),
             b'/' => single(Tok::Slash),
@@ -192,8 +198,10 @@ pub(crate) fn tokenize(src: &str) -> Result<Vec<Token>, ParseError> {
                 ));
             }
             b'0'..=b'9' | b'.' => {
-                i = scan_number(bytes, i)?;
-                out.push(Token { kind: Tok::Number, span: Span::new(start, i) });
+                let (end, duration) = scan_number(bytes, i)?;
+                i = end;
+                let kind = if duration { Tok::Duration } else { Tok::Number };
+                out.push(Token { kind, span: Span::new(start, i) });
                 continue;
             }
             c if c.is_ascii_alphabetic() || c == b'_' => {
@@ -220,8 +228,12 @@ pub(crate) fn tokenize(src: &str) -> Result<Vec<Token>, ParseError> {
     Ok(out)
 }
 
-/// Scans `digits [. digits] [(e|E) [+|-] digits]` (or `.digits ...`) from `i`; returns its end.
-fn scan_number(bytes: &[u8], mut i: usize) -> Result<usize, ParseError> {
+/// The time units a bound may carry, and their length in seconds.
+pub(crate) const UNITS: [(&str, f64); 4] = [("s", 1.0), ("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9)];
+
+/// Scans `digits [. digits] [(e|E) [+|-] digits]` (or `.digits ...`) from `i`, and a time unit
+/// directly after it; returns its end and whether it has a unit.
+fn scan_number(bytes: &[u8], mut i: usize) -> Result<(usize, bool), ParseError> {
     let start = i;
     let digits = |i: &mut usize| {
         let from = *i;
@@ -248,9 +260,15 @@ fn scan_number(bytes: &[u8], mut i: usize) -> Result<usize, ParseError> {
         }
         i = j;
     }
-    // `2x` is almost certainly a missing `*`: say so rather than "expected ...".
-    if i < bytes.len() && (bytes[i].is_ascii_alphabetic() || bytes[i] == b'_') {
+    let name = |b: &u8| b.is_ascii_alphanumeric() || *b == b'_';
+    let word_end = i + bytes[i..].iter().take_while(|b| name(b)).count();
+    if word_end > i {
+        // `1.5s`, `500ms`: a time (for interval bounds).
+        if UNITS.iter().any(|(u, _)| u.as_bytes() == &bytes[i..word_end]) {
+            return Ok((word_end, true));
+        }
+        // `2x` is almost certainly a missing `*`: say so rather than "expected ...".
         return Err(ParseError::new(ParseErrorKind::NumberFollowedByName, Span::new(start, i + 1)));
     }
-    Ok(i)
+    Ok((i, false))
 }

@@ -48,11 +48,91 @@ pub const MAX_PARENS: usize = 2 * MAX_DEPTH;
 /// assert_eq!(err.to_string(), "interval [9,3]: upper bound below lower bound");
 /// ```
 pub fn parse(src: &str) -> Result<Formula, ParseError> {
+    parse_with(src, &ParseOptions::default())
+}
+
+/// A time unit of interval bounds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeUnit {
+    /// Seconds.
+    S,
+    /// Milliseconds.
+    Ms,
+    /// Microseconds.
+    Us,
+    /// Nanoseconds.
+    Ns,
+}
+
+impl TimeUnit {
+    /// Its length in seconds.
+    pub fn seconds(self) -> f64 {
+        match self {
+            TimeUnit::S => 1.0,
+            TimeUnit::Ms => 1e-3,
+            TimeUnit::Us => 1e-6,
+            TimeUnit::Ns => 1e-9,
+        }
+    }
+
+    /// The unit written `text` (`s`, `ms`, `us`, `ns`).
+    pub fn from_name(text: &str) -> Option<TimeUnit> {
+        Some(match text {
+            "s" => TimeUnit::S,
+            "ms" => TimeUnit::Ms,
+            "us" => TimeUnit::Us,
+            "ns" => TimeUnit::Ns,
+            _ => return None,
+        })
+    }
+}
+
+/// How [`parse_with`] reads a formula. The default is [`parse`]'s: bounds in steps, this
+/// crate's semantics.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ParseOptions {
+    /// Seconds between samples. With it, interval bounds may be times (`F[0.5s, 1.5s]`,
+    /// `[500ms:1500ms]`), turned into whole steps (a bound between two steps is an error).
+    pub sampling_period: Option<f64>,
+    /// The unit of bounds written without one (RTAMT's `spec.unit`); `None`: steps. Needs
+    /// `sampling_period`.
+    pub unit: Option<TimeUnit>,
+    /// RTAMT's meaning where it differs: `until` and `since` (and `unless`, built on until)
+    /// do not ask their left operand at the witness, which is expanded through
+    /// `p until[a,b] q = p U[a-1,b-1] s_next q` (for `a >= 1`; `q | p U[0,b-1] s_next q` for
+    /// `a = 0`) and the same for since with `s_prev`; `iff` and `xor`, whose RTAMT robustness
+    /// (`-|a - b|`) is not a robustness of the connective, are refused.
+    pub rtamt: bool,
+}
+
+/// The most formula nodes the RTAMT dialect's expansions may build.
+pub const MAX_NODES: usize = 1 << 20;
+
+/// Parses formula text with `options` (time bounds, RTAMT's semantics).
+///
+/// ```
+/// use stl::parser::{ParseOptions, TimeUnit, parse_with};
+/// let ms = ParseOptions { sampling_period: Some(0.5), unit: Some(TimeUnit::Ms), ..Default::default() };
+/// let f = parse_with("(req >= 3) -> F[500:1500] (gnt >= 3)", &ms).unwrap();
+/// assert_eq!(f.to_string(), "req >= 3 -> F[1,3] (gnt >= 3)");
+/// let s = ParseOptions { sampling_period: Some(0.5), ..Default::default() };
+/// assert_eq!(parse_with("G[1s, 2s] x >= 0", &s).unwrap().to_string(), "G[2,4] (x >= 0)");
+/// let err = parse_with("G[0, 0.7s] x >= 0", &s).unwrap_err();
+/// assert_eq!(err.to_string(), "interval bound 0.7s is not a whole number of sampling periods (0.5 s)");
+/// ```
+pub fn parse_with(src: &str, options: &ParseOptions) -> Result<Formula, ParseError> {
+    if let Some(p) = options.sampling_period {
+        if !(p.is_finite() && p > 0.0) {
+            let text = format!("{p}");
+            return Err(ParseError::new(ParseErrorKind::BadSamplingPeriod(text), Span::new(0, 0)));
+        }
+    }
     let tokens = lexer::tokenize(src)?;
     if tokens.len() == 1 {
         return Err(ParseError::new(ParseErrorKind::Empty, Span::new(0, src.len())));
     }
-    let mut parser = Parser { src, tokens, pos: 0, depth: 0, parens: 0 };
+    let mut parser =
+        Parser { src, tokens, pos: 0, depth: 0, parens: 0, options: options.clone(), nodes: 0 };
     let item = parser.parse_bp(0)?;
     let formula = parser.formula(item)?;
     let next = parser.peek();
@@ -109,6 +189,9 @@ struct Parser<'s> {
     pos: usize,
     depth: usize,
     parens: usize,
+    options: ParseOptions,
+    /// Nodes copied by the RTAMT dialect's expansions (see [`MAX_NODES`]).
+    nodes: usize,
 }
 
 impl Parser<'_> {
@@ -357,6 +440,7 @@ impl Parser<'_> {
                 self.bump();
                 Ok(Item::Expr(Expr::signal(self.text(t.span), t.span), t.span))
             }
+            Tok::Duration => Err(ParseError::new(ParseErrorKind::TimeOutsideInterval, t.span)),
             Tok::True | Tok::False => {
                 self.bump();
                 let kind = if t.kind == Tok::True { FormulaKind::True } else { FormulaKind::False };
@@ -373,7 +457,12 @@ impl Parser<'_> {
     fn interval(&mut self, context: &'static str) -> Result<Interval, ParseError> {
         let open = self.expect(Tok::LBracket, context)?;
         let lo = self.bound("as interval lower bound")?;
-        self.expect(Tok::Comma, "after interval bound")?;
+        // RTAMT writes `[a:b]`.
+        if self.peek().kind == Tok::Colon {
+            self.bump();
+        } else {
+            self.expect(Tok::Comma, "after interval bound")?;
+        }
         let hi = self.bound("as interval upper bound")?;
         let close = self.expect(Tok::RBracket, "after interval bound")?;
         if hi < lo {
@@ -386,20 +475,65 @@ impl Parser<'_> {
     }
 
     fn bound(&mut self, context: &'static str) -> Result<u32, ParseError> {
-        if self.peek().kind != Tok::Number {
-            return Err(self.unexpected(vec!["a whole number of steps"], context));
+        let kind = self.peek().kind;
+        if kind != Tok::Number && kind != Tok::Duration {
+            let want = if self.options.sampling_period.is_some() {
+                "a whole number of steps or a time"
+            } else {
+                "a whole number of steps"
+            };
+            return Err(self.unexpected(vec![want], context));
         }
         let t = self.bump();
         let text = self.text(t.span);
-        if !text.bytes().all(|b| b.is_ascii_digit()) {
-            return Err(ParseError::new(ParseErrorKind::BoundNotWhole(text.to_owned()), t.span));
+        let too_large = || ParseError::new(ParseErrorKind::BoundTooLarge(text.to_owned()), t.span);
+        // A time: a number with a unit, or a bare number in the default unit.
+        let time = if kind == Tok::Duration {
+            let digits = text.trim_end_matches(|c: char| c.is_ascii_alphabetic());
+            let unit = lexer::UNITS.iter().find(|(u, _)| text[digits.len()..] == **u);
+            Some((digits, unit.map_or(1.0, |(_, s)| *s)))
+        } else {
+            self.options.unit.map(|u| (text, u.seconds()))
+        };
+        let Some((digits, unit)) = time else {
+            if !text.bytes().all(|b| b.is_ascii_digit()) {
+                return Err(ParseError::new(
+                    ParseErrorKind::BoundNotWhole(text.to_owned()),
+                    t.span,
+                ));
+            }
+            return text.parse::<u32>().map_err(|_| too_large());
+        };
+        let Some(period) = self.options.sampling_period else {
+            return Err(ParseError::new(
+                ParseErrorKind::TimeWithoutPeriod(text.to_owned()),
+                t.span,
+            ));
+        };
+        let value: f64 =
+            digits.parse().map_err(|_| ParseError::new(ParseErrorKind::BadNumber, t.span))?;
+        let steps = value * unit / period;
+        let whole = steps.round();
+        if !steps.is_finite() || (steps - whole).abs() > 1e-9 * whole.max(1.0) {
+            if steps.is_finite() && whole <= f64::from(u32::MAX) {
+                return Err(ParseError::new(
+                    ParseErrorKind::BoundNotMultiple {
+                        text: text.to_owned(),
+                        period: format!("{period}"),
+                    },
+                    t.span,
+                ));
+            }
+            return Err(too_large());
         }
-        text.parse::<u32>()
-            .map_err(|_| ParseError::new(ParseErrorKind::BoundTooLarge(text.to_owned()), t.span))
+        if whole > f64::from(u32::MAX) {
+            return Err(too_large());
+        }
+        Ok(whole as u32)
     }
 
     fn infix(
-        &self,
+        &mut self,
         op: Token,
         interval: Option<Interval>,
         lhs: Item,
@@ -444,6 +578,18 @@ impl Parser<'_> {
             _ => {
                 let a = self.formula(lhs)?;
                 let b = self.formula(rhs)?;
+                if self.options.rtamt {
+                    match (op.kind, interval) {
+                        (Tok::Iff | Tok::Xor, _) => {
+                            let word = if op.kind == Tok::Xor { "xor" } else { "iff" };
+                            return Err(ParseError::new(ParseErrorKind::RtamtIff(word), op.span));
+                        }
+                        (Tok::Until | Tok::Since | Tok::Unless, Some(i)) => {
+                            return Ok(Item::Formula(self.rtamt_binary(op.kind, i, a, b, span)?));
+                        }
+                        _ => {}
+                    }
+                }
                 let kind = match (op.kind, interval) {
                     (Tok::Arrow, _) => FormulaKind::Implies(Box::new(a), Box::new(b)),
                     (Tok::Iff, _) => FormulaKind::Iff(Box::new(a), Box::new(b)),
@@ -457,6 +603,71 @@ impl Parser<'_> {
                 Ok(Item::Formula(Formula::new(kind, span)))
             }
         }
+    }
+}
+
+impl Parser<'_> {
+    /// Counts `n` more nodes copied by an expansion, within [`MAX_NODES`].
+    fn copied(&mut self, n: usize, span: Span) -> Result<(), ParseError> {
+        self.nodes = self.nodes.saturating_add(n);
+        if self.nodes > MAX_NODES {
+            return Err(ParseError::new(ParseErrorKind::TooLarge { limit: MAX_NODES }, span));
+        }
+        Ok(())
+    }
+
+    /// RTAMT's `p until[a,b] q`, `p since[a,b] q` or `p unless[a,b] q` in this crate's
+    /// operators (see [`ParseOptions::rtamt`]).
+    fn rtamt_binary(
+        &mut self,
+        op: Tok,
+        i: Interval,
+        p: Formula,
+        q: Formula,
+        span: Span,
+    ) -> Result<Formula, ParseError> {
+        let node = |kind| Formula::new(kind, span);
+        let one = Interval { lo: 1, hi: 1 };
+        if op == Tok::Unless {
+            // always[0,b] p or p until[a,b] q, with RTAMT's until.
+            self.copied(p.size(), span)?;
+            let keep =
+                if i.is_unbounded() { Interval::ALL_FUTURE } else { Interval { lo: 0, hi: i.hi } };
+            let always = node(FormulaKind::Always(keep, Box::new(p.clone())));
+            let until = self.rtamt_binary(Tok::Until, i, p, q, span)?;
+            return Ok(node(FormulaKind::Or(flatten(always, until, false))));
+        }
+        // The witness's sample one step on (until) or back (since), false where there is none.
+        let shifted = |q: Formula| {
+            let inner = Box::new(q);
+            node(if op == Tok::Until {
+                FormulaKind::Eventually(one, inner)
+            } else {
+                FormulaKind::Once(one, inner)
+            })
+        };
+        let binary = |i, p: Formula, q: Formula| {
+            let (p, q) = (Box::new(p), Box::new(q));
+            node(if op == Tok::Until {
+                FormulaKind::Until(i, p, q)
+            } else {
+                FormulaKind::Since(i, p, q)
+            })
+        };
+        if i.is_unbounded() {
+            self.copied(q.size(), span)?;
+            let rest = binary(Interval::ALL_FUTURE, p, shifted(q.clone()));
+            return Ok(node(FormulaKind::Or(flatten(q, rest, false))));
+        }
+        if i.lo >= 1 {
+            return Ok(binary(Interval { lo: i.lo - 1, hi: i.hi - 1 }, p, shifted(q)));
+        }
+        if i.hi == 0 {
+            return Ok(q);
+        }
+        self.copied(q.size(), span)?;
+        let rest = binary(Interval { lo: 0, hi: i.hi - 1 }, p, shifted(q.clone()));
+        Ok(node(FormulaKind::Or(flatten(q, rest, false))))
     }
 }
 

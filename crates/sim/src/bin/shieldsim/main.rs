@@ -62,7 +62,8 @@ enum Command {
         #[arg(required = true, value_name = "SUMMARY.json")]
         files: Vec<PathBuf>,
     },
-    /// Robustness of a formula over a CSV trace (header: signal names; a `t` column is ignored).
+    /// Robustness of a formula over a CSV trace (header: signal names; a `t` column holds the
+    /// time stamps: ignored, or checked against `--period`).
     Robustness {
         /// The STL formula.
         #[arg(allow_hyphen_values = true)]
@@ -77,6 +78,27 @@ enum Command {
         /// `t + horizon` samples; prints one value per sample.
         #[arg(long)]
         truncate: bool,
+        /// Seconds between samples: interval bounds may then be times (`F[0.5s, 2s]`), and
+        /// the time column's steps are checked against it (`--tolerance`).
+        #[arg(long, value_name = "SECONDS")]
+        period: Option<f64>,
+        /// The unit of bounds written without one (`s`, `ms`, `us`, `ns`; needs `--period`).
+        #[arg(long, value_name = "UNIT")]
+        unit: Option<String>,
+        /// The name of the time-stamp column.
+        #[arg(long, value_name = "NAME", default_value = "t")]
+        time: String,
+        /// Allowed relative deviation of a time step from `--period` (as RTAMT's
+        /// `set_sampling_period`); steps outside it are counted on stderr.
+        #[arg(long, value_name = "FRACTION", default_value_t = 0.1)]
+        tolerance: f64,
+        /// Print `time,robustness` pairs (the time column's stamps, or the sample index).
+        #[arg(long)]
+        with_time: bool,
+        /// RTAMT's meaning of until, since and unless (their left operand not asked at the
+        /// witness); RTAMT's iff and xor are refused.
+        #[arg(long)]
+        rtamt: bool,
     },
 }
 
@@ -202,18 +224,70 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             writeln!(out, "horizon: {}", f.horizon())?;
             writeln!(out, "signals: {}", f.signals().join(", "))?;
         }
-        Command::Robustness { formula, trace, at, truncate } => {
-            let f = parse(&formula)?;
-            let trace = sim::trace_csv::read(&trace)?;
+        Command::Robustness {
+            formula,
+            trace,
+            at,
+            truncate,
+            period,
+            unit,
+            time,
+            tolerance,
+            with_time,
+            rtamt,
+        } => {
+            let unit = match unit.as_deref() {
+                None => None,
+                Some(u) => Some(stl::TimeUnit::from_name(u).ok_or_else(|| {
+                    Rendered(format!("error: --unit {u}: not one of s, ms, us, ns"))
+                })?),
+            };
+            if unit.is_some() && period.is_none() {
+                return Err(Rendered("error: --unit needs --period".into()).into());
+            }
+            if !(0.0..=1.0).contains(&tolerance) {
+                return Err(
+                    Rendered(format!("error: --tolerance {tolerance}: not in [0, 1]")).into()
+                );
+            }
+            let options = stl::ParseOptions { sampling_period: period, unit, rtamt };
+            let f =
+                stl::parse_with(&formula, &options).map_err(|e| Rendered(e.render(&formula)))?;
+            let (trace, stamps) = sim::trace_csv::read_timed(&trace, &time)?;
+            if let (Some(p), Some(ts)) = (period, &stamps) {
+                let off =
+                    ts.windows(2).filter(|w| ((w[1] - w[0]) - p).abs() > tolerance * p).count();
+                if off > 0 {
+                    eprintln!(
+                        "warning: {off} of {} time steps differ from the period {p} s by more \
+                         than {}%",
+                        ts.len() - 1,
+                        tolerance * 100.0
+                    );
+                }
+            }
             let mode = if truncate { Mode::Truncated } else { Mode::Strict };
             let monitor =
                 stl::Monitor::new(&f, trace.names()).map_err(|e| Rendered(e.render(&formula)))?;
             let columns = trace.columns();
+            let stamp = |t: usize| stamps.as_ref().map_or(t as f64, |s| s[t]);
             match at {
-                Some(t) => writeln!(out, "{}", monitor.robustness_at(&columns, t, mode)?)?,
-                None => {
-                    for rho in monitor.robustness(&columns, mode)? {
+                Some(t) => {
+                    let rho = monitor.robustness_at(&columns, t, mode)?;
+                    if with_time {
+                        let at = usize::try_from(t).map_or(f64::NAN, stamp);
+                        writeln!(out, "{at},{rho}")?;
+                    } else {
                         writeln!(out, "{rho}")?;
+                    }
+                }
+                None => {
+                    for (t, rho) in monitor.robustness(&columns, mode)?.into_iter().enumerate() {
+                        if with_time {
+                            writeln!(out, "{},{rho}", stamp(t))?;
+                        } else {
+                            writeln!(out, "{rho}")?;
+                        }
                     }
                 }
             }

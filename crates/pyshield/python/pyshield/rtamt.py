@@ -1,0 +1,329 @@
+"""RTAMT's discrete-time specification API over pyshield's monitors: replace ``import rtamt``
+with ``from pyshield import rtamt`` and the same program runs, hundreds of times faster.
+
+::
+
+    from pyshield import rtamt
+
+    spec = rtamt.StlDiscreteTimeSpecification()
+    spec.declare_var("a", "float")
+    spec.declare_var("b", "float")
+    spec.spec = "eventually[0,1] (a >= b)"
+    spec.parse()
+    spec.pastify()
+    spec.update(0, [("a", 100.0), ("b", 20.0)])   # 80.0, as RTAMT
+
+What it covers (docs/rtamt.md has the whole list and the differences):
+
+* ``declare_var``, ``declare_const``, ``set_var_io_type``, the ``spec`` text with an optional
+  ``out =`` in front, ``name``, ``unit`` (the unit of bounds written without one),
+  ``set_sampling_period(value, unit, tolerance)`` and ``sampling_violation_counter``;
+* ``parse()``: RTAMT's syntax (``[a:b]`` or ``[a,b]`` bounds in time, the words and the
+  short forms) with RTAMT's meaning of ``until``, ``since`` and ``unless``;
+* ``evaluate(dataset)`` offline, with ``dataset = {"time": [...], "a": [...], ...}``, giving
+  ``[[time, robustness], ...]`` as RTAMT's offline discrete-time monitor does (windows cut at
+  the trace's end);
+* ``pastify()`` and ``update(time, [(name, value), ...])`` online: the past-time form of the
+  specification evaluated at each sample, as RTAMT's online monitor reports it.
+
+Not covered: RTAMT's ``iff``/``xor`` (their robustness ``-|a - b|`` is not a robustness of the
+connective; the error says what to write instead), ``==`` and ``!==``, until inside an online
+(pastified) specification, dense time (``StlDenseTimeSpecification`` raises), IA-STL semantics.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from . import _pyshield
+
+__all__ = [
+    "RTAMTException",
+    "StlDenseTimeSpecification",
+    "StlDiscreteTimeOfflineSpecification",
+    "StlDiscreteTimeSpecification",
+]
+
+_UNITS = ("s", "ms", "us", "ns")
+_TYPES = ("float", "int", "long", "complex", "bool", "real")
+_IO = ("input", "output", "internal")
+# The first future-time operator RTAMT's online monitor meets, as it names it.
+_ONLINE_REFUSAL = [
+    (
+        re.compile(r"\b(always|G)\s*\["),
+        "Bounded always operator not implemented in STL online monitor.",
+    ),
+    (
+        re.compile(r"\b(eventually|F)\s*\["),
+        "Bounded eventually operator not implemented in STL online monitor.",
+    ),
+    (
+        re.compile(r"\b(until|U)\s*\["),
+        "Bounded until operator not implemented in STL online monitor.",
+    ),
+    (
+        re.compile(r"\b(always|G)\b"),
+        "Always operator is not implemented in the STL online monitor.",
+    ),
+    (
+        re.compile(r"\b(eventually|F)\b"),
+        "Eventually operator is not implemented in the STL online monitor.",
+    ),
+    (re.compile(r"\b(until|U)\b"), "Until operator is not implemented in the STL online monitor."),
+    (re.compile(r"\b(next|X)\b"), "Next operator not implemented in STL online monitor."),
+    (re.compile(r"\bs_next\b"), "Strong Next operator not implemented in STL online monitor."),
+]
+
+
+class RTAMTException(Exception):
+    """An error of the specification, with RTAMT's name; ``str()`` is RTAMT's form,
+    ``"RTAMT Exception: <message> "`` (the trailing space included)."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.message = message
+
+    def __str__(self) -> str:
+        return f"RTAMT Exception: {self.message} "
+
+
+class StlDiscreteTimeSpecification:
+    """RTAMT's ``StlDiscreteTimeSpecification``: offline ``evaluate`` and online ``update``
+    (after ``pastify``) of a discrete-time STL specification."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        self.name = "STL Specification"
+        self.spec = ""
+        self.unit = "s"
+        self.sampling_violation_counter = 0
+        self._vars: dict[str, str] = {}
+        self._io: dict[str, str] = {}
+        self._consts: dict[str, float] = {}
+        self._period = (1.0, "s", 0.1)
+        self._formula: _pyshield.Formula | None = None
+        self._out: str | None = None
+        self._online: _pyshield.OnlineMonitor | None = None
+        self._pastified: _pyshield.Formula | None = None
+        self._previous: float | None = None
+        self._spec_text = ""
+        self._deferred: RTAMTException | None = None
+
+    # -- declarations -------------------------------------------------------------------------
+
+    def declare_var(self, name: str, var_type: str = "float") -> None:
+        if var_type not in _TYPES:
+            raise RTAMTException(f"declare_var: unknown type {var_type!r} for {name!r}")
+        self._vars[name] = var_type
+
+    def declare_const(self, name: str, var_type: str, value: Any) -> None:
+        try:
+            self._consts[name] = float(value)
+        except (TypeError, ValueError):
+            raise RTAMTException(f"declare_const: {name!r} = {value!r} is not a number") from None
+
+    def set_var_io_type(self, name: str, io_type: str) -> None:
+        if io_type not in _IO:
+            raise RTAMTException(f"set_var_io_type: unknown io type {io_type!r}")
+        if name not in self._vars:
+            raise RTAMTException(f"set_var_io_type: variable {name!r} was not declared")
+        self._io[name] = io_type
+
+    def set_sampling_period(
+        self, sampling_period: float = 1, unit: str = "s", tolerance: float = 0.1
+    ) -> None:
+        if unit not in _UNITS:
+            raise RTAMTException(f"set_sampling_period: unknown unit {unit!r}")
+        if not 0.0 <= tolerance <= 1.0:
+            raise RTAMTException("Tolerance must be in [0,1]")
+        self._period = (float(sampling_period), unit, float(tolerance))
+
+    def get_sampling_period(self) -> float:
+        """The sampling period in seconds."""
+        value, unit, _ = self._period
+        return value * _seconds(unit)
+
+    # -- parsing ------------------------------------------------------------------------------
+
+    def parse(self) -> None:
+        """Parses ``spec`` (``out = ...`` or a bare formula) in RTAMT's syntax and meaning."""
+        if self.unit not in _UNITS:
+            raise RTAMTException(f"unit: unknown unit {self.unit!r}")
+        text = self.spec.strip()
+        out = re.match(r"^([A-Za-z_][A-Za-z0-9_]*)\s*=(?!=)\s*", text)
+        self._out = None
+        if out:
+            self._out = out.group(1)
+            text = text[out.end() :]
+        for name, value in self._consts.items():
+            text = re.sub(rf"\b{re.escape(name)}\b", repr(value), text)
+        self._spec_text = text
+        self._deferred = None
+        try:
+            formula = _pyshield.parse(
+                text, sampling_period=self.get_sampling_period(), unit=self.unit, rtamt=True
+            )
+        except Exception as e:  # a syntax error, a bound between two samples, ...
+            if "whole number of sampling periods" not in str(e):
+                raise RTAMTException(str(e)) from e
+            # RTAMT turns bounds into steps when it builds a monitor, so this error comes
+            # from evaluate() or update(), after any other error those find first.
+            self._deferred = RTAMTException(
+                "The operator bound must be a multiple of the sampling period"
+            )
+            formula = _pyshield.parse(text, sampling_period=1e-9, unit="ns", rtamt=True)
+        # As RTAMT: an undeclared name is declared a float, with a warning.
+        for s in [*formula.signals, *([self._out] if self._out else [])]:
+            if s not in self._vars:
+                logging.warning(
+                    "The variable %s is not explicitly declared. It is implicitly declared as "
+                    "a variable of type float",
+                    s,
+                )
+                self._vars[s] = "float"
+        self._formula = formula
+        self._pastified = None
+        self.reset()
+
+    def pastify(self) -> None:
+        """Turns the specification into its past-time form, for ``update``."""
+        formula = self._parsed()
+        try:
+            self._pastified = formula.pastify()
+        except Exception as e:
+            raise RTAMTException(str(e)) from e
+        self.reset()
+
+    def reset(self) -> None:
+        """Forgets the samples ``update`` has seen."""
+        self._online = None
+        self._previous = None
+        self.sampling_violation_counter = 0
+
+    def _parsed(self) -> _pyshield.Formula:
+        if self._formula is None:
+            raise RTAMTException("The specification is not parsed: call parse() first")
+        if self._deferred is not None:
+            raise self._deferred
+        return self._formula
+
+    # -- offline ------------------------------------------------------------------------------
+
+    def evaluate(self, *args: Any, **kwargs: Any) -> list[list[float]]:
+        """Offline robustness at every sample of ``dataset`` (``{"time": [...], name: [...]}``):
+        ``[[time, rho], ...]``, windows cut at the last sample."""
+        formula = self._parsed()
+        if len(args) != 1 or not isinstance(args[0], Mapping):
+            raise RTAMTException(
+                "evaluate: give one dict {'time': [...], 'a': [...], ...} (the discrete-time "
+                "form of RTAMT's evaluate)"
+            )
+        dataset: Mapping[str, Sequence[float]] = args[0]
+        if "time" not in dataset or len(dataset["time"]) == 0:
+            raise RTAMTException("evaluate: The input does not contain the time field")
+        times = list(dataset["time"])
+        signals = {}
+        for name in formula.signals:
+            if name not in dataset:
+                raise RTAMTException(f"evaluate: the input has no values for variable {name}")
+            column = np.asarray(dataset[name], dtype=np.float64)
+            if column.shape != (len(times),):
+                raise RTAMTException(
+                    f"evaluate: variable {name} has {column.size} values for {len(times)} times"
+                )
+            signals[name] = column
+        try:
+            if signals:
+                rho = formula.robustness(signals, truncate=True)
+            else:  # a formula of constants: one value per sample
+                rho = np.full(len(times), formula.robustness({"_": np.zeros(1)}, truncate=True)[0])
+        except Exception as e:
+            raise RTAMTException(str(e)) from e
+        return [[t, float(v)] for t, v in zip(times, rho)]
+
+    # -- online -------------------------------------------------------------------------------
+
+    def update(self, *args: Any, **kwargs: Any) -> float:
+        """Takes the sample at ``time`` (``update(time, [("a", 1.0), ...])``) and returns the
+        robustness of the past-time form at that sample."""
+        if len(args) != 2:
+            raise RTAMTException("update: give update(time, [(name, value), ...])")
+        timestamp, pairs = args
+        if self._formula is None:
+            raise RTAMTException("The specification is not parsed: call parse() first")
+        past = self._pastified
+        if past is None and self._formula is not None and self._formula.horizon > 0:
+            raise RTAMTException(self._refusal())
+        self._parsed()
+        if past is None:
+            if self._formula is not None and self._formula.horizon > 0 or not self._bounded():
+                raise RTAMTException(self._refusal())
+            past = self._formula
+        assert past is not None
+        names = sorted(set(past.signals) | set(self._vars))
+        if self._online is None:
+            self._online = _pyshield.OnlineMonitor(past, names)
+        values = dict(_pairs(pairs))
+        sample = [values.get(n, math.nan) for n in names]
+        for n, v in zip(names, sample):
+            if n in past.signals and math.isnan(v):
+                raise RTAMTException(f"update: no value for variable {n} at time {timestamp}")
+        sample = [0.0 if math.isnan(v) else v for v in sample]
+        try:
+            verdicts = self._online.push(sample)
+        except Exception as e:
+            raise RTAMTException(str(e)) from e
+        value, _, tolerance = self._period
+        if self._previous is not None:
+            duration = float(timestamp) - self._previous
+            if duration < value - value * tolerance or duration > value + value * tolerance:
+                self.sampling_violation_counter += 1
+        self._previous = float(timestamp)
+        return float(verdicts[-1].robustness) if verdicts else -math.inf
+
+    def _bounded(self) -> bool:
+        return self._formula is None or self._formula.bounded_future
+
+    def _refusal(self) -> str:
+        # The operator RTAMT's online monitor meets first: the leftmost (the prefix
+        # operators' pre-order).
+        found = [
+            (m.start(), message)
+            for pattern, message in _ONLINE_REFUSAL
+            if (m := pattern.search(self._spec_text))
+        ]
+        if found:
+            return min(found)[1]
+        return "The specification has future-time operators: call pastify() before update()"
+
+
+#: RTAMT's offline-only name for the same class.
+StlDiscreteTimeOfflineSpecification = StlDiscreteTimeSpecification
+
+
+class StlDenseTimeSpecification:
+    """RTAMT's dense-time specification: not provided by pyshield yet."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        raise RTAMTException(
+            "dense time is not supported by pyshield.rtamt yet; use "
+            "StlDiscreteTimeSpecification with a sampling period"
+        )
+
+
+def _seconds(unit: str) -> float:
+    return {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}[unit]
+
+
+def _pairs(pairs: Iterable[Any]) -> Iterable[tuple[str, float]]:
+    for item in pairs:
+        try:
+            name, value = item
+            yield str(name), float(value)
+        except (TypeError, ValueError):
+            raise RTAMTException(f"update: {item!r} is not a (name, value) pair") from None

@@ -1,0 +1,163 @@
+//! Past-time form of a bounded-future formula, as RTAMT's `pastify()` builds it: a formula over
+//! past operators whose value at `t` is the original's at `t - hrz`, so an online monitor can
+//! emit it with the sample `t` itself (RTAMT's online discrete-time monitor runs the past
+//! form; `pyshield.rtamt` does the same). docs/DESIGN.md §2.6, docs/rtamt.md.
+//!
+//! With `r` the delay still owed to a sub-formula (the horizon at the root):
+//! `P(pred, r) = once[r,r] pred` (`pred` for `r = 0`), `P(F[a,b] phi, r) =
+//! once[0,b-a] P(phi, r - b)`, `P(G[a,b] phi, r) = historically[0,b-a] P(phi, r - b)`,
+//! connectives map their operands, and past operators shift their window by the delay left
+//! over after their operands' own (`once[a,b] phi` with `d = r - hrz(phi)`:
+//! `once[a+d,b+d] P(phi, hrz(phi))`). At `t < hrz` the past windows are cut at the first
+//! sample (an empty `once` is `-inf`), which is what RTAMT's online monitor reports for the
+//! first samples.
+
+use crate::ast::{Formula, FormulaKind, Interval};
+use crate::error::{Error, Result};
+
+impl Formula {
+    /// The past-time form (see the module docs). Formulas without a finite horizon cannot be
+    /// pastified, nor an until whose unrolled form would pass 2^20 nodes: errors naming the
+    /// operator.
+    ///
+    /// ```
+    /// let f = stl::parse("F[0,1] (a >= b)").unwrap();
+    /// assert_eq!(f.pastify().unwrap().to_string(), "once[0,1] (a >= b)");
+    /// let g = stl::parse("(x >= 1) & G[2,5] (y <= 0)").unwrap();
+    /// assert_eq!(g.pastify().unwrap().to_string(), "once[5,5] (x >= 1) & historically[0,3] (y <= 0)");
+    /// ```
+    pub fn pastify(&self) -> Result<Formula> {
+        if let Some(e) = crate::monitor::unbounded_error(
+            self,
+            "only a formula with a finite horizon has a past-time form; give the operator an \
+             interval",
+        ) {
+            return Err(e);
+        }
+        past(self, self.horizon())
+    }
+}
+
+fn interval(lo: u64, hi: u64, f: &Formula) -> Result<Interval> {
+    let bound = |x: u64| {
+        u32::try_from(x).map_err(|_| Error::Pastify {
+            span: f.span,
+            why: "the delay exceeds the largest interval bound (4294967295 steps)",
+        })
+    };
+    Ok(Interval { lo: bound(lo)?, hi: bound(hi)? })
+}
+
+/// `P(f, r)`.
+fn past(f: &Formula, r: u64) -> Result<Formula> {
+    let node = |kind| Formula::new(kind, f.span);
+    let boxed = |g: &Formula, r: u64| past(g, r).map(Box::new);
+    let delayed = |g: Formula, d: u64| -> Result<Formula> {
+        if d == 0 {
+            return Ok(g);
+        }
+        Ok(node(FormulaKind::Once(interval(d, d, f)?, Box::new(g))))
+    };
+    Ok(match &f.kind {
+        FormulaKind::True | FormulaKind::False => f.clone(),
+        FormulaKind::Region(_) | FormulaKind::Predicate(_) => delayed(f.clone(), r)?,
+        FormulaKind::Not(a) => node(FormulaKind::Not(boxed(a, r)?)),
+        FormulaKind::And(fs) => {
+            let fs = fs.iter().map(|g| past(g, r)).collect::<Result<_>>()?;
+            node(FormulaKind::And(flat(fs, true)))
+        }
+        FormulaKind::Or(fs) => {
+            let fs = fs.iter().map(|g| past(g, r)).collect::<Result<_>>()?;
+            node(FormulaKind::Or(flat(fs, false)))
+        }
+        FormulaKind::Implies(a, b) => node(FormulaKind::Implies(boxed(a, r)?, boxed(b, r)?)),
+        FormulaKind::Iff(a, b) => node(FormulaKind::Iff(boxed(a, r)?, boxed(b, r)?)),
+        FormulaKind::Xor(a, b) => node(FormulaKind::Xor(boxed(a, r)?, boxed(b, r)?)),
+        FormulaKind::Always(i, a) | FormulaKind::Eventually(i, a) => {
+            let rest = r - u64::from(i.hi);
+            let inner = past(a, rest)?;
+            if i.hi == i.lo {
+                inner
+            } else {
+                let w = interval(0, u64::from(i.hi - i.lo), f)?;
+                node(match f.kind {
+                    FormulaKind::Always(..) => FormulaKind::Historically(w, Box::new(inner)),
+                    _ => FormulaKind::Once(w, Box::new(inner)),
+                })
+            }
+        }
+        FormulaKind::Once(i, a) | FormulaKind::Historically(i, a) => {
+            let own = a.horizon();
+            let d = r - own;
+            let inner = boxed(a, own)?;
+            let hi = if i.is_unbounded() { u64::from(i.hi) } else { u64::from(i.hi) + d };
+            let w = interval(u64::from(i.lo) + d, hi, f)?;
+            node(match f.kind {
+                FormulaKind::Once(..) => FormulaKind::Once(w, inner),
+                _ => FormulaKind::Historically(w, inner),
+            })
+        }
+        FormulaKind::Since(i, a, b) => {
+            let own = a.horizon().max(b.horizon());
+            let since = node(FormulaKind::Since(*i, boxed(a, own)?, boxed(b, own)?));
+            delayed(since, r - own)?
+        }
+        FormulaKind::Until(i, p, q) => until(f, *i, p, q, r)?,
+        // G[0,b] p | p U[a,b] q
+        FormulaKind::Unless(i, p, q) => {
+            let keep = Interval { lo: 0, hi: i.hi };
+            let always = node(FormulaKind::Always(keep, p.clone()));
+            let always = past(&always, r)?;
+            node(FormulaKind::Or(flat(vec![always, until(f, *i, p, q, r)?], false)))
+        }
+    })
+}
+
+/// The most nodes the past form of one until may have (it is unrolled over its window).
+const MAX_UNROLLED: usize = 1 << 20;
+
+/// `P(p U[a,b] q, r)`: with `P(.)` the operands' past forms at delay `r - b`, the value at
+/// `t` is `max over k in [0, b-a] of min(P(q)(t - k), min of P(p) over [t - b, t - k])`,
+/// unrolled as `|_k (once[k,k] P(q) & historically[k,b] P(p))` (RTAMT's "precedes", with
+/// `p` asked at the witness as this crate's until does). The windows cut at the first sample
+/// as RTAMT's buffers do (`q` false, `p` true before it).
+fn until(f: &Formula, i: Interval, p: &Formula, q: &Formula, r: u64) -> Result<Formula> {
+    let node = |kind| Formula::new(kind, f.span);
+    let rest = r - u64::from(i.hi);
+    let (pp, pq) = (past(p, rest)?, past(q, rest)?);
+    let w = u64::from(i.hi - i.lo);
+    let per_term = pp.size() + pq.size() + 3;
+    if (w + 1).saturating_mul(per_term as u64) > MAX_UNROLLED as u64 {
+        return Err(Error::Pastify {
+            span: f.span,
+            why: "the past form of this until, unrolled over its window, would exceed 2^20 \
+                  nodes; evaluate it offline",
+        });
+    }
+    let mut terms = Vec::new();
+    for k in 0..=w {
+        let witness = if k == 0 {
+            pq.clone()
+        } else {
+            node(FormulaKind::Once(interval(k, k, f)?, Box::new(pq.clone())))
+        };
+        let hold =
+            node(FormulaKind::Historically(interval(k, u64::from(i.hi), f)?, Box::new(pp.clone())));
+        terms.push(node(FormulaKind::And(flat(vec![witness, hold], true))));
+    }
+    Ok(if terms.len() == 1 { terms.remove(0) } else { node(FormulaKind::Or(flat(terms, false))) })
+}
+
+/// Operands of a conjunction (`and`) or disjunction with those of the same kind spliced in,
+/// the parser's normal form.
+fn flat(operands: Vec<Formula>, and: bool) -> Vec<Formula> {
+    let mut out = Vec::new();
+    for f in operands {
+        match f.kind {
+            FormulaKind::And(fs) if and => out.extend(fs),
+            FormulaKind::Or(fs) if !and => out.extend(fs),
+            kind => out.push(Formula::new(kind, f.span)),
+        }
+    }
+    out
+}
