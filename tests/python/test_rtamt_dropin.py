@@ -288,3 +288,43 @@ def test_what_is_not_covered_is_refused_with_a_reason() -> None:
 
 def test_node_type_is_the_one_the_crosscheck_uses() -> None:
     assert Node("pred").op == "pred"
+
+
+def test_bad_inputs_raise_rtamt_exceptions_not_python_errors() -> None:
+    spec = ours.StlDiscreteTimeSpecification()
+    spec.declare_var("a", "float")
+    spec.spec = "eventually[0:1.5](a >= 1)"  # 1.5 steps of the default 1 s period
+    with pytest.raises(ours.RTAMTException, match="multiple of the sampling period"):
+        spec.parse()
+        spec.evaluate({"time": [0, 1], "a": [1.0, 2.0]})
+    with pytest.raises(ours.RTAMTException):
+        spec.set_sampling_period("x")
+    with pytest.raises(ours.RTAMTException):
+        spec.declare_const("c", "float", "inf")
+    spec.spec = "always[0:2] (a >= 1)"
+    spec.parse()
+    with pytest.raises(ours.RTAMTException, match="not numbers"):
+        spec.evaluate({"time": [0, 1], "a": ["x", "y"]})
+    spec.spec = 42  # type: ignore[assignment]
+    with pytest.raises(ours.RTAMTException):
+        spec.parse()
+    spec.spec = "once[0:2] (a >= 1)"
+    spec.parse()
+    spec.pastify()
+    with pytest.raises(ours.RTAMTException, match="time"):
+        spec.update(None, [("a", 1.0)])
+    with pytest.raises(ours.RTAMTException, match="pairs"):
+        spec.update(0, 5)
+    # Nothing was pushed by the refused calls: the first sample is still sample 0.
+    assert spec.update(0, [("a", 3.0)]) == 2.0
+
+
+def test_a_formula_of_constants_has_its_value_at_every_sample() -> None:
+    for module in (ours, rtamt):
+        spec = module.StlDiscreteTimeSpecification()
+        spec.declare_var("a", "float")
+        spec.declare_const("c", "float", 5)
+        spec.spec = "eventually[1:1](c >= 2)"
+        spec.parse()
+        out = [v for _, v in spec.evaluate({"time": [0, 1, 2], "a": [0.0, 0.0, 0.0]})]
+        assert out == [3.0, 3.0, -math.inf], module

@@ -53,9 +53,11 @@ pub enum CsvError {
     },
 }
 
-/// Reads the CSV trace at `path`.
+/// Reads the CSV trace at `path` (a `t` column is skipped, whatever it holds).
 pub fn read(path: &Path) -> Result<Trace, CsvError> {
-    Ok(read_timed(path, "t")?.0)
+    let file =
+        std::fs::File::open(path).map_err(|error| CsvError::Io { path: path.to_owned(), error })?;
+    from_reader(file, path)
 }
 
 /// Reads the CSV trace at `path`, with the column `time` (if the file has it) as the samples'
@@ -68,14 +70,25 @@ pub fn read_timed(path: &Path, time: &str) -> Result<(Trace, Option<Vec<f64>>), 
 
 /// Reads a CSV trace from `reader`; `path` is only used in messages.
 pub fn from_reader(reader: impl std::io::Read, path: &Path) -> Result<Trace, CsvError> {
-    Ok(from_reader_timed(reader, path, "t")?.0)
+    Ok(parse(reader, path, "t", false)?.0)
 }
 
-/// [`from_reader`] with the column named `time` as time stamps, returned apart.
+/// [`from_reader`] with the column named `time` as time stamps (finite, strictly increasing),
+/// returned apart.
 pub fn from_reader_timed(
     reader: impl std::io::Read,
     path: &Path,
     time: &str,
+) -> Result<(Trace, Option<Vec<f64>>), CsvError> {
+    parse(reader, path, time, true)
+}
+
+/// The trace, and the time column's stamps when `stamped` (else the column is skipped).
+fn parse(
+    reader: impl std::io::Read,
+    path: &Path,
+    time: &str,
+    stamped: bool,
 ) -> Result<(Trace, Option<Vec<f64>>), CsvError> {
     let malformed = |e: csv::Error| {
         let line = e.position().map_or(1, csv::Position::line);
@@ -117,7 +130,7 @@ pub fn from_reader_timed(
     while rdr.read_record(&mut record).map_err(malformed)? {
         let line = record.position().map_or(0, csv::Position::line);
         let wanted = columns.iter_mut().zip(&keep).map(|(c, &k)| (c, k));
-        let stamp = stamps.map(|k| (&mut times, k));
+        let stamp = stamps.filter(|_| stamped).map(|k| (&mut times, k));
         for (col, k) in wanted.chain(stamp) {
             let cell = record.get(k).unwrap_or("");
             let bad = |problem: String| CsvError::BadCell {
@@ -143,5 +156,5 @@ pub fn from_reader_timed(
         // Names are distinct and lengths equal by construction.
         trace.push(headers[k].clone(), col).map_err(|e| header_error(e.to_string()))?;
     }
-    Ok((trace, stamps.map(|_| times)))
+    Ok((trace, stamps.filter(|_| stamped).map(|_| times)))
 }

@@ -47,7 +47,11 @@ struct Bounds(Interval);
 
 impl Display for Bounds {
     fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
-        if self.0 == Interval::ALL_PAST { Ok(()) } else { write!(f, "{}", self.0) }
+        match self.0 {
+            Interval::ALL_PAST => Ok(()),
+            Interval { lo, hi: Interval::UNBOUNDED } => write!(f, "[{lo},inf]"),
+            i => write!(f, "{i}"),
+        }
     }
 }
 

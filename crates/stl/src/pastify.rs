@@ -12,12 +12,14 @@
 //! sample (an empty `once` is `-inf`), which is what RTAMT's online monitor reports for the
 //! first samples.
 
+use std::cell::Cell;
+
 use crate::ast::{Formula, FormulaKind, Interval};
 use crate::error::{Error, Result};
 
 impl Formula {
     /// The past-time form (see the module docs). Formulas without a finite horizon cannot be
-    /// pastified, nor an until whose unrolled form would pass 2^20 nodes: errors naming the
+    /// pastified, nor untils whose unrolled forms would pass 2^16 nodes together: errors naming the
     /// operator.
     ///
     /// ```
@@ -34,7 +36,7 @@ impl Formula {
         ) {
             return Err(e);
         }
-        past(self, self.horizon())
+        past(self, self.horizon(), &Cell::new(0))
     }
 }
 
@@ -42,16 +44,16 @@ fn interval(lo: u64, hi: u64, f: &Formula) -> Result<Interval> {
     let bound = |x: u64| {
         u32::try_from(x).map_err(|_| Error::Pastify {
             span: f.span,
-            why: "the delay exceeds the largest interval bound (4294967295 steps)",
+            why: "the delay exceeds the largest interval bound (4294967294 steps)",
         })
     };
     Ok(Interval { lo: bound(lo)?, hi: bound(hi)? })
 }
 
-/// `P(f, r)`.
-fn past(f: &Formula, r: u64) -> Result<Formula> {
+/// `P(f, r)`; `unrolled` counts the nodes the untils' unrolled forms have built so far.
+fn past(f: &Formula, r: u64, unrolled: &Cell<usize>) -> Result<Formula> {
     let node = |kind| Formula::new(kind, f.span);
-    let boxed = |g: &Formula, r: u64| past(g, r).map(Box::new);
+    let boxed = |g: &Formula, r: u64| past(g, r, unrolled).map(Box::new);
     let delayed = |g: Formula, d: u64| -> Result<Formula> {
         if d == 0 {
             return Ok(g);
@@ -63,11 +65,11 @@ fn past(f: &Formula, r: u64) -> Result<Formula> {
         FormulaKind::Region(_) | FormulaKind::Predicate(_) => delayed(f.clone(), r)?,
         FormulaKind::Not(a) => node(FormulaKind::Not(boxed(a, r)?)),
         FormulaKind::And(fs) => {
-            let fs = fs.iter().map(|g| past(g, r)).collect::<Result<_>>()?;
+            let fs = fs.iter().map(|g| past(g, r, unrolled)).collect::<Result<_>>()?;
             node(FormulaKind::And(flat(fs, true)))
         }
         FormulaKind::Or(fs) => {
-            let fs = fs.iter().map(|g| past(g, r)).collect::<Result<_>>()?;
+            let fs = fs.iter().map(|g| past(g, r, unrolled)).collect::<Result<_>>()?;
             node(FormulaKind::Or(flat(fs, false)))
         }
         FormulaKind::Implies(a, b) => node(FormulaKind::Implies(boxed(a, r)?, boxed(b, r)?)),
@@ -75,7 +77,7 @@ fn past(f: &Formula, r: u64) -> Result<Formula> {
         FormulaKind::Xor(a, b) => node(FormulaKind::Xor(boxed(a, r)?, boxed(b, r)?)),
         FormulaKind::Always(i, a) | FormulaKind::Eventually(i, a) => {
             let rest = r - u64::from(i.hi);
-            let inner = past(a, rest)?;
+            let inner = past(a, rest, unrolled)?;
             if i.hi == i.lo {
                 inner
             } else {
@@ -102,38 +104,49 @@ fn past(f: &Formula, r: u64) -> Result<Formula> {
             let since = node(FormulaKind::Since(*i, boxed(a, own)?, boxed(b, own)?));
             delayed(since, r - own)?
         }
-        FormulaKind::Until(i, p, q) => until(f, *i, p, q, r)?,
+        FormulaKind::Until(i, p, q) => until(f, *i, p, q, r, unrolled)?,
         // G[0,b] p | p U[a,b] q
         FormulaKind::Unless(i, p, q) => {
             let keep = Interval { lo: 0, hi: i.hi };
             let always = node(FormulaKind::Always(keep, p.clone()));
-            let always = past(&always, r)?;
-            node(FormulaKind::Or(flat(vec![always, until(f, *i, p, q, r)?], false)))
+            let always = past(&always, r, unrolled)?;
+            node(FormulaKind::Or(flat(vec![always, until(f, *i, p, q, r, unrolled)?], false)))
         }
     })
 }
 
-/// The most nodes the past form of one until may have (it is unrolled over its window).
-const MAX_UNROLLED: usize = 1 << 20;
+/// The most nodes the past forms of a formula's untils may have together: each is unrolled
+/// over its window, and the online monitor of the result keeps a delay line per term
+/// (memory quadratic in the window).
+const MAX_UNROLLED: usize = 1 << 16;
 
 /// `P(p U[a,b] q, r)`: with `P(.)` the operands' past forms at delay `r - b`, the value at
 /// `t` is `max over k in [0, b-a] of min(P(q)(t - k), min of P(p) over [t - b, t - k])`,
 /// unrolled as `|_k (once[k,k] P(q) & historically[k,b] P(p))` (RTAMT's "precedes", with
 /// `p` asked at the witness as this crate's until does). The windows cut at the first sample
 /// as RTAMT's buffers do (`q` false, `p` true before it).
-fn until(f: &Formula, i: Interval, p: &Formula, q: &Formula, r: u64) -> Result<Formula> {
+fn until(
+    f: &Formula,
+    i: Interval,
+    p: &Formula,
+    q: &Formula,
+    r: u64,
+    unrolled: &Cell<usize>,
+) -> Result<Formula> {
     let node = |kind| Formula::new(kind, f.span);
     let rest = r - u64::from(i.hi);
-    let (pp, pq) = (past(p, rest)?, past(q, rest)?);
+    let (pp, pq) = (past(p, rest, unrolled)?, past(q, rest, unrolled)?);
     let w = u64::from(i.hi - i.lo);
-    let per_term = pp.size() + pq.size() + 3;
-    if (w + 1).saturating_mul(per_term as u64) > MAX_UNROLLED as u64 {
+    let per_term = (pp.size() + pq.size() + 3) as u64;
+    let total = (w + 1).saturating_mul(per_term).saturating_add(unrolled.get() as u64);
+    if total > MAX_UNROLLED as u64 {
         return Err(Error::Pastify {
             span: f.span,
-            why: "the past form of this until, unrolled over its window, would exceed 2^20 \
-                  nodes; evaluate it offline",
+            why: "the past forms of the untils, unrolled over their windows, would exceed 2^16 \
+                  nodes; evaluate the formula offline, or online with the future-time monitor",
         });
     }
+    unrolled.set(total as usize);
     let mut terms = Vec::new();
     for k in 0..=w {
         let witness = if k == 0 {

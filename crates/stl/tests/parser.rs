@@ -65,8 +65,13 @@ fn horizons() {
     assert_eq!(h("G[0,210] F[0,90] (charger1 | charger2)"), 300);
     assert_eq!(h("F[0,60] G[0,10] t1 & F[150,180] G[0,10] t2 & G[0,190] F[0,110] c"), 300);
     assert_eq!(h("(x >= 0) U[0,50] F[0,7] (y >= 0)"), 57);
-    let max = u32::MAX;
+    let max = u32::MAX - 1;
     assert_eq!(h(&format!("G[0,{max}] G[0,{max}] x")), 2 * u64::from(max));
+    // u32::MAX is "no upper bound": as a bound it is refused, not taken for no interval.
+    assert!(parse(&format!("F[0,{}] x", u32::MAX)).is_err());
+    // rise and fall copy their operand: nesting them is bounded, not exponential.
+    let e = parse(&format!("{}x", "rise ".repeat(40))).unwrap_err();
+    assert!(matches!(e.kind, ParseErrorKind::TooLarge { .. }), "{e}");
 }
 
 fn nested(open: &str, close: &str, n: usize) -> String {
@@ -160,4 +165,23 @@ proptest! {
             prop_assert_eq!(parse(&f.to_string()).unwrap(), f);
         }
     }
+}
+
+#[test]
+fn open_ended_intervals_and_the_rtamt_reading() {
+    let p = |s: &str| parse(s).unwrap().to_string();
+    assert_eq!(p("G[5,inf] x"), "G[5,inf] x");
+    assert_eq!(p("G[0,inf] x"), "G x");
+    assert!(!parse("F[2,inf] x").unwrap().is_bounded_future());
+    assert_eq!(p("once[3,inf] x"), "once[3,inf] x");
+    let rtamt = stl::ParseOptions { rtamt: true, ..Default::default() };
+    let r = |s: &str| stl::parse_with(s, &rtamt).unwrap().to_string();
+    // RTAMT's until leaves p out at the witness: the window moves one step back onto s_next q.
+    assert_eq!(r("a until[2,5] b"), "a U[1,4] F[1,1] b");
+    assert_eq!(r("a until[2,inf] b"), "a U[1,inf] F[1,1] b");
+    assert_eq!(r("a until b"), "b | a U F[1,1] b");
+    assert_eq!(r("a until[0,3] b"), "b | a U[0,2] F[1,1] b");
+    assert_eq!(r("a since[0,0] b"), "b");
+    assert_eq!(r("a unless[1,3] b"), "G[0,3] a | a U[0,2] F[1,1] b");
+    assert!(stl::parse_with("a iff b", &rtamt).is_err());
 }

@@ -123,9 +123,12 @@ class StlDiscreteTimeSpecification:
 
     def declare_const(self, name: str, var_type: str, value: Any) -> None:
         try:
-            self._consts[name] = float(value)
+            number = float(value)
         except (TypeError, ValueError):
-            raise RTAMTException(f"declare_const: {name!r} = {value!r} is not a number") from None
+            number = math.nan
+        if not math.isfinite(number):
+            raise RTAMTException(f"declare_const: {name!r} = {value!r} is not a finite number")
+        self._consts[name] = number
 
     def set_var_io_type(self, name: str, io_type: str) -> None:
         if io_type not in _IO:
@@ -139,9 +142,17 @@ class StlDiscreteTimeSpecification:
     ) -> None:
         if unit not in _UNITS:
             raise RTAMTException(f"set_sampling_period: unknown unit {unit!r}")
-        if not 0.0 <= tolerance <= 1.0:
+        try:
+            value, tol = float(sampling_period), float(tolerance)
+        except (TypeError, ValueError):
+            raise RTAMTException(
+                f"set_sampling_period: {sampling_period!r}, {tolerance!r} are not numbers"
+            ) from None
+        if not (math.isfinite(value) and value > 0):
+            raise RTAMTException(f"set_sampling_period: {sampling_period!r} is not a period")
+        if not 0.0 <= tol <= 1.0:
             raise RTAMTException("Tolerance must be in [0,1]")
-        self._period = (float(sampling_period), unit, float(tolerance))
+        self._period = (value, unit, tol)
 
     def get_sampling_period(self) -> float:
         """The sampling period in seconds."""
@@ -154,6 +165,8 @@ class StlDiscreteTimeSpecification:
         """Parses ``spec`` (``out = ...`` or a bare formula) in RTAMT's syntax and meaning."""
         if self.unit not in _UNITS:
             raise RTAMTException(f"unit: unknown unit {self.unit!r}")
+        if not isinstance(self.spec, str):
+            raise RTAMTException(f"spec: {self.spec!r} is not a specification text")
         text = self.spec.strip()
         out = re.match(r"^([A-Za-z_][A-Za-z0-9_]*)\s*=(?!=)\s*", text)
         self._out = None
@@ -176,7 +189,10 @@ class StlDiscreteTimeSpecification:
             self._deferred = RTAMTException(
                 "The operator bound must be a multiple of the sampling period"
             )
-            formula = _pyshield.parse(text, sampling_period=1e-9, unit="ns", rtamt=True)
+            try:  # the rest of the specification, read with bounds of 1 ns steps
+                formula = _pyshield.parse(text, sampling_period=1e-9, unit="ns", rtamt=True)
+            except Exception:
+                raise self._deferred from e
         # As RTAMT: an undeclared name is declared a float, with a warning.
         for s in [*formula.signals, *([self._out] if self._out else [])]:
             if s not in self._vars:
@@ -231,7 +247,12 @@ class StlDiscreteTimeSpecification:
         for name in formula.signals:
             if name not in dataset:
                 raise RTAMTException(f"evaluate: the input has no values for variable {name}")
-            column = np.asarray(dataset[name], dtype=np.float64)
+            try:
+                column = np.asarray(dataset[name], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise RTAMTException(
+                    f"evaluate: variable {name} has values that are not numbers"
+                ) from None
             if column.shape != (len(times),):
                 raise RTAMTException(
                     f"evaluate: variable {name} has {column.size} values for {len(times)} times"
@@ -241,7 +262,7 @@ class StlDiscreteTimeSpecification:
             if signals:
                 rho = formula.robustness(signals, truncate=True)
             else:  # a formula of constants: one value per sample
-                rho = np.full(len(times), formula.robustness({"_": np.zeros(1)}, truncate=True)[0])
+                rho = formula.robustness({"_": np.zeros(len(times))}, truncate=True)
         except Exception as e:
             raise RTAMTException(str(e)) from e
         return [[t, float(v)] for t, v in zip(times, rho)]
@@ -268,7 +289,16 @@ class StlDiscreteTimeSpecification:
         names = sorted(set(past.signals) | set(self._vars))
         if self._online is None:
             self._online = _pyshield.OnlineMonitor(past, names)
-        values = dict(_pairs(pairs))
+        try:
+            stamp = float(timestamp)
+        except (TypeError, ValueError):
+            raise RTAMTException(f"update: time {timestamp!r} is not a number") from None
+        try:
+            values = dict(_pairs(pairs))
+        except TypeError:
+            raise RTAMTException(
+                f"update: {pairs!r} is not a list of (name, value) pairs"
+            ) from None
         sample = [values.get(n, math.nan) for n in names]
         for n, v in zip(names, sample):
             if n in past.signals and math.isnan(v):
@@ -280,10 +310,10 @@ class StlDiscreteTimeSpecification:
             raise RTAMTException(str(e)) from e
         value, _, tolerance = self._period
         if self._previous is not None:
-            duration = float(timestamp) - self._previous
+            duration = stamp - self._previous
             if duration < value - value * tolerance or duration > value + value * tolerance:
                 self.sampling_violation_counter += 1
-        self._previous = float(timestamp)
+        self._previous = stamp
         return float(verdicts[-1].robustness) if verdicts else -math.inf
 
     def _bounded(self) -> bool:

@@ -38,8 +38,9 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
     ``robustness`` and ``episode_stats`` (a dict of arrays, keys in ``EPISODE_KEYS``).
 
     Rust writes every result into buffers it owns. With ``copy=True`` (the default) each call
-    has Rust write into new arrays, which no later call touches (the same as copies, without
-    the copying); with ``copy=False`` it returns one set of buffers, which the next call
+    returns arrays that no later call writes (the same as copies, without the copying): Rust
+    writes into the arrays of the step before last once Python holds none of them any more,
+    or into new ones; with ``copy=False`` it returns one set of buffers, which the next call
     overwrites. ``shield_params`` replaces ``[shield]`` parameters, as for
     :class:`pyshield.ShieldedEnv`.
     """

@@ -41,6 +41,9 @@ type Ended<'py> = (Bound<'py, PyArray1<usize>>, Bound<'py, PyDict>);
 pub(crate) struct BatchCore {
     inner: Batch,
     buffers: Buffers,
+    /// The buffers returned the step before last (`fresh` steps): reused once Python holds
+    /// none of their arrays any more.
+    spare: Option<Buffers>,
     actions: Vec<f64>,
     scale: f64,
     targets: usize,
@@ -76,35 +79,26 @@ fn falses<'py>(py: Python<'py>, n: usize) -> Py<PyArray1<bool>> {
     PyArray1::from_vec(py, vec![false; n]).unbind()
 }
 
-/// A new array of `dims`, to be written whole before Python sees it.
-fn fresh<'py, T: Element, D: Dimension, const N: usize>(
-    py: Python<'py>,
-    dims: [usize; N],
-) -> Py<PyArray<T, D>>
-where
-    [usize; N]: numpy::ndarray::IntoDimension<Dim = D>,
-{
-    // SAFETY: `PyArray::new` leaves the elements uninitialised; every caller hands the array
-    // to a writer that fills every element (`Batch::step` writes every row of every buffer,
-    // `Batch::reset` every row of the observations) or, if that fails, the array
-    // is replaced by zeroed buffers (`Buffers::zeros`) before any Python code can read it.
-    unsafe { PyArray::<T, D>::new(py, dims, false) }.unbind()
-}
-
 impl Buffers {
-    /// Replaces every buffer a step writes with a new array, so that the arrays returned by
-    /// earlier steps are never written again (Gymnasium's `copy=True` without a copy).
-    fn renew(&mut self, py: Python<'_>, n: usize, dim: usize) {
-        self.obs = fresh(py, [n, dim]);
-        self.rewards = fresh(py, [n]);
-        self.terminated = fresh(py, [n]);
-        self.truncated = fresh(py, [n]);
-        self.executed = fresh(py, [n, 2]);
-        self.u_cbf = fresh(py, [n, 2]);
-        self.barrier = fresh(py, [n]);
-        self.slack = fresh(py, [n]);
-        self.intervened = fresh(py, [n]);
-        self.executed_action = fresh(py, [n, 2]);
+    /// Whether this object holds the only reference to every array: Python has dropped them
+    /// all (a view or an exported buffer holds a reference to its array), so writing them
+    /// again changes nothing anyone can see.
+    fn unshared(&self, _py: Python<'_>) -> bool {
+        fn one<T>(array: &Py<T>) -> bool {
+            // SAFETY: the pointer is a live object (this `Py` holds a reference to it) and
+            // the caller holds the GIL (the `Python` token), as reading the count requires.
+            unsafe { pyo3::ffi::Py_REFCNT(array.as_ptr()) == 1 }
+        }
+        one(&self.obs)
+            && one(&self.rewards)
+            && one(&self.terminated)
+            && one(&self.truncated)
+            && one(&self.executed)
+            && one(&self.u_cbf)
+            && one(&self.barrier)
+            && one(&self.slack)
+            && one(&self.intervened)
+            && one(&self.executed_action)
     }
 
     /// Buffers of `n` environments with `dim` values per observation, all zero.
@@ -151,6 +145,7 @@ impl BatchCore {
         Ok(BatchCore {
             inner,
             buffers,
+            spare: None,
             actions: vec![0.0; 2 * n],
             scale: action_scale,
             targets: scenario.inner.targets.len(),
@@ -230,7 +225,7 @@ impl BatchCore {
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>, fresh: bool) -> PyResult<()> {
         if fresh {
             let (n, dim) = (self.inner.len(), self.inner.obs_dim());
-            self.buffers.obs = self::fresh(py, [n, dim]);
+            self.buffers.obs = zeros2(py, n, dim);
         }
         let result = {
             let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
@@ -356,7 +351,14 @@ impl BatchCore {
             }
         }
         if fresh {
-            self.buffers.renew(py, n, self.inner.obs_dim());
+            // Arrays no earlier return can see: the spare set when Python has let go of it
+            // (the usual loop keeps only the last step's), new zeroed ones otherwise.
+            let dim = self.inner.obs_dim();
+            let next = match self.spare.take() {
+                Some(b) if b.unshared(py) => b,
+                _ => Buffers::zeros(py, n, dim),
+            };
+            self.spare = Some(std::mem::replace(&mut self.buffers, next));
         }
         let result = self.write_step(py);
         if result.is_err() && fresh {

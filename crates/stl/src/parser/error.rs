@@ -34,7 +34,7 @@ pub enum ParseErrorKind {
     },
     /// An interval bound with a fraction or an exponent.
     BoundNotWhole(String),
-    /// An interval bound above `u32::MAX` steps.
+    /// An interval bound of `u32::MAX` steps or more (`u32::MAX` means "no upper bound").
     BoundTooLarge(String),
     /// `[lo,hi]` with `hi < lo`.
     ReversedInterval {
@@ -163,7 +163,7 @@ impl fmt::Display for ParseError {
                 write!(f, "interval bound '{text}' must be a whole number of steps")
             }
             ParseErrorKind::BoundTooLarge(text) => {
-                write!(f, "interval bound {text} is too large (at most {} steps)", u32::MAX)
+                write!(f, "interval bound {text} is too large (at most {} steps)", u32::MAX - 1)
             }
             ParseErrorKind::ReversedInterval { lo, hi } => {
                 write!(f, "interval [{lo},{hi}]: upper bound below lower bound")

@@ -366,11 +366,13 @@ impl Parser<'_> {
                     Tok::StrongNext => FormulaKind::Eventually(one, Box::new(f)),
                     // rise phi: phi now, and not at the sample before (none counts as not).
                     Tok::Rise => {
+                        self.copied(f.size(), span)?;
                         let before = node(FormulaKind::Once(one, Box::new(f.clone())));
                         FormulaKind::And(flatten(f, node(FormulaKind::Not(Box::new(before))), true))
                     }
                     // fall phi: not phi now, and phi at the sample before (none counts as phi).
                     _ => {
+                        self.copied(f.size(), span)?;
                         let before = node(FormulaKind::Historically(one, Box::new(f.clone())));
                         FormulaKind::And(flatten(node(FormulaKind::Not(Box::new(f))), before, true))
                     }
@@ -463,7 +465,14 @@ impl Parser<'_> {
         } else {
             self.expect(Tok::Comma, "after interval bound")?;
         }
-        let hi = self.bound("as interval upper bound")?;
+        // `inf`: no upper bound (the rest of the trace, or the whole past), from `lo` on.
+        let open_ended = self.peek().kind == Tok::Ident && self.text(self.peek().span) == "inf";
+        let hi = if open_ended {
+            self.bump();
+            Interval::UNBOUNDED
+        } else {
+            self.bound("as interval upper bound")?
+        };
         let close = self.expect(Tok::RBracket, "after interval bound")?;
         if hi < lo {
             return Err(ParseError::new(
@@ -502,7 +511,12 @@ impl Parser<'_> {
                     t.span,
                 ));
             }
-            return text.parse::<u32>().map_err(|_| too_large());
+            // `Interval::UNBOUNDED` is kept for operators written without an interval.
+            return text
+                .parse::<u32>()
+                .ok()
+                .filter(|&b| b < Interval::UNBOUNDED)
+                .ok_or_else(too_large);
         };
         let Some(period) = self.options.sampling_period else {
             return Err(ParseError::new(
@@ -514,8 +528,10 @@ impl Parser<'_> {
             digits.parse().map_err(|_| ParseError::new(ParseErrorKind::BadNumber, t.span))?;
         let steps = value * unit / period;
         let whole = steps.round();
-        if !steps.is_finite() || (steps - whole).abs() > 1e-9 * whole.max(1.0) {
-            if steps.is_finite() && whole <= f64::from(u32::MAX) {
+        // Room for the rounding of `value * unit / period` only (a few ulps of a count of
+        // steps): half a step is an error at any size, and so is a bound below one step.
+        if !steps.is_finite() || (steps - whole).abs() > 1e-12 * whole.max(1.0) {
+            if steps.is_finite() && whole < f64::from(Interval::UNBOUNDED) {
                 return Err(ParseError::new(
                     ParseErrorKind::BoundNotMultiple {
                         text: text.to_owned(),
@@ -526,7 +542,7 @@ impl Parser<'_> {
             }
             return Err(too_large());
         }
-        if whole > f64::from(u32::MAX) {
+        if whole >= f64::from(Interval::UNBOUNDED) {
             return Err(too_large());
         }
         Ok(whole as u32)
@@ -654,13 +670,15 @@ impl Parser<'_> {
                 FormulaKind::Since(i, p, q)
             })
         };
+        // The window shifted one step back; an open end stays open.
+        let back = |hi: u32| if i.is_unbounded() { hi } else { hi - 1 };
+        if i.lo >= 1 {
+            return Ok(binary(Interval { lo: i.lo - 1, hi: back(i.hi) }, p, shifted(q)));
+        }
         if i.is_unbounded() {
             self.copied(q.size(), span)?;
             let rest = binary(Interval::ALL_FUTURE, p, shifted(q.clone()));
             return Ok(node(FormulaKind::Or(flatten(q, rest, false))));
-        }
-        if i.lo >= 1 {
-            return Ok(binary(Interval { lo: i.lo - 1, hi: i.hi - 1 }, p, shifted(q)));
         }
         if i.hi == 0 {
             return Ok(q);
