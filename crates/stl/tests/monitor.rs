@@ -392,3 +392,18 @@ fn online_verdicts_at_zero_robustness_follow_the_comparison() {
         }
     }
 }
+
+#[test]
+fn arithmetic_that_is_not_a_number_is_an_error_in_both_semantics() {
+    let tr = Trace::new().with("x", vec![4.0, -1.0, 9.0]).unwrap();
+    let f = parse("sqrt(x) >= 1").unwrap();
+    for mode in [Mode::Truncated, Mode::Strict] {
+        let rho = f.robustness(&tr, mode);
+        let sat = f.satisfied(&tr, mode);
+        assert!(matches!(rho, Err(Error::Overflow { t: 1, .. })), "{rho:?}");
+        assert!(matches!(sat, Err(Error::Overflow { t: 1, .. })), "{sat:?}");
+    }
+    let mut m = OnlineMonitor::new(&f, &["x"]).unwrap();
+    assert_eq!(m.push(&[4.0]).unwrap().len(), 1);
+    assert!(matches!(m.push(&[-1.0]), Err(Error::Overflow { t: 1, .. })));
+}

@@ -155,8 +155,15 @@ impl Evaluator<'_, '_> {
                     _ => {
                         let (l, r) = (self.linear(lhs), self.linear(rhs));
                         out.extend(l.iter().zip(&r).map(|(&a, &b)| V::compare(a, cmp, b)));
+                        // Sides that are not a number (`sqrt` of a negative, `0/0`) are an
+                        // error in both semantics, as the robustness reports them: a Boolean
+                        // comparison with NaN would be silently false.
+                        let nan = l.iter().zip(&r).position(|(a, b)| (a - b).is_nan());
                         self.give(l);
                         self.give(r);
+                        if let Some(t) = nan {
+                            return Err(Error::Overflow { span: *span, t: t as u64 });
+                        }
                     }
                 }
                 let invalid = out.iter().any(|v| v.is_invalid());
