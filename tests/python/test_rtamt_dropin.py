@@ -278,8 +278,6 @@ def test_what_is_not_covered_is_refused_with_a_reason() -> None:
     spec.parse()  # as RTAMT: z is declared implicitly (a warning) ...
     with pytest.raises(ours.RTAMTException, match="z"):
         spec.evaluate({"time": [0, 1], "x": [1.0, 2.0]})  # ... and has no values here
-    with pytest.raises(ours.RTAMTException, match="dense time"):
-        ours.StlDenseTimeSpecification()
     spec.spec = "always[0,2] (x >= 0)"
     spec.parse()
     with pytest.raises(ours.RTAMTException, match="time"):
@@ -328,3 +326,121 @@ def test_a_formula_of_constants_has_its_value_at_every_sample() -> None:
         spec.parse()
         out = [v for _, v in spec.evaluate({"time": [0, 1, 2], "a": [0.0, 0.0, 0.0]})]
         assert out == [3.0, 3.0, -math.inf], module
+
+
+# RTAMT's README, "Dense-time online monitor" and "Dense-time Offline Monitor".
+README_DENSE_ONLINE = """
+a1 = [(0, 3), (3, 2)]
+b1 = [(0, 2), (2, 5), (4, 1), (7, -7)]
+a2 = [(5, 6), (6, -2), (8, 7), (11, -1)]
+b2 = [(10, 4)]
+a3 = [(13, -6), (15, 0)]
+b3 = [(15, 0)]
+spec = rtamt.StlDenseTimeSpecification()
+spec.name = 'STL dense-time specification'
+spec.declare_var('a', 'float')
+spec.spec = 'a>=2'
+spec.parse()
+out.append(spec.update(['a', a1], ['b', b1]))
+out.append(spec.update(['a', a2], ['b', b2]))
+out.append(spec.update(['a', a3], ['b', b3]))
+"""
+README_DENSE_OFFLINE = """
+req = [[0.0, 0.0], [3.0, 6.0], [5.0, 0.0], [11.0, 0.0]]
+gnt = [[0.0, 0.0], [7.0, 6.0], [9.0, 0.0], [11.0, 0.0]]
+spec = rtamt.StlDenseTimeSpecification()
+spec.name = 'STL Dense-time Offline Monitor'
+spec.declare_var('req', 'float')
+spec.declare_var('gnt', 'float')
+spec.declare_var('out', 'float')
+spec.set_var_io_type('req', 'input')
+spec.set_var_io_type('gnt', 'output')
+spec.spec = 'out = always((req>=3) implies (eventually[0:5](gnt>=3)))'
+spec.parse()
+out.append(spec.evaluate(['req', req], ['gnt', gnt]))
+"""
+
+
+def _returned(source: str, module: object) -> list[object]:
+    out: list[object] = []
+    exec(compile(source, "<example>", "exec"), {"rtamt": module, "out": out})
+    return out
+
+
+def test_readme_dense_examples_return_the_same() -> None:
+    for source in (README_DENSE_ONLINE, README_DENSE_OFFLINE):
+        theirs = _returned(source, rtamt)
+        assert theirs and _returned(source, ours) == theirs
+
+
+def _value_at(points: list[list[float]], t: float) -> float:
+    """A piecewise-constant signal given by its change points, at `t`."""
+    v = math.nan
+    for s, x in points:
+        if s <= t:
+            v = x
+    return v
+
+
+def test_dense_time_equals_rtamt_as_signals() -> None:
+    """Random formulas of predicates, connectives and timed and untimed windows, future and
+    past, over random irregular samples: pyshield's dense robustness equals RTAMT's at the
+    middle of every piece of either, and at the span's end."""
+    rng = random.Random(99)
+    ops = ["G", "F", "O", "H", "G*", "F*", "O*", "H*", "&", "|", "!", "->"]
+    checked = 0
+    for _ in range(60):
+
+        def signal() -> list[list[float]]:
+            t, out = 0.0, []
+            for _ in range(rng.randint(5, 30)):
+                out.append([t, float(rng.randint(-4, 4)) / 2])
+                t += rng.choice([0.5, 1.0, 1.5, 2.0, 0.25])
+            return out
+
+        x, y = signal(), signal()
+
+        def gen(d: int) -> str:
+            if d == 0 or rng.random() < 0.25:
+                v = rng.choice(["x", "y"])
+                return f"({v} {rng.choice(['>=', '<=', '>', '<'])} {rng.randint(-2, 2) / 2})"
+            op = rng.choice(ops)
+            if op in ("&", "|", "->"):
+                word = {"&": "and", "|": "or", "->": "implies"}[op]
+                return f"({gen(d - 1)} {word} {gen(d - 1)})"
+            if op == "!":
+                return f"(not {gen(d - 1)})"
+            word = {"G": "always", "F": "eventually", "O": "once", "H": "historically"}[op[0]]
+            if op.endswith("*"):
+                return f"({word} {gen(d - 1)})"
+            a = rng.choice([0, 0, 0.5, 1, 2])
+            b = a + rng.choice([0, 0.5, 1, 2.5, 4])
+            return f"({word}[{a}:{b}] {gen(d - 1)})"
+
+        text = gen(3)
+        results = []
+        for module in (ours, rtamt):
+            spec = module.StlDenseTimeSpecification()
+            spec.declare_var("x", "float")
+            spec.declare_var("y", "float")
+            spec.spec = text
+            spec.parse()
+            results.append(spec.evaluate(["x", x], ["y", y]))
+        mine, theirs = results
+        end = max(p[0] for p in mine + theirs) + 1.0
+        cuts = sorted({p[0] for p in mine + theirs} | {0.0, end})
+        probes = [(a + b) / 2 for a, b in zip(cuts, cuts[1:])] + [end]
+        for t in probes:
+            a, b = _value_at(mine, t), _value_at(theirs, t)
+            assert a == b or abs(a - b) <= 1e-9, f"{text} at t={t}: ours {a}, RTAMT {b}"
+        checked += 1
+    assert checked == 60
+
+
+def test_dense_time_refuses_until_with_a_reason() -> None:
+    spec = ours.StlDenseTimeSpecification()
+    spec.declare_var("x", "float")
+    spec.spec = "(x >= 0) until[0:2] (x <= 1)"
+    spec.parse()
+    with pytest.raises(ours.RTAMTException, match="dense time"):
+        spec.evaluate(["x", [[0.0, 1.0], [1.0, 2.0]]])

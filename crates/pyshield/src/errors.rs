@@ -160,7 +160,8 @@ fn stl_error(e: stl::Error) -> Raise {
         | stl::Error::SampleWidth { .. }
         | stl::Error::Unbounded { .. }
         | stl::Error::TooLarge { .. }
-        | stl::Error::Pastify { .. } => Raise::new("STLError", message),
+        | stl::Error::Pastify { .. }
+        | stl::Error::Dense { .. } => Raise::new("STLError", message),
     }
 }
 

@@ -147,6 +147,9 @@ impl Formula {
     }
 }
 
+/// Change points of a piecewise-constant signal: times and values.
+type Changes<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// A time given from Python as a sample index: negative ones are refused by name (as a `u64`
 /// argument they would be an `OverflowError` of the conversion).
 fn sample_index(t: i64) -> Result<u64> {
@@ -173,6 +176,32 @@ impl Formula {
         let past = self.inner.pastify()?;
         let text = past.to_string();
         Ok(Formula::from_inner(past, text))
+    }
+
+    /// Robustness over dense time: `signals` maps each name to `(times, values)` (times
+    /// strictly increasing; each value holds until the next sample), interval bounds are
+    /// `unit` seconds per step. Returns `(times, values)`: the change points of the
+    /// piecewise-constant robustness on the signals' common span.
+    #[pyo3(signature = (signals, *, unit = 1.0))]
+    fn dense_robustness<'py>(
+        &self,
+        py: Python<'py>,
+        signals: &Bound<'py, PyMapping>,
+        unit: f64,
+    ) -> Result<Changes<'py>> {
+        let mut names = Vec::new();
+        let mut columns = Vec::new();
+        for (name, value) in str_items(signals, "signals")? {
+            let what = format!("signal '{name}'");
+            let (times, values): (Vec<f64>, Vec<f64>) = value.extract().map_err(|_| {
+                Failure::Input(format!("{what}: give (times, values), two sequences of numbers"))
+            })?;
+            names.push(name);
+            columns.push(stl::DenseSignal { times, values });
+        }
+        let monitor = stl::Monitor::new(&self.inner, &names)?;
+        let out = py.detach(|| monitor.dense_robustness(&columns, unit))?;
+        Ok((PyArray1::from_vec(py, out.times), PyArray1::from_vec(py, out.values)))
     }
 
     /// Whether every future-time operator has an upper bound (a finite horizon).

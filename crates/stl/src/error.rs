@@ -122,6 +122,12 @@ pub enum Error {
         /// Why.
         why: &'static str,
     },
+    /// Something dense-time monitoring cannot do (yet), or dense-time signals it cannot read.
+    #[error("dense time: {why}")]
+    Dense {
+        /// What.
+        why: &'static str,
+    },
     /// A sample pushed after the online monitor was finished (or failed).
     #[error("the online monitor has finished; create a new one for a new trace")]
     Finished,

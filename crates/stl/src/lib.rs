@@ -14,7 +14,7 @@ mod trace;
 pub use ast::{Formula, FormulaKind};
 pub use diagnostic::{line_column, render};
 pub use error::{Error, Result};
-pub use monitor::{Mode, Monitor, OnlineMonitor, Verdict};
+pub use monitor::{DenseSignal, Mode, Monitor, OnlineMonitor, Verdict};
 pub use parser::{
     MAX_DEPTH, MAX_PARENS, ParseError, ParseErrorKind, ParseOptions, TimeUnit, parse, parse_bytes,
     parse_with,

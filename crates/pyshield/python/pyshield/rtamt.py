@@ -27,8 +27,8 @@ What it covers (docs/rtamt.md has the whole list and the differences):
   specification evaluated at each sample, as RTAMT's online monitor reports it.
 
 Not covered: RTAMT's ``iff``/``xor`` (their robustness ``-|a - b|`` is not a robustness of the
-connective; the error says what to write instead), ``==`` and ``!==``, until inside an online
-(pastified) specification, dense time (``StlDenseTimeSpecification`` raises), IA-STL semantics.
+connective; the error says what to write instead), ``==`` and ``!==``, until, since and unless
+in dense time (``StlDenseTimeSpecification`` covers the rest), IA-STL semantics.
 """
 
 from __future__ import annotations
@@ -336,14 +336,91 @@ class StlDiscreteTimeSpecification:
 StlDiscreteTimeOfflineSpecification = StlDiscreteTimeSpecification
 
 
-class StlDenseTimeSpecification:
-    """RTAMT's dense-time specification: not provided by pyshield yet."""
+class StlDenseTimeSpecification(StlDiscreteTimeSpecification):
+    """RTAMT's ``StlDenseTimeSpecification``: signals as lists of ``[time, value]`` samples,
+    each value holding until the next sample; bounds in time (``unit``, at millisecond
+    resolution). ``evaluate(['a', a], ['b', b])`` returns the change points of the robustness
+    on the signals' common span; ``update`` takes the next pieces of the signals and returns
+    the change points from the first new sample on. Until, since and unless are not supported
+    in dense time yet (``RTAMTException``)."""
+
+    _RESOLUTION = 1e-3  # seconds per step of the bound formula
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        raise RTAMTException(
-            "dense time is not supported by pyshield.rtamt yet; use "
-            "StlDiscreteTimeSpecification with a sampling period"
-        )
+        super().__init__(*args, **kwargs)
+        self._history: dict[str, list[tuple[float, float]]] = {}
+
+    def parse(self) -> None:
+        saved = self._period
+        self._period = (self._RESOLUTION, "s", 0.1)
+        try:
+            super().parse()
+        finally:
+            self._period = saved
+
+    def pastify(self) -> None:
+        raise RTAMTException("pastify: dense-time specifications are monitored as they are")
+
+    def reset(self) -> None:
+        super().reset()
+        self._history = {}
+
+    def _dense(self, series: Mapping[str, Sequence[tuple[float, float]]]) -> list[list[float]]:
+        formula = self._parsed()
+        signals = {}
+        for name in formula.signals:
+            if name not in series:
+                raise RTAMTException(f"the input has no samples of variable {name}")
+            try:
+                times = [float(t) for t, _ in series[name]]
+                values = [float(v) for _, v in series[name]]
+            except (TypeError, ValueError):
+                raise RTAMTException(
+                    f"variable {name}: give a list of [time, value] samples"
+                ) from None
+            signals[name] = (times, values)
+        try:
+            rho_t, rho_v = formula.dense_robustness(signals, unit=self._RESOLUTION)
+        except Exception as e:
+            raise RTAMTException(str(e)) from e
+        # Times as the input gave them: whole numbers stay ints where every sample's was one.
+        ints = all(isinstance(t, int) for s in series.values() for t, _ in s)
+        return [
+            [int(t) if ints and float(t).is_integer() else float(t), float(v)]
+            for t, v in zip(rho_t, rho_v)
+        ]
+
+    @staticmethod
+    def _series(args: Sequence[Any]) -> dict[str, list[tuple[float, float]]]:
+        out: dict[str, list[tuple[float, float]]] = {}
+        for item in args:
+            try:
+                name, samples = item
+                out[str(name)] = [(_time(t), float(v)) for t, v in samples]
+            except (TypeError, ValueError):
+                raise RTAMTException("give each signal as [name, [[time, value], ...]]") from None
+        return out
+
+    def evaluate(self, *args: Any, **kwargs: Any) -> list[list[float]]:
+        return self._dense(self._series(args))
+
+    def update(self, *args: Any, **kwargs: Any) -> list[list[float]]:  # type: ignore[override]
+        new = self._series(args)
+        start = min((s[0][0] for s in new.values() if s), default=math.inf)
+        for name, samples in new.items():
+            self._history.setdefault(name, []).extend(samples)
+        formula = self._parsed()
+        if not all(self._history.get(n) for n in formula.signals):
+            return []
+        out = self._dense(self._history)
+        return [p for p in out if p[0] >= start]
+
+
+def _time(t: Any) -> float:
+    """A sample's time, kept an int when it is one (for printing as RTAMT does)."""
+    if isinstance(t, int) and not isinstance(t, bool):
+        return t
+    return float(t)
 
 
 def _seconds(unit: str) -> float:

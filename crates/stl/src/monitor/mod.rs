@@ -1,6 +1,7 @@
 //! Monitors: offline robustness and satisfaction over whole traces, and the online monitor.
 
 mod blocks;
+pub(crate) mod dense;
 mod offline;
 mod online;
 mod plan;
@@ -14,6 +15,7 @@ pub use online::{OnlineMonitor, Verdict};
 use crate::ast::{Formula, FormulaKind};
 use crate::error::{Error, Result};
 use crate::trace::Trace;
+pub use dense::DenseSignal;
 use plan::{Binder, Node};
 use pools::Pools;
 use std::sync::Mutex;
@@ -219,6 +221,57 @@ impl Monitor {
         let values =
             self.with_pools(|pools| offline::eval::<V>(&self.root, &window, to - from, pools))?;
         Ok(values[t as usize - from])
+    }
+
+    /// Robustness over dense time (docs/DESIGN.md §2.7): each column is sampled at its own,
+    /// strictly increasing times and holds each value until its next sample (the last for
+    /// ever, as RTAMT reads it); the result is piecewise constant from the latest first sample
+    /// on, given by its change points. Interval
+    /// bounds are `unit` seconds per step of the formula's intervals. Until, since and unless
+    /// are not supported in dense time yet ([`Error::Dense`]).
+    ///
+    /// ```
+    /// use stl::DenseSignal;
+    /// let f = stl::parse("F[0,2] (x >= 3)").unwrap();
+    /// let m = stl::Monitor::new(&f, &["x"]).unwrap();
+    /// let x = DenseSignal { times: vec![0.0, 3.0, 5.0, 11.0], values: vec![0.0, 6.0, 0.0, 0.0] };
+    /// let rho = m.dense_robustness(&[x], 1.0).unwrap();
+    /// assert_eq!((rho.times, rho.values), (vec![0.0, 1.0, 5.0], vec![-3.0, 3.0, -3.0]));
+    /// ```
+    pub fn dense_robustness(
+        &self,
+        columns: &[DenseSignal<f64>],
+        unit: f64,
+    ) -> Result<DenseSignal<f64>> {
+        if columns.len() != self.names.len() {
+            return Err(Error::SampleWidth { got: columns.len(), expected: self.names.len() });
+        }
+        if !(unit.is_finite() && unit > 0.0) {
+            return Err(Error::Dense { why: "the time unit must be a positive number" });
+        }
+        for (name, c) in self.names.iter().zip(columns) {
+            if c.times.len() != c.values.len() {
+                return Err(Error::LengthMismatch {
+                    name: name.clone(),
+                    len: c.values.len(),
+                    expected: c.times.len(),
+                });
+            }
+            if let Some(i) = c.values.iter().position(|x| !x.is_finite()) {
+                return Err(Error::NonFiniteSample {
+                    signal: name.clone(),
+                    index: i as u64,
+                    value: c.values[i],
+                });
+            }
+            let increasing = c.times.windows(2).all(|w| w[0] < w[1]);
+            if !increasing || c.times.iter().any(|t| !t.is_finite()) {
+                return Err(Error::Dense {
+                    why: "every signal's times must be finite and strictly increasing",
+                });
+            }
+        }
+        dense::eval(&self.root, columns, &self.used, unit)
     }
 
     /// Robustness at every time `mode` defines (`N - horizon` values in strict mode, `N` in

@@ -1,0 +1,242 @@
+//! Dense time: robustness over signals sampled at irregular times, each sample's value holding
+//! until the next sample and the last for ever (piecewise-constant, right-continuous), as
+//! RTAMT's dense-time monitor reads them. docs/DESIGN.md §2.7.
+//!
+//! A result is again piecewise constant: its values on the changes points it returns. Bounds
+//! are times (the bound formula's steps times `unit` seconds). A window `F[a,b] phi` at `t` is
+//! the maximum of `phi` over `[t+a, t+b]`: the segment `[s, e)` of `phi` counts where
+//! `s <= t + b` and `t + a < e`, so the
+//! segments that count at `t` are a contiguous run whose two ends only move forward as `t`
+//! grows, and a monotone deque gives each value in O(1) amortised. Past windows mirror it
+//! (`s <= t - a`, `t - b < e`), cut at the domain's start. Until and since are not supported
+//! in dense time yet.
+
+use std::collections::VecDeque;
+
+use super::plan::Node;
+use super::value::{Direction, Max, Min, Value, vmax, vmin};
+use crate::error::{Error, Result};
+
+/// A piecewise-constant signal: `values[k]` holds on `[times[k], times[k + 1])`, and the last
+/// at the point `times[last]`, the end of the domain.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DenseSignal<V> {
+    /// Change points, strictly increasing.
+    pub times: Vec<f64>,
+    /// The value from each change point on.
+    pub values: Vec<V>,
+}
+
+/// Robustness over dense time of `root`, whose signals are `columns` (each sampled at its
+/// own times; the last value holds for ever, as RTAMT reads it), from the latest first
+/// sample on; `unit` is the length in seconds of one step of the bound formula's intervals.
+pub(crate) fn eval(
+    root: &Node,
+    columns: &[DenseSignal<f64>],
+    used: &[usize],
+    unit: f64,
+) -> Result<DenseSignal<f64>> {
+    let read: Vec<DenseSignal<f64>> = used.iter().map(|&k| columns[k].clone()).collect();
+    let grid = common_grid(&read)?;
+    let sampled: Vec<Vec<f64>> = columns.iter().map(|c| resample(c, &grid)).collect();
+    let ev = Dense { grid: &grid, columns: &sampled, unit };
+    let out = ev.eval::<f64>(root)?;
+    Ok(compress(out))
+}
+
+/// The change points of the columns the formula reads, from the latest first sample on.
+fn common_grid(columns: &[DenseSignal<f64>]) -> Result<Vec<f64>> {
+    let start =
+        columns.iter().filter_map(|c| c.times.first().copied()).fold(f64::NEG_INFINITY, f64::max);
+    // As RTAMT: a signal that ends first holds its last value to the end of the longest.
+    let end =
+        columns.iter().filter_map(|c| c.times.last().copied()).fold(f64::NEG_INFINITY, f64::max);
+    let mut grid: Vec<f64> = columns
+        .iter()
+        .flat_map(|c| c.times.iter().copied())
+        .filter(|&t| t >= start && t <= end)
+        .collect();
+    grid.push(start);
+    grid.sort_by(f64::total_cmp);
+    grid.dedup();
+    if columns.is_empty() || columns.iter().any(|c| c.times.is_empty()) {
+        return Err(Error::Dense { why: "the signals have no common time span" });
+    }
+    Ok(grid)
+}
+
+/// The column's value at every grid time (the last sample at or before it).
+fn resample(c: &DenseSignal<f64>, grid: &[f64]) -> Vec<f64> {
+    let mut k = 0;
+    grid.iter()
+        .map(|&t| {
+            while k + 1 < c.times.len() && c.times[k + 1] <= t {
+                k += 1;
+            }
+            c.values[k]
+        })
+        .collect()
+}
+
+/// Drops change points whose value equals the one before.
+fn compress<V: Value>(s: DenseSignal<V>) -> DenseSignal<V> {
+    let mut out = DenseSignal { times: Vec::new(), values: Vec::new() };
+    for (t, v) in s.times.into_iter().zip(s.values) {
+        if out.values.last() != Some(&v) {
+            out.times.push(t);
+            out.values.push(v);
+        }
+    }
+    out
+}
+
+struct Dense<'a> {
+    grid: &'a [f64],
+    columns: &'a [Vec<f64>],
+    unit: f64,
+}
+
+impl Dense<'_> {
+    fn bound(&self, steps: u64) -> f64 {
+        if steps >= u64::from(crate::ast::Interval::UNBOUNDED) {
+            f64::INFINITY
+        } else {
+            steps as f64 * self.unit
+        }
+    }
+
+    fn eval<V: Value>(&self, node: &Node) -> Result<DenseSignal<V>> {
+        let pointwise = |values: Vec<V>| DenseSignal { times: self.grid.to_vec(), values };
+        Ok(match node {
+            Node::Const(b) => pointwise(vec![V::constant(*b); self.grid.len()]),
+            Node::Pred { lhs, cmp, rhs, span } => {
+                let mut values = Vec::with_capacity(self.grid.len());
+                let mut row = vec![0.0; self.columns.len()];
+                for k in 0..self.grid.len() {
+                    for (r, c) in row.iter_mut().zip(self.columns) {
+                        *r = c[k];
+                    }
+                    let (l, r) = (lhs.at(&row), rhs.at(&row));
+                    if (l - r).is_nan() {
+                        return Err(Error::Overflow { span: *span, t: k as u64 });
+                    }
+                    values.push(V::compare(l, *cmp, r));
+                }
+                pointwise(values)
+            }
+            Node::Not(a) => {
+                let mut s = self.eval::<V>(a)?;
+                s.values.iter_mut().for_each(|v| *v = v.negate());
+                s
+            }
+            Node::And(cs) | Node::Or(cs) => {
+                let and = matches!(node, Node::And(_));
+                let mut acc: Option<DenseSignal<V>> = None;
+                for c in cs {
+                    let s = self.eval::<V>(c)?;
+                    acc = Some(match acc {
+                        None => s,
+                        Some(a) => merge(&a, &s, |x, y| if and { vmin(x, y) } else { vmax(x, y) }),
+                    });
+                }
+                acc.unwrap_or_else(|| pointwise(vec![V::constant(and); self.grid.len()]))
+            }
+            Node::Always { lo, hi, child } => {
+                self.window::<V, Min>(&self.eval(child)?, self.bound(*lo), self.bound(*hi), false)
+            }
+            Node::Eventually { lo, hi, child } => {
+                self.window::<V, Max>(&self.eval(child)?, self.bound(*lo), self.bound(*hi), false)
+            }
+            Node::Once { lo, hi, child } => {
+                self.window::<V, Max>(&self.eval(child)?, self.bound(*lo), self.bound(*hi), true)
+            }
+            Node::Historically { lo, hi, child } => {
+                self.window::<V, Min>(&self.eval(child)?, self.bound(*lo), self.bound(*hi), true)
+            }
+            Node::Until { .. } | Node::Since { .. } => {
+                return Err(Error::Dense {
+                    why: "until, since and unless are not supported in dense time yet",
+                });
+            }
+        })
+    }
+
+    /// `F[a,b]`/`G[a,b]` (`past` false) or `once`/`historically` of `s`, on the domain of
+    /// the grid (see the module docs).
+    fn window<V: Value, D: Direction>(
+        &self,
+        s: &DenseSignal<V>,
+        a: f64,
+        b: f64,
+        past: bool,
+    ) -> DenseSignal<V> {
+        let start = self.grid[0];
+        let n = s.times.len();
+        // Segment k is [times[k], next(k)); the last value holds for ever (RTAMT's reading).
+        let next = |k: usize| if k + 1 < n { s.times[k + 1] } else { f64::INFINITY };
+        // The times where the set of segments that count can change.
+        let mut points: Vec<f64> = vec![start];
+        for k in 0..n {
+            let (from, to) =
+                if past { (s.times[k] + a, next(k) + b) } else { (s.times[k] - b, next(k) - a) };
+            points.extend([from, to].into_iter().filter(|t| t.is_finite() && *t > start));
+        }
+        points.sort_by(f64::total_cmp);
+        points.dedup();
+        let counts = |k: usize, t: f64| -> bool {
+            if past {
+                s.times[k] <= t - a && t - b < next(k)
+            } else {
+                s.times[k] <= t + b && t + a < next(k)
+            }
+        };
+        let mut deque: VecDeque<(usize, V)> = VecDeque::new();
+        let (mut lo, mut hi) = (0usize, 0usize); // segments lo..hi have entered
+        let mut values = Vec::with_capacity(points.len());
+        for &t in &points {
+            // Enter every segment whose start is reached.
+            while hi < n && (if past { s.times[hi] <= t - a } else { s.times[hi] <= t + b }) {
+                let v = s.values[hi];
+                while deque.back().is_some_and(|&(_, w)| D::dominated(w, v)) {
+                    deque.pop_back();
+                }
+                deque.push_back((hi, v));
+                hi += 1;
+            }
+            // Leave the segments that no longer count (they leave in order).
+            while lo < hi && !counts(lo, t) {
+                lo += 1;
+            }
+            while deque.front().is_some_and(|&(k, _)| k < lo) {
+                deque.pop_front();
+            }
+            values.push(deque.front().map_or_else(D::empty, |&(_, v)| v));
+        }
+        DenseSignal { times: points, values }
+    }
+}
+
+/// `f` of two piecewise-constant signals on the union of their change points.
+fn merge<V: Value>(
+    a: &DenseSignal<V>,
+    b: &DenseSignal<V>,
+    f: impl Fn(V, V) -> V,
+) -> DenseSignal<V> {
+    let mut times: Vec<f64> = a.times.iter().chain(&b.times).copied().collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let (mut i, mut j) = (0, 0);
+    let values = times
+        .iter()
+        .map(|&t| {
+            while i + 1 < a.times.len() && a.times[i + 1] <= t {
+                i += 1;
+            }
+            while j + 1 < b.times.len() && b.times[j + 1] <= t {
+                j += 1;
+            }
+            f(a.values[i], b.values[j])
+        })
+        .collect();
+    DenseSignal { times, values }
+}
