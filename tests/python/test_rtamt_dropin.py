@@ -383,13 +383,31 @@ def _value_at(points: list[list[float]], t: float) -> float:
 
 
 def test_dense_time_equals_rtamt_as_signals() -> None:
-    """Random formulas of predicates, connectives and timed and untimed windows, future and
-    past, over random irregular samples: pyshield's dense robustness equals RTAMT's at the
-    middle of every piece of either, and at the span's end."""
+    """Random formulas of predicates, connectives, timed and untimed windows, until, since
+    and unless, future and past, over random irregular samples: pyshield's dense robustness
+    equals RTAMT's at the middle of every piece of either, and past the last change."""
     rng = random.Random(99)
-    ops = ["G", "F", "O", "H", "G*", "F*", "O*", "H*", "&", "|", "!", "->"]
-    checked = 0
-    for _ in range(60):
+    ops = [
+        "G",
+        "F",
+        "O",
+        "H",
+        "G*",
+        "F*",
+        "O*",
+        "H*",
+        "&",
+        "|",
+        "!",
+        "->",
+        "U",
+        "S",
+        "U*",
+        "S*",
+        "W",
+    ]
+    checked = compared = nan_probes = 0
+    for _ in range(100):
 
         def signal() -> list[list[float]]:
             t, out = 0.0, []
@@ -408,6 +426,12 @@ def test_dense_time_equals_rtamt_as_signals() -> None:
             if op in ("&", "|", "->"):
                 word = {"&": "and", "|": "or", "->": "implies"}[op]
                 return f"({gen(d - 1)} {word} {gen(d - 1)})"
+            if op in ("U", "S", "W", "U*", "S*"):
+                word = {"U": "until", "S": "since", "W": "unless"}[op[0]]
+                a = rng.choice([0, 0, 0.5, 1])
+                b = a + rng.choice([0.5, 1, 2.5])
+                bounds = "" if op.endswith("*") else f"[{a}:{b}]"
+                return f"({gen(d - 1)} {word}{bounds} {gen(d - 1)})"
             if op == "!":
                 return f"(not {gen(d - 1)})"
             word = {"G": "always", "F": "eventually", "O": "once", "H": "historically"}[op[0]]
@@ -432,15 +456,21 @@ def test_dense_time_equals_rtamt_as_signals() -> None:
         probes = [(a + b) / 2 for a, b in zip(cuts, cuts[1:])] + [end]
         for t in probes:
             a, b = _value_at(mine, t), _value_at(theirs, t)
+            if math.isnan(b):
+                # RTAMT 0.4.10's timed since gives NaN on some pieces (an `inf - inf` in its
+                # window code); ours is a number there. Counted, not compared.
+                nan_probes += 1
+                continue
             assert a == b or abs(a - b) <= 1e-9, f"{text} at t={t}: ours {a}, RTAMT {b}"
+            compared += 1
         checked += 1
-    assert checked == 60
+    assert checked == 100
+    assert compared > 50 * max(1, nan_probes), (compared, nan_probes)
 
 
-def test_dense_time_refuses_until_with_a_reason() -> None:
+def test_dense_time_refuses_rtamt_iff_with_a_reason() -> None:
     spec = ours.StlDenseTimeSpecification()
     spec.declare_var("x", "float")
-    spec.spec = "(x >= 0) until[0:2] (x <= 1)"
-    spec.parse()
-    with pytest.raises(ours.RTAMTException, match="dense time"):
-        spec.evaluate(["x", [[0.0, 1.0], [1.0, 2.0]]])
+    spec.spec = "(x >= 0) iff (x <= 1)"
+    with pytest.raises(ours.RTAMTException, match="implies"):
+        spec.parse()

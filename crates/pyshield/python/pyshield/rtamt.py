@@ -26,9 +26,11 @@ What it covers (docs/rtamt.md has the whole list and the differences):
 * ``pastify()`` and ``update(time, [(name, value), ...])`` online: the past-time form of the
   specification evaluated at each sample, as RTAMT's online monitor reports it.
 
+``StlDenseTimeSpecification`` does the same over irregular samples (``evaluate`` and
+``update`` with ``[name, [[time, value], ...]]``).
+
 Not covered: RTAMT's ``iff``/``xor`` (their robustness ``-|a - b|`` is not a robustness of the
-connective; the error says what to write instead), ``==`` and ``!==``, until, since and unless
-in dense time (``StlDenseTimeSpecification`` covers the rest), IA-STL semantics.
+connective; the error says what to write instead), ``==`` and ``!==``, IA-STL semantics.
 """
 
 from __future__ import annotations
@@ -96,6 +98,9 @@ class RTAMTException(Exception):
 class StlDiscreteTimeSpecification:
     """RTAMT's ``StlDiscreteTimeSpecification``: offline ``evaluate`` and online ``update``
     (after ``pastify``) of a discrete-time STL specification."""
+
+    #: RTAMT's discrete until and since leave the left side out at the witness.
+    _DISCRETE_UNTIL = True
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         self.name = "STL Specification"
@@ -181,6 +186,12 @@ class StlDiscreteTimeSpecification:
             formula = _pyshield.parse(
                 text, sampling_period=self.get_sampling_period(), unit=self.unit, rtamt=True
             )
+            if not self._DISCRETE_UNTIL:
+                # Dense time: RTAMT's dense until and since ask the left side at the witness
+                # too, as this crate's do; the RTAMT reading above only vets the text.
+                formula = _pyshield.parse(
+                    text, sampling_period=self.get_sampling_period(), unit=self.unit
+                )
         except Exception as e:  # a syntax error, a bound between two samples, ...
             if "whole number of sampling periods" not in str(e):
                 raise RTAMTException(str(e)) from e
@@ -341,10 +352,12 @@ class StlDenseTimeSpecification(StlDiscreteTimeSpecification):
     each value holding until the next sample; bounds in time (``unit``, at millisecond
     resolution). ``evaluate(['a', a], ['b', b])`` returns the change points of the robustness
     on the signals' common span; ``update`` takes the next pieces of the signals and returns
-    the change points from the first new sample on. Until, since and unless are not supported
-    in dense time yet (``RTAMTException``)."""
+    the change points from the first new sample on. Until and since are RTAMT's dense ones:
+    the untimed operator over the pieces, and ``F[a,b] q and G[0,a] (p until q)`` with an
+    interval."""
 
     _RESOLUTION = 1e-3  # seconds per step of the bound formula
+    _DISCRETE_UNTIL = False
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)

@@ -8,8 +8,9 @@
 //! `s <= t + b` and `t + a < e`, so the
 //! segments that count at `t` are a contiguous run whose two ends only move forward as `t`
 //! grows, and a monotone deque gives each value in O(1) amortised. Past windows mirror it
-//! (`s <= t - a`, `t - b < e`), cut at the domain's start. Until and since are not supported
-//! in dense time yet.
+//! (`s <= t - a`, `t - b < e`), cut at the domain's start. Until and since follow RTAMT's
+//! dense-time evaluation: the untimed until by a backward pass over the merged pieces, and
+//! `p U[a,b] q` as `F[a,b] q & G[0,a] (p U q)`.
 
 use std::collections::VecDeque;
 
@@ -153,10 +154,24 @@ impl Dense<'_> {
             Node::Historically { lo, hi, child } => {
                 self.window::<V, Min>(&self.eval(child)?, self.bound(*lo), self.bound(*hi), true)
             }
-            Node::Until { .. } | Node::Since { .. } => {
-                return Err(Error::Dense {
-                    why: "until, since and unless are not supported in dense time yet",
-                });
+            // RTAMT's dense until: the untimed until over the merged pieces, and for a window
+            // `F[a,b] q & G[0,a] (p U q)` (the decomposition RTAMT evaluates); since mirrored.
+            Node::Until { lo, hi, lhs, rhs } | Node::Since { lo, hi, lhs, rhs } => {
+                let past = matches!(node, Node::Since { .. });
+                let (p, q) = (self.eval::<V>(lhs)?, self.eval::<V>(rhs)?);
+                let untimed = untimed(&p, &q, past);
+                let (a, b) = (self.bound(*lo), self.bound(*hi));
+                if *lo == 0 && b.is_infinite() {
+                    untimed
+                } else {
+                    let reach = self.window::<V, Max>(&q, a, b, past);
+                    let hold = if *lo > 0 {
+                        self.window::<V, Min>(&untimed, 0.0, a, past)
+                    } else {
+                        untimed
+                    };
+                    merge(&reach, &hold, vmin)
+                }
             }
         })
     }
@@ -216,12 +231,29 @@ impl Dense<'_> {
     }
 }
 
+/// The untimed `p U q` (or with `past` `p S q`) over the pieces of both: on each piece,
+/// `max(min(p, q), min(p, next))` with `next` the value on the following piece (the previous
+/// one for since; `-inf` past the last, or before the first).
+fn untimed<V: Value>(p: &DenseSignal<V>, q: &DenseSignal<V>, past: bool) -> DenseSignal<V> {
+    let both = merge(p, q, |x, y| (x, y));
+    let mut values = vec![V::BOTTOM; both.times.len()];
+    let mut carry = V::BOTTOM;
+    let order: Box<dyn Iterator<Item = usize>> =
+        if past { Box::new(0..both.times.len()) } else { Box::new((0..both.times.len()).rev()) };
+    for k in order {
+        let (pv, qv) = both.values[k];
+        carry = vmax(vmin(pv, qv), vmin(pv, carry));
+        values[k] = carry;
+    }
+    DenseSignal { times: both.times, values }
+}
+
 /// `f` of two piecewise-constant signals on the union of their change points.
-fn merge<V: Value>(
+fn merge<V: Copy, W: Copy, X>(
     a: &DenseSignal<V>,
-    b: &DenseSignal<V>,
-    f: impl Fn(V, V) -> V,
-) -> DenseSignal<V> {
+    b: &DenseSignal<W>,
+    f: impl Fn(V, W) -> X,
+) -> DenseSignal<X> {
     let mut times: Vec<f64> = a.times.iter().chain(&b.times).copied().collect();
     times.sort_by(f64::total_cmp);
     times.dedup();

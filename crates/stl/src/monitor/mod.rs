@@ -227,8 +227,9 @@ impl Monitor {
     /// strictly increasing times and holds each value until its next sample (the last for
     /// ever, as RTAMT reads it); the result is piecewise constant from the latest first sample
     /// on, given by its change points. Interval
-    /// bounds are `unit` seconds per step of the formula's intervals. Until, since and unless
-    /// are not supported in dense time yet ([`Error::Dense`]).
+    /// bounds are `unit` seconds per step of the formula's intervals. Until and since are
+    /// RTAMT's dense ones: the untimed operator over the pieces, and `F[a,b] q & G[0,a] (p U q)`
+    /// with an interval.
     ///
     /// ```
     /// use stl::DenseSignal;
