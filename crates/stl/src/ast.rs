@@ -260,6 +260,29 @@ impl Expr {
     }
 }
 
+/// Operands of a conjunction (`and`) or disjunction, with the operands of those of the same
+/// kind spliced in: the parser's normal form. A first operand's list is reused, so building a
+/// long chain left to right costs O(1) per operand.
+pub(crate) fn spliced(operands: impl IntoIterator<Item = Formula>, and: bool) -> Vec<Formula> {
+    let mut out: Vec<Formula> = Vec::new();
+    for f in operands {
+        let inner = match f.kind {
+            FormulaKind::And(fs) if and => fs,
+            FormulaKind::Or(fs) if !and => fs,
+            kind => {
+                out.push(Formula::new(kind, f.span));
+                continue;
+            }
+        };
+        if out.is_empty() {
+            out = inner;
+        } else {
+            out.extend(inner);
+        }
+    }
+    out
+}
+
 impl Formula {
     /// A node with the given kind and span.
     pub fn new(kind: FormulaKind, span: Span) -> Self {

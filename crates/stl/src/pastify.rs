@@ -14,7 +14,7 @@
 
 use std::cell::Cell;
 
-use crate::ast::{Formula, FormulaKind, Interval};
+use crate::ast::{Formula, FormulaKind, Interval, spliced};
 use crate::error::{Error, Result};
 
 impl Formula {
@@ -65,12 +65,14 @@ fn past(f: &Formula, r: u64, unrolled: &Cell<usize>) -> Result<Formula> {
         FormulaKind::Region(_) | FormulaKind::Predicate(_) => delayed(f.clone(), r)?,
         FormulaKind::Not(a) => node(FormulaKind::Not(boxed(a, r)?)),
         FormulaKind::And(fs) => {
-            let fs = fs.iter().map(|g| past(g, r, unrolled)).collect::<Result<_>>()?;
-            node(FormulaKind::And(flat(fs, true)))
+            let fs: Vec<Formula> =
+                fs.iter().map(|g| past(g, r, unrolled)).collect::<Result<_>>()?;
+            node(FormulaKind::And(spliced(fs, true)))
         }
         FormulaKind::Or(fs) => {
-            let fs = fs.iter().map(|g| past(g, r, unrolled)).collect::<Result<_>>()?;
-            node(FormulaKind::Or(flat(fs, false)))
+            let fs: Vec<Formula> =
+                fs.iter().map(|g| past(g, r, unrolled)).collect::<Result<_>>()?;
+            node(FormulaKind::Or(spliced(fs, false)))
         }
         FormulaKind::Implies(a, b) => node(FormulaKind::Implies(boxed(a, r)?, boxed(b, r)?)),
         FormulaKind::Iff(a, b) => node(FormulaKind::Iff(boxed(a, r)?, boxed(b, r)?)),
@@ -110,7 +112,7 @@ fn past(f: &Formula, r: u64, unrolled: &Cell<usize>) -> Result<Formula> {
             let keep = Interval { lo: 0, hi: i.hi };
             let always = node(FormulaKind::Always(keep, p.clone()));
             let always = past(&always, r, unrolled)?;
-            node(FormulaKind::Or(flat(vec![always, until(f, *i, p, q, r, unrolled)?], false)))
+            node(FormulaKind::Or(spliced(vec![always, until(f, *i, p, q, r, unrolled)?], false)))
         }
     })
 }
@@ -156,21 +158,11 @@ fn until(
         };
         let hold =
             node(FormulaKind::Historically(interval(k, u64::from(i.hi), f)?, Box::new(pp.clone())));
-        terms.push(node(FormulaKind::And(flat(vec![witness, hold], true))));
+        terms.push(node(FormulaKind::And(spliced(vec![witness, hold], true))));
     }
-    Ok(if terms.len() == 1 { terms.remove(0) } else { node(FormulaKind::Or(flat(terms, false))) })
-}
-
-/// Operands of a conjunction (`and`) or disjunction with those of the same kind spliced in,
-/// the parser's normal form.
-fn flat(operands: Vec<Formula>, and: bool) -> Vec<Formula> {
-    let mut out = Vec::new();
-    for f in operands {
-        match f.kind {
-            FormulaKind::And(fs) if and => out.extend(fs),
-            FormulaKind::Or(fs) if !and => out.extend(fs),
-            kind => out.push(Formula::new(kind, f.span)),
-        }
-    }
-    out
+    Ok(if terms.len() == 1 {
+        terms.remove(0)
+    } else {
+        node(FormulaKind::Or(spliced(terms, false)))
+    })
 }

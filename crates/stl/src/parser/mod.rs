@@ -692,14 +692,7 @@ impl Parser<'_> {
 /// Operands of `a & b` (or `a | b`), splicing in operands of the same connective. The left
 /// operand's list is reused, so a long chain costs O(1) per operand.
 fn flatten(a: Formula, b: Formula, conjunction: bool) -> Vec<Formula> {
-    let spliced = |f: Formula| match f.kind {
-        FormulaKind::And(fs) if conjunction => fs,
-        FormulaKind::Or(fs) if !conjunction => fs,
-        kind => vec![Formula::new(kind, f.span)],
-    };
-    let mut out = spliced(a);
-    out.extend(spliced(b));
-    out
+    crate::ast::spliced([a, b], conjunction)
 }
 
 fn finite(x: f64) -> Result<f64, ParseErrorKind> {
