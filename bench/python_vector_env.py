@@ -9,7 +9,12 @@ wheel installed, or `pip install ./crates/pyshield gymnasium`):
     .venv/bin/python bench/python_vector_env.py                  # N = 1, 64, 4096, 65536
     .venv/bin/python bench/python_vector_env.py --envs 4096 --shield cbf-qp --json /tmp/v.json
 
-Three loops, at each N, in one run and interleaved (the machine's speed drifts):
+With `--in-process STEPS`, the Rust loop runs inside this process instead, on a batch
+identical to `VectorEnv`'s (same seed and actions), one step of each in turn (no `shieldsim`):
+
+    .venv/bin/python bench/python_vector_env.py --envs 4096 --in-process 600 --repeats 3
+
+Otherwise three loops, at each N, in one run and interleaved (the machine's speed drifts):
 
 * **rust**: `shieldsim batch --envs N` steps N environments in lockstep inside one Rust
   process (the same `Batch::step` with the same info buffers `VectorEnv` asks for), actions
@@ -32,6 +37,7 @@ import json
 import math
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import time
@@ -141,6 +147,36 @@ def pyshield_rate(n: int, shield: str, threads: int, seconds: float, min_steps: 
     return n * steps / wall
 
 
+def in_process(n: int, shield: str, threads: int, steps: int) -> dict[str, float]:
+    """The Rust loop and `VectorEnv.step` in this one process on two identical batches (same
+    scenario, seed and actions, so the same trajectories, episode ends and resets at the same
+    steps), one step of each in turn for `steps` turns: the Rust loop through
+    `BatchCore._time_rust_loop` (what `shieldsim batch` runs, with the GIL released; its own
+    wall time of the step), then `step` from Python, timed around the call. Alternating single
+    steps puts both under the same minute of the host, whose speed drifts by more than the
+    gap being measured."""
+    make = lambda: pyshield.VectorEnv("case1", num_envs=n, seed=0, shield=shield, threads=threads)  # noqa: E731
+    rust_env, venv = make(), make()
+    rust_env.reset(seed=0)
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    pool = [rng.uniform(-1, 1, size=(n, 2)).astype(np.float32) for _ in range(16)]
+    rust, python = [], []
+    for k in range(steps + 1):
+        actions = pool[k % 16]
+        r = rust_env.core._time_rust_loop([actions], 1)
+        start = time.perf_counter()
+        venv.step(actions)
+        p = time.perf_counter() - start
+        if k > 0:  # step 0 warms both up
+            rust.append(r)
+            python.append(p)
+    med = statistics.median
+    return {"envs": n, "steps": steps, "rust_median_us": med(rust) * 1e6,
+            "pyshield_median_us": med(python) * 1e6, "ratio_of_medians": med(rust) / med(python),
+            "ratio_of_sums": sum(rust) / sum(python)}
+
+
 def python_rate(n: int, seconds: float, min_steps: int) -> float:
     venv = gym.vector.SyncVectorEnv([PyCase1Env for _ in range(n)])
     venv.reset(seed=0)
@@ -161,7 +197,21 @@ def main() -> int:
     ap.add_argument("--no-python", action="store_true", help="skip the pure-Python SyncVectorEnv")
     ap.add_argument("--shieldsim", default=str(REPO / "target" / "release" / "shieldsim"))
     ap.add_argument("--json", type=Path, help="also write the results here")
+    ap.add_argument("--in-process", type=int, metavar="STEPS",
+                    help="instead: at each N, the Rust loop and VectorEnv.step in this process, "
+                         "one step each in turn for STEPS turns (--repeats runs)")
     args = ap.parse_args()
+    if args.in_process:
+        for n in args.envs:
+            for _ in range(args.repeats):
+                r = in_process(n, args.shield, args.threads, args.in_process)
+                print(json.dumps(r), file=sys.stderr, flush=True)
+                print(f"envs {n}, shield {args.shield}, {args.threads} threads, {r['steps']} "
+                      f"alternating steps: Rust loop {r['rust_median_us']:.0f} us, VectorEnv.step "
+                      f"{r['pyshield_median_us']:.0f} us per step (medians); VectorEnv.step runs "
+                      f"at {r['ratio_of_medians']:.3f} of the Rust loop's speed "
+                      f"({r['ratio_of_sums']:.3f} by the sums)")
+        return 0
     if not Path(args.shieldsim).is_file():
         print(f"error: {args.shieldsim} not found: cargo build --release -p sim --bin shieldsim",
               file=sys.stderr)

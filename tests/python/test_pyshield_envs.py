@@ -299,6 +299,32 @@ def test_vector_steps_report_what_the_per_episode_dicts_report() -> None:
     assert ended == 6
 
 
+def test_the_benchmarks_rust_loop_steps_the_batch_as_step_does() -> None:
+    """`BatchCore._time_rust_loop` (the Rust loop `bench/python_vector_env.py` times beside
+    `VectorEnv.step`) steps the batch as `step_vector` does, and refuses bad pools."""
+    sc = pyshield.Scenario.load("case1")
+    a = pyshield._pyshield.BatchCore(sc, 5, seed=3, action_scale=sc.u_max)
+    b = pyshield._pyshield.BatchCore(sc, 5, seed=3, action_scale=sc.u_max)
+    a.reset(3)
+    b.reset(3)
+    rng = np.random.default_rng(2)
+    pool = [rng.uniform(-1, 1, size=(5, 2)).astype(np.float32) for _ in range(3)]
+    wall = a._time_rust_loop(pool, 310)
+    assert wall > 0.0
+    for k in range(310):
+        b.step_vector(pool[k % 3])
+    a.step_vector(pool[310 % 3])
+    b.step_vector(pool[310 % 3])
+    np.testing.assert_array_equal(a.obs, b.obs)
+    np.testing.assert_array_equal(a.barrier, b.barrier)
+    with pytest.raises(pyshield.InputError, match="pool"):
+        a._time_rust_loop([], 1)
+    with pytest.raises(pyshield.InputError, match=r"pool\[1\]"):
+        a._time_rust_loop([pool[0], np.zeros((4, 2))], 1)
+    with pytest.raises(pyshield.InputError, match=r"pool\[0\]"):
+        a._time_rust_loop([np.full((5, 2), np.nan)], 1)
+
+
 def vector_trace(threads: int, n: int = 70, steps: int = 40) -> bytes:
     venv = pyshield.VectorEnv("case2", num_envs=n, seed=9, shield="cbf-qp", threads=threads)
     rng = np.random.default_rng(0)

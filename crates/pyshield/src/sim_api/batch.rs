@@ -315,6 +315,48 @@ impl BatchCore {
         })
     }
 
+    /// Benchmark helper: `steps` batched steps of the Rust loop alone, as `shieldsim batch`
+    /// runs it (`Batch::step` into Rust-owned buffers with the info buffers, the ended
+    /// episodes taken), cycling through `pool` (action batches of shape `(num_envs, 2)` in the
+    /// learner's units, scaled by `action_scale` before timing). Steps this batch's own
+    /// environments with the GIL released and returns the wall seconds of the steps, so that
+    /// `VectorEnv.step` and the loop it wraps compare in one process on the same environments
+    /// (`bench/python_vector_env.py`).
+    fn _time_rust_loop(
+        &mut self,
+        py: Python<'_>,
+        pool: Vec<Bound<'_, PyAny>>,
+        steps: usize,
+    ) -> PyResult<f64> {
+        let n = self.inner.len();
+        if pool.is_empty() {
+            return Err(Failure::Input("pool: expected at least one action batch".into()).into());
+        }
+        let mut batches = Vec::with_capacity(pool.len());
+        for (k, actions) in pool.iter().enumerate() {
+            let what = format!("pool[{k}]");
+            let a = f64_array(actions, &what)?;
+            expect_shape(&a, &[Some(n), Some(2)], &what)?;
+            let ro = a.readonly();
+            let src = ro.as_slice().map_err(|e| Failure::Input(format!("{what}: {e}")))?;
+            finite(src, 2, &what)?;
+            batches.push(src.iter().map(|s| s * self.scale).collect::<Vec<f64>>());
+        }
+        let mut out = sim::batch::Outputs::for_batch(&self.inner);
+        let batch = &mut self.inner;
+        let wall = py
+            .detach(|| {
+                let start = std::time::Instant::now();
+                for k in 0..steps {
+                    batch.step(&batches[k % batches.len()], out.buffers(true))?;
+                    std::hint::black_box(batch.take_finished());
+                }
+                Ok(start.elapsed().as_secs_f64())
+            })
+            .map_err(Failure::Batch)?;
+        Ok(wall)
+    }
+
     fn __repr__(&self) -> String {
         format!("BatchCore(num_envs={}, targets={})", self.inner.len(), self.targets)
     }
