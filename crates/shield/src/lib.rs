@@ -6,6 +6,7 @@ mod error;
 pub mod exact;
 pub mod geometry;
 pub mod guarantee;
+mod lean;
 pub mod plan;
 pub mod qp;
 pub mod route;

@@ -313,11 +313,13 @@ pub struct Shield {
     /// How many of `limitations` do not depend on the regions' positions.
     static_limitations: usize,
     /// Whether the specification has an until (whose kept region restricts alternatives).
-    has_untils: bool,
+    pub(crate) has_untils: bool,
     /// Whether it has a region to keep or avoid at all (an until or `G[a,b] !R`).
     pub(crate) has_keeps: bool,
+    /// Whether its steps may take the common step ([`crate::lean`]).
+    pub(crate) lean: bool,
     /// The extra length of a leg between events around regions to avoid (0 without).
-    detour: f64,
+    pub(crate) detour: f64,
 }
 
 /// The regions to avoid in a specification with visits, which the barrier routes around.
@@ -406,7 +408,7 @@ const TAME: f64 = 1e6;
 /// `u`, or for an action longer than `TAME * u_max`, the action of that length in its
 /// direction.
 #[inline]
-fn tame(u: Vec2, u_max: f64) -> Vec2 {
+pub(crate) fn tame(u: Vec2, u_max: f64) -> Vec2 {
     let limit = TAME * u_max;
     if u.norm_squared() <= limit * limit { u } else { shorten(u, limit) }
 }
@@ -454,7 +456,7 @@ impl Shield {
         let has_untils = tasks.iter().any(|t| matches!(t.kind, TaskKind::Until { .. }));
         let has_keeps = has_untils
             || tasks.iter().any(|t| matches!(t.kind, TaskKind::Invariant { inside: false, .. }));
-        Ok(Shield {
+        let mut shield = Shield {
             tasks,
             regions,
             config,
@@ -472,7 +474,10 @@ impl Shield {
             has_keeps,
             detour,
             limitations,
-        })
+            lean: false,
+        };
+        shield.lean = shield.lean_applies();
+        Ok(shield)
     }
 
     /// The conditions of the exact shield's proof that this specification breaks, as of the
@@ -687,7 +692,7 @@ impl Shield {
         Ok(c.barrier(world.first_leg(first.region(), x), world.closing))
     }
 
-    fn inside(&self, region: usize, x: Vec2) -> bool {
+    pub(crate) fn inside(&self, region: usize, x: Vec2) -> bool {
         self.regions[region].shape.contains(self.centres[region], x)
     }
 
@@ -1007,6 +1012,60 @@ impl Shield {
             }
         }
         out.hits.clear();
+        if self.lean {
+            if let Some(step) = self.lean_step(agent, u_rl) {
+                #[cfg(debug_assertions)]
+                let general = self.clone();
+                if let Some(e) = self.plan.first_mut() {
+                    e.choice = step.choice;
+                }
+                self.write_report(out, u_rl, step.action, step.barrier, 0.0, step.feasible);
+                #[cfg(debug_assertions)]
+                general.check_lean(agent, u_rl, t, out, self);
+                return Ok(());
+            }
+        }
+        self.general_step(agent, u_rl, targets, t, out)
+    }
+
+    /// Builds with debug assertions: the general path from the state before the common step
+    /// (`self`) gives the same report and state, to the bit, as the common step did.
+    #[cfg(debug_assertions)]
+    fn check_lean(mut self, agent: Vec2, u_rl: Vec2, t: i64, lean: &Report, after: &Shield) {
+        let mut report = Report::default();
+        let targets: Vec<TargetState> = self
+            .centres
+            .iter()
+            .map(|&position| TargetState { position, velocity: Vec2::zeros() })
+            .collect();
+        let done = self.general_step(agent, u_rl, &targets, t, &mut report);
+        assert!(done.is_ok(), "the general step failed where the common step did not: {done:?}");
+        let bits = |r: &Report| {
+            (
+                [r.action.x, r.action.y, r.u_cbf.x, r.u_cbf.y, r.barrier, r.slack]
+                    .map(f64::to_bits),
+                r.intervened,
+                r.feasible,
+                r.event,
+                r.hits.clone(),
+            )
+        };
+        assert_eq!(bits(&report), bits(lean), "the common step differs from the general one");
+        assert_eq!(self.plan, after.plan);
+        assert_eq!(self.engagement, after.engagement);
+        assert_eq!(self.progress, after.progress);
+    }
+
+    /// The step's general path, after the inputs are checked and the centres set: registers
+    /// visits, chooses the alternative, and filters the action.
+    fn general_step(
+        &mut self,
+        agent: Vec2,
+        u_rl: Vec2,
+        targets: &[TargetState],
+        t: i64,
+        out: &mut Report,
+    ) -> Result<()> {
         self.register(agent, t, &mut out.hits);
         let (barrier, chain_now) = self.choose_alternative(agent);
         let (action, slack, feasible) = match self.config.mode {
@@ -1023,8 +1082,24 @@ impl Shield {
             then.extend(a.regions.iter().map(|&r| self.centres[r]));
             a.aimed = Some((agent + action, then));
         }
+        self.write_report(out, u_rl, action, barrier, slack, feasible);
+        Ok(())
+    }
+
+    /// Fills `out` (but its hits) for a step that executes `action` against the learner's
+    /// `u_rl`, with the plan's first event as it now stands.
+    #[inline(always)]
+    fn write_report(
+        &self,
+        out: &mut Report,
+        u_rl: Vec2,
+        action: Vec2,
+        barrier: f64,
+        slack: f64,
+        feasible: bool,
+    ) {
         let u_cbf = action - u_rl;
-        let event = self.plan.first().map(|e| EventInfo {
+        out.event = self.plan.first().map(|e| EventInfo {
             task: e.task,
             region: e.region(),
             release: e.release,
@@ -1037,8 +1112,6 @@ impl Shield {
         out.slack = slack;
         out.intervened = u_cbf.norm() > 1e-12 * self.config.u_max;
         out.feasible = feasible;
-        out.event = event;
-        Ok(())
     }
 
     /// Regions the agent must be in (`true`) or out of (`false`) at time `t`.

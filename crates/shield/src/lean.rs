@@ -1,0 +1,307 @@
+//! The shield's common step, in one pass (`docs/exact-shield.md`, "The common step").
+//!
+//! Most steps of an episode are alike: the agent travels towards the plan's first event and is
+//! in none of its regions, so registering visits changes nothing; the chain is evaluated for
+//! the plan's choice (and, where it has a chance, for each other alternative of the first
+//! event); and the exact shield's requirement is the input disc and the first event's disc.
+//! [`Shield::lean_step`] computes that step with the same arithmetic as the general path
+//! (`register`, `choose_alternative`, `exact`), so it gives the same bits, without the general
+//! path's bookkeeping: no engagement cases, no constraint lists, no copies of the chain. It
+//! declines (returns `None`, having changed nothing) wherever the general path would do
+//! something else, and the general path then runs from the same state:
+//!
+//! - the engagement is not `Approach`, or the plan is longer than 16 events (an empty plan
+//!   it takes: no barrier, and only the input disc);
+//! - the agent is inside an alternative of the first event (a visit to register);
+//! - the chain's floor lies in `[0, 1)`, where the exact shield evaluates the chain one step
+//!   on;
+//! - the first event's entry shape is not a disc, or no action meets both discs.
+//!
+//! Only specifications without untils and (for the exact shield) without regions to keep or
+//! avoid take it ([`Shield::lean`]); the CBF-QP never does (it needs the barrier's gradient).
+//! Builds with debug assertions run the general path beside it on every step it takes and
+//! check that both give the same bits.
+
+use crate::exact::{Disc, project_two};
+use crate::geometry::{Shape, Vec2, sup_inf_value};
+use crate::plan::{Engagement, Event};
+use crate::shield::{Mode, Shield, tame};
+
+/// What the common step decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LeanStep {
+    /// The action to execute.
+    pub(crate) action: Vec2,
+    /// `b(x_t, t)`.
+    pub(crate) barrier: f64,
+    /// Whether the requirements could all be met.
+    pub(crate) feasible: bool,
+    /// The first event's alternative the barrier chose (index into its regions).
+    pub(crate) choice: usize,
+}
+
+/// The longest plan the common step takes (its drift bounds live on the stack).
+const MAX_EVENTS: usize = 16;
+
+impl Shield {
+    /// Whether this shield's steps may take [`lean_step`](Self::lean_step): no untils, and for
+    /// the exact shield no regions to keep or avoid; never for the CBF-QP.
+    pub(crate) fn lean_applies(&self) -> bool {
+        match self.config.mode {
+            Mode::Exact => !self.has_untils && !self.has_keeps && self.avoid.is_none(),
+            Mode::None => !self.has_untils,
+            Mode::CbfQp => false,
+        }
+    }
+
+    /// The common step at `(x, self.t)` with the learner's action `u_rl`, or `None` where the
+    /// general path must run (see the module's documentation). Changes nothing.
+    #[inline]
+    pub(crate) fn lean_step(&self, x: Vec2, u_rl: Vec2) -> Option<LeanStep> {
+        if self.engagement != Engagement::Approach || self.plan.len() > MAX_EVENTS {
+            return None;
+        }
+        let Some(first) = self.plan.first() else {
+            // Nothing left to visit: no barrier, and the exact shield only bounds the input.
+            let action = match self.config.mode {
+                Mode::Exact => {
+                    let input = Disc { centre: Vec2::zeros(), radius: self.config.u_max };
+                    let u = tame(u_rl, self.config.u_max);
+                    project_two(u, &input, &input).unwrap_or(u)
+                }
+                _ => u_rl,
+            };
+            let (barrier, feasible, choice) = (f64::INFINITY, true, 0);
+            return Some(LeanStep { action, barrier, feasible, choice });
+        };
+        // A visit to register: the general path's business.
+        if first.regions.iter().any(|&r| self.inside(r, x)) {
+            return None;
+        }
+        // The alternative with the highest barrier (`choose_alternative`, in its order).
+        let closing = self.closing;
+        let r0 = first.region();
+        let (floor, reach) = self.lean_chain(r0);
+        let d0 = self.entry[r0].signed_distance(self.centres[r0], x);
+        let mut best = (floor.min(reach - d0 / closing), first.choice, floor, reach);
+        if first.regions.len() >= 2 {
+            let tau = self.plan.iter().map(|e| e.deadline).min().unwrap_or(first.deadline) - self.t;
+            for (k, &r) in first.regions.iter().enumerate() {
+                if k == best.1 {
+                    continue;
+                }
+                let dist = self.entry[r].signed_distance(self.centres[r], x);
+                let arrive = (dist + self.regions[r].v_max * tau as f64) / closing;
+                if (first.deadline - self.t) as f64 - arrive <= best.0 {
+                    continue;
+                }
+                let (floor, reach) = self.lean_chain(r);
+                let b = floor.min(reach - dist / closing);
+                if b > best.0 {
+                    best = (b, k, floor, reach);
+                }
+            }
+        }
+        let (barrier, choice, floor, reach) = best;
+        let action = match self.config.mode {
+            Mode::None => return Some(LeanStep { action: u_rl, barrier, feasible: true, choice }),
+            Mode::Exact => tame(u_rl, self.config.u_max),
+            Mode::CbfQp => return None,
+        };
+        // The exact shield's two discs (`exact`, `first_event_levels` while approaching).
+        let r = first.regions[choice];
+        let Shape::Disc { radius } = self.entry[r] else { return None };
+        let (cfg, v) = (&self.config, self.regions[r].v_max);
+        let stay = radius - cfg.d_max - v - cfg.margin;
+        let enter = if self.t + 1 >= first.release { stay } else { f64::NEG_INFINITY };
+        let reach_level = if floor >= 1.0 {
+            let reach = reach - 1.0 + v / closing;
+            radius + reach * closing - v - cfg.d_max - cfg.margin
+        } else if floor < 0.0 {
+            f64::NEG_INFINITY
+        } else {
+            return None;
+        };
+        let level = reach_level.max(enter);
+        let (level, feasible) =
+            if level > f64::NEG_INFINITY { (level, true) } else { (radius, false) };
+        let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
+        let disc = Disc { centre: self.centres[r] - x, radius: level };
+        let action = project_two(action, &input, &disc)?;
+        Some(LeanStep { action, barrier, feasible, choice })
+    }
+
+    /// The chain's `floor` and `reach` while approaching the plan's first event in region
+    /// `first_region`, at `self.t`: the arithmetic of [`crate::plan::chain`] with the default
+    /// lookahead, without the time derivatives and event indices only gradients read.
+    #[inline]
+    fn lean_chain(&self, first_region: usize) -> (f64, f64) {
+        let events: &[Event] = &self.plan;
+        let n = events.len();
+        let s = 1.0 / self.closing;
+        let tf = self.t as f64;
+        // The earliest deadline from each event on (the general chain's `min` of `D_l - t`
+        // over the same integers: the same value, since each difference is exact).
+        let mut due = [0i64; MAX_EVENTS];
+        let mut m = i64::MAX;
+        for j in (0..n).rev() {
+            m = m.min(events[j].deadline);
+            due[j] = m;
+        }
+        let tau = |j: usize| {
+            let m = due[j] as f64 - tf;
+            if m > 0.0 { m } else { 0.0 }
+        };
+        let e1 = &events[0];
+        let mut rp = first_region;
+        let d1 = e1.deadline as f64 - tf;
+        let r1 = e1.release as f64 - tf;
+        let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
+        let alpha = if r1 > 0.0 { r1 } else { 0.0 };
+        let tau_1 = tau(0);
+        let beta = s * self.regions[rp].v_max * tau_1;
+        let (mut floor, mut reach) = (d1 - alpha, d1 - beta);
+        let h = e1.hold as f64;
+        let mut dep_alpha = if wait1 > alpha + 1.0 { wait1 + h } else { alpha + 1.0 + h };
+        let mut dep_beta = beta + 1.0 + h;
+        let mut t_dep = drift(tau_1.max(wait1), h);
+        for (j, e) in (1..).zip(&events[1..]) {
+            let tau_j = tau(j);
+            let rj = e.region();
+            let (vp, vj) = (self.regions[rp].v_max, self.regions[rj].v_max);
+            let gap = sup_inf_value(
+                &self.regions[rp].shape,
+                self.centres[rp],
+                &self.entry[rj],
+                self.centres[rj],
+            ) + self.detour;
+            let travel = s * (gap + vp * t_dep + vj * tau_j);
+            let release = e.release as f64 - tf;
+            let arrive = dep_alpha + travel;
+            let alpha = if release > arrive { release } else { arrive };
+            let beta = dep_beta + travel;
+            let dj = e.deadline as f64 - tf;
+            if dj - alpha < floor {
+                floor = dj - alpha;
+            }
+            if dj - beta < reach {
+                reach = dj - beta;
+            }
+            let wait = if e.depart_at_deadline { dj } else { f64::NEG_INFINITY };
+            let h = e.hold as f64;
+            dep_alpha = if wait > alpha + 1.0 { wait + h } else { alpha + 1.0 + h };
+            dep_beta = beta + 1.0 + h;
+            t_dep = drift(tau_j.max(wait), h);
+            rp = rj;
+        }
+        (floor, reach)
+    }
+}
+
+/// `drift_time`'s value: how long the target being left may drift before the departure.
+#[inline]
+fn drift(time: f64, hold: f64) -> f64 {
+    if time > 0.0 { time + hold } else { hold }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shield::{Config, Report, TargetState};
+    use crate::task::Region;
+
+    fn disc(name: &str, r: f64, v: f64) -> Region {
+        Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: v }
+    }
+
+    /// A small xorshift: uniform in [-1, 1).
+    fn draw(state: &mut u64) -> f64 {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    fn bits(r: &Report) -> impl PartialEq + std::fmt::Debug {
+        (
+            [r.action.x, r.action.y, r.u_cbf.x, r.u_cbf.y, r.barrier, r.slack].map(f64::to_bits),
+            (r.intervened, r.feasible, r.event, r.hits.clone()),
+        )
+    }
+
+    /// Closed-loop episodes with random actions (some far past `u_max`) and targets drifting
+    /// at random within their speed bounds: at every step the shield with its common step
+    /// and a copy without it give the same report and state to the bit, and the common step
+    /// is taken on most steps (else the speed it is there for would be lost unnoticed).
+    #[test]
+    fn the_common_step_equals_the_general_one() {
+        let cases: Vec<(&str, Vec<Region>)> = vec![
+            (
+                "G[0,210] F[0,90] (charger1 | charger2)",
+                vec![disc("charger1", 0.5, 0.03), disc("charger2", 0.5, 0.03)],
+            ),
+            (
+                "F[0,60] G[0,10] target1 & F[150,180] G[0,10] target2 & G[0,190] F[0,110] charger",
+                vec![
+                    disc("target1", 0.6, 0.01),
+                    disc("target2", 0.6, 0.01),
+                    disc("charger", 0.5, 0.015),
+                ],
+            ),
+            (
+                "F[20,120] (a | b | c) & G[0,200] F[0,70] c",
+                vec![disc("a", 0.4, 0.0), disc("b", 0.7, 0.02), disc("c", 0.5, 0.01)],
+            ),
+        ];
+        let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+        for (spec, regions) in cases {
+            let spec = stl::parse(spec).unwrap();
+            for mode in [Mode::Exact, Mode::None] {
+                let config = Config::new(0.2, 0.04).with_mode(mode);
+                let mut shield = Shield::new(&spec, regions.clone(), config).unwrap();
+                assert!(shield.lean, "{spec} takes the common step");
+                let (mut steps, mut lean) = (0, 0);
+                for episode in 0..6 {
+                    let mut centres: Vec<Vec2> = (0..regions.len())
+                        .map(|k| Vec2::new(2.0 + 3.0 * k as f64, 6.0 - 2.0 * k as f64))
+                        .collect();
+                    let mut x = centres[0] + Vec2::new(0.8 * draw(&mut rng), 0.8 * draw(&mut rng));
+                    shield.reset(x, &centres, 0).unwrap();
+                    let mut report = Report::default();
+                    for t in 0..250 {
+                        let scale = if t % 37 == 0 { 1e3 } else { 0.3 };
+                        let u = Vec2::new(scale * draw(&mut rng), scale * draw(&mut rng));
+                        let moves: Vec<Vec2> = regions
+                            .iter()
+                            .map(|r| Vec2::new(draw(&mut rng), draw(&mut rng)) * (0.7 * r.v_max))
+                            .collect();
+                        let targets: Vec<TargetState> = centres
+                            .iter()
+                            .zip(&moves)
+                            .map(|(&position, &velocity)| TargetState { position, velocity })
+                            .collect();
+                        let mut general = shield.clone();
+                        general.lean = false;
+                        let mut expected = Report::default();
+                        general.filter_into(x, u, &targets, t, &mut expected).unwrap();
+                        shield.t = t;
+                        shield.centres.copy_from_slice(&centres);
+                        lean += usize::from(shield.lean_step(x, u).is_some());
+                        shield.filter_into(x, u, &targets, t, &mut report).unwrap();
+                        assert_eq!(bits(&report), bits(&expected), "episode {episode}, t = {t}");
+                        assert_eq!(shield.plan, general.plan);
+                        assert_eq!(shield.engagement, general.engagement);
+                        assert_eq!(shield.progress, general.progress);
+                        let d = Vec2::new(draw(&mut rng), draw(&mut rng)) * 0.03;
+                        x += report.action.map(|c| c.clamp(-0.14, 0.14)) + d;
+                        for (c, m) in centres.iter_mut().zip(&moves) {
+                            *c += m;
+                        }
+                        steps += 1;
+                    }
+                }
+                assert!(2 * lean > steps, "{spec}, {mode:?}: the common step in {lean} of {steps}");
+            }
+        }
+    }
+}
