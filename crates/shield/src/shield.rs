@@ -1058,6 +1058,7 @@ impl Shield {
 
     /// The step's general path, after the inputs are checked and the centres set: registers
     /// visits, chooses the alternative, and filters the action.
+    #[inline(always)]
     fn general_step(
         &mut self,
         agent: Vec2,
