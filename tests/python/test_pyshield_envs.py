@@ -299,6 +299,39 @@ def test_vector_steps_report_what_the_per_episode_dicts_report() -> None:
     assert ended == 6
 
 
+def test_vector_actions_of_every_layout_step_alike() -> None:
+    """float32 and float64 arrays read in place, a non-contiguous view, a list and an integer
+    array (through numpy) give the same steps; a NaN in a float32 array is named."""
+    sc = pyshield.Scenario.load("case1")
+    cores = [pyshield._pyshield.BatchCore(sc, 3, seed=5, action_scale=sc.u_max) for _ in range(5)]
+    for c in cores:
+        c.reset(5)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        a32 = rng.uniform(-1.5, 1.5, size=(3, 2)).astype(np.float32)
+        wide = np.zeros((3, 4))
+        wide[:, ::2] = a32
+        layouts = [
+            a32,
+            a32.astype(np.float64),
+            wide[:, ::2],
+            a32.tolist(),
+            np.sign(a32).astype(int),
+        ]
+        for c, a in zip(cores[:4], layouts[:4]):
+            c.step_vector(a)
+        cores[4].step_vector(layouts[4])
+        for c in cores[1:4]:
+            np.testing.assert_array_equal(c.obs, cores[0].obs)
+            np.testing.assert_array_equal(c.executed, cores[0].executed)
+    bad = np.zeros((3, 2), dtype=np.float32)
+    bad[2, 1] = np.nan
+    with pytest.raises(pyshield.InputError, match="row 2, column 1"):
+        cores[0].step_vector(bad)
+    with pytest.raises(pyshield.InputError, match=r"shape \(3, 2\)"):
+        cores[0].step_vector(np.zeros((2, 2), dtype=np.float32))
+
+
 def test_the_benchmarks_rust_loop_steps_the_batch_as_step_does() -> None:
     """`BatchCore._time_rust_loop` (the Rust loop `bench/python_vector_env.py` times beside
     `VectorEnv.step`) steps the batch as `step_vector` does, and refuses bad pools."""

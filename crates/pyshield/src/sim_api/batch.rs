@@ -4,7 +4,9 @@
 use std::sync::Arc;
 
 use numpy::ndarray::Dimension;
-use numpy::{Element, PyArray, PyArray1, PyArray2, PyArrayMethods, PyReadwriteArray};
+use numpy::{
+    Element, PyArray, PyArray1, PyArray2, PyArrayMethods, PyReadwriteArray, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use sim::batch::{Batch, InfoBuffers, StepBuffers};
@@ -362,6 +364,30 @@ impl BatchCore {
     }
 }
 
+/// Reads `actions` into `out` scaled by `scale` when it is a C-contiguous `(n, 2)` array of
+/// `T` with every value finite, the same values as the conversion to float64 gives; `false`
+/// (with `out` partly written) when it is not such an array.
+fn read_scaled<T: Element + Copy + Into<f64>>(
+    actions: &Bound<'_, PyAny>,
+    n: usize,
+    scale: f64,
+    out: &mut [f64],
+) -> bool {
+    let Ok(array) = actions.cast::<PyArray2<T>>() else { return false };
+    if array.shape() != [n, 2] {
+        return false;
+    }
+    let Ok(ro) = array.try_readonly() else { return false };
+    let Ok(src) = ro.as_slice() else { return false };
+    let mut finite = true;
+    for (d, &s) in out.iter_mut().zip(src) {
+        let v: f64 = s.into();
+        finite &= v.is_finite();
+        *d = v * scale;
+    }
+    finite
+}
+
 /// A statistic as the float64 the vector environment's info holds.
 fn stat_f64(s: Stat) -> f64 {
     match s {
@@ -382,9 +408,13 @@ impl BatchCore {
         fresh: bool,
     ) -> PyResult<Vec<(usize, sim::EpisodeStats)>> {
         let n = self.inner.len();
-        let a = f64_array(actions, "actions")?;
-        expect_shape(&a, &[Some(n), Some(2)], "actions")?;
-        {
+        // The learner's usual array (float32 or float64, C-contiguous, finite) is read in
+        // place in one pass; anything else through numpy, which also names what is wrong.
+        let read = read_scaled::<f32>(actions, n, self.scale, &mut self.actions)
+            || read_scaled::<f64>(actions, n, self.scale, &mut self.actions);
+        if !read {
+            let a = f64_array(actions, "actions")?;
+            expect_shape(&a, &[Some(n), Some(2)], "actions")?;
             let ro = a.readonly();
             let src = ro.as_slice().map_err(|e| Failure::Input(format!("actions: {e}")))?;
             finite(src, 2, "actions")?;
