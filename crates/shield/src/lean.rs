@@ -1,7 +1,8 @@
 //! The shield's common step, in one pass (`docs/exact-shield.md`, "The common step").
 //!
-//! Most steps of an episode are alike: the agent travels towards the plan's first event and is
-//! in none of its regions, so registering visits changes nothing; the chain is evaluated for
+//! Most steps of an episode are alike: the agent is in none of the regions of the plan's first
+//! event, so registering visits changes nothing but the engagement, which becomes (or stays)
+//! approaching (a wait or a hold the agent has left is broken off); the chain is evaluated for
 //! the plan's choice (and, where it has a chance, for each other alternative of the first
 //! event); and the exact shield's requirement is the input disc and the first event's disc.
 //! [`Shield::lean_step`] computes that step with the same arithmetic as the general path
@@ -10,9 +11,10 @@
 //! declines (returns `None`, having changed nothing) wherever the general path would do
 //! something else, and the general path then runs from the same state:
 //!
-//! - the engagement is not `Approach`, or the plan is longer than 16 events (an empty plan
-//!   it takes: no barrier, and only the input disc);
-//! - the agent is inside an alternative of the first event (a visit to register);
+//! - the plan is longer than 16 events, or empty while waiting or holding (an empty plan
+//!   while approaching it takes: no barrier, and only the input disc);
+//! - the agent is inside an alternative of the first event (a visit to register, a wait or a
+//!   hold going on);
 //! - the chain's floor lies in `[0, 1)`, where the exact shield evaluates the chain one step
 //!   on;
 //! - the first event's entry shape is not a disc, or no action meets both discs.
@@ -58,10 +60,13 @@ impl Shield {
     /// general path must run (see the module's documentation). Changes nothing.
     #[inline]
     pub(crate) fn lean_step(&self, x: Vec2, u_rl: Vec2) -> Option<LeanStep> {
-        if self.engagement != Engagement::Approach || self.plan.len() > MAX_EVENTS {
+        if self.plan.len() > MAX_EVENTS {
             return None;
         }
         let Some(first) = self.plan.first() else {
+            if self.engagement != Engagement::Approach {
+                return None;
+            }
             // Nothing left to visit: no barrier, and the exact shield only bounds the input.
             let action = match self.config.mode {
                 Mode::Exact => {
@@ -74,7 +79,9 @@ impl Shield {
             let (barrier, feasible, choice) = (f64::INFINITY, true, 0);
             return Some(LeanStep { action, barrier, feasible, choice });
         };
-        // A visit to register: the general path's business.
+        // A visit to register: the general path's business. Outside every alternative,
+        // `register` only sets the engagement to approaching (a wait or a hold the agent has
+        // left is broken off), and the step goes on from there.
         if first.regions.iter().any(|&r| self.inside(r, x)) {
             return None;
         }
@@ -254,6 +261,8 @@ mod tests {
             ),
         ];
         let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+        // Common steps that break off a wait or a hold the agent has left.
+        let mut broken = 0;
         for (spec, regions) in cases {
             let spec = stl::parse(spec).unwrap();
             for mode in [Mode::Exact, Mode::None] {
@@ -286,7 +295,9 @@ mod tests {
                         general.filter_into(x, u, &targets, t, &mut expected).unwrap();
                         shield.t = t;
                         shield.centres.copy_from_slice(&centres);
-                        lean += usize::from(shield.lean_step(x, u).is_some());
+                        let taken = shield.lean_step(x, u).is_some();
+                        lean += usize::from(taken);
+                        broken += usize::from(taken && shield.engagement != Engagement::Approach);
                         shield.filter_into(x, u, &targets, t, &mut report).unwrap();
                         assert_eq!(bits(&report), bits(&expected), "episode {episode}, t = {t}");
                         assert_eq!(shield.plan, general.plan);
@@ -303,5 +314,6 @@ mod tests {
                 assert!(2 * lean > steps, "{spec}, {mode:?}: the common step in {lean} of {steps}");
             }
         }
+        assert!(broken > 0, "no common step broke off a wait or a hold");
     }
 }

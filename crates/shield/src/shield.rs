@@ -1019,6 +1019,7 @@ impl Shield {
                 if let Some(e) = self.plan.first_mut() {
                     e.choice = step.choice;
                 }
+                self.engagement = Engagement::Approach;
                 self.write_report(out, u_rl, step.action, step.barrier, 0.0, step.feasible);
                 #[cfg(debug_assertions)]
                 general.check_lean(agent, u_rl, t, out, self);
