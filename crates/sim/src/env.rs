@@ -319,8 +319,13 @@ impl Env {
         }
         self.x += u + d;
         let next = self.t as usize + 1;
-        for (((target, state), ts), track) in
-            sc.targets.iter().zip(&mut self.motion).zip(&mut self.targets).zip(&*self.tracks)
+        // Each target moves, and the agent's membership in it joins its signal.
+        for (((target, state), (ts, track)), column) in sc
+            .targets
+            .iter()
+            .zip(&mut self.motion)
+            .zip(self.targets.iter_mut().zip(&*self.tracks))
+            .zip(&mut self.signals)
         {
             let before = state.position;
             match track.as_deref().and_then(|tr| tr.get(next)) {
@@ -334,11 +339,11 @@ impl Env {
                 ),
             }
             *ts = TargetState { position: state.position, velocity: state.position - before };
+            column.push(target.region.shape.membership(state.position, self.x));
         }
         self.t += 1;
         let reward = sc.reward.at(self.x);
         self.agent_trace.push(self.x);
-        sample(&mut self.signals, sc, &self.targets, self.x);
         let s = &mut self.stats;
         s.steps += 1;
         s.ret += reward;
