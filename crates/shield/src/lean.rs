@@ -4,7 +4,8 @@
 //! event, so registering visits changes nothing but the engagement, which becomes (or stays)
 //! approaching (a wait or a hold the agent has left is broken off); the chain is evaluated for
 //! the plan's choice (and, where it has a chance, for each other alternative of the first
-//! event); and the exact shield's requirement is the input disc and the first event's disc.
+//! event); and the exact shield's requirement is the input disc and the first event's disc
+//! (within a step of the chain's floor, with the chain evaluated a step on).
 //! [`Shield::lean_step`] computes that step with the same arithmetic as the general path
 //! (`register`, `choose_alternative`, `exact`), so it gives the same bits, without the general
 //! path's bookkeeping: no engagement cases, no constraint lists, no copies of the chain. It
@@ -15,8 +16,6 @@
 //!   while approaching it takes: no barrier, and only the input disc);
 //! - the agent is inside an alternative of the first event (a visit to register, a wait or a
 //!   hold going on);
-//! - the chain's floor lies in `[0, 1)`, where the exact shield evaluates the chain one step
-//!   on;
 //! - the first event's entry shape is not a disc, or no action meets both discs.
 //!
 //! Only specifications without untils and (for the exact shield) without regions to keep or
@@ -127,7 +126,14 @@ impl Shield {
         } else if floor < 0.0 {
             f64::NEG_INFINITY
         } else {
-            return None;
+            // Within a step of the floor: the chain one step on, every distance grown by a
+            // step of both targets' motion, says whether the reach branch still holds.
+            let (floor, reach) = self.lean_chain_at(r, self.t + 1, true);
+            if floor >= 0.0 {
+                radius + reach * closing - v - cfg.d_max - cfg.margin
+            } else {
+                f64::NEG_INFINITY
+            }
         };
         let level = reach_level.max(enter);
         let (level, feasible) =
@@ -143,10 +149,17 @@ impl Shield {
     /// lookahead, without the time derivatives and event indices only gradients read.
     #[inline]
     fn lean_chain(&self, first_region: usize) -> (f64, f64) {
+        self.lean_chain_at(first_region, self.t, false)
+    }
+
+    /// [`lean_chain`](Self::lean_chain) at time `t`, with every pairwise distance grown by
+    /// its two targets' speeds when `inflate` (`Lookahead::inflate`).
+    #[inline]
+    fn lean_chain_at(&self, first_region: usize, t: i64, inflate: bool) -> (f64, f64) {
         let events: &[Event] = &self.plan;
         let n = events.len();
         let s = 1.0 / self.closing;
-        let tf = self.t as f64;
+        let tf = t as f64;
         // The earliest deadline from each event on (the general chain's `min` of `D_l - t`
         // over the same integers: the same value, since each difference is exact).
         let mut due = [0i64; MAX_EVENTS];
@@ -181,7 +194,8 @@ impl Shield {
                 self.centres[rp],
                 &self.entry[rj],
                 self.centres[rj],
-            ) + self.detour;
+            );
+            let gap = if inflate { gap + vp + vj } else { gap } + self.detour;
             let travel = s * (gap + vp * t_dep + vj * tau_j);
             let release = e.release as f64 - tf;
             let arrive = dep_alpha + travel;
