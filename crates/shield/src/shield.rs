@@ -1022,7 +1022,7 @@ impl Shield {
                 self.engagement = Engagement::Approach;
                 self.write_report(out, u_rl, step.action, step.barrier, 0.0, step.feasible);
                 #[cfg(debug_assertions)]
-                general.check_lean(agent, u_rl, t, out, self);
+                general.check_lean((agent, u_rl, targets, t), out, self);
                 return Ok(());
             }
         }
@@ -1032,14 +1032,16 @@ impl Shield {
     /// Builds with debug assertions: the general path from the state before the common step
     /// (`self`) gives the same report and state, to the bit, as the common step did.
     #[cfg(debug_assertions)]
-    fn check_lean(mut self, agent: Vec2, u_rl: Vec2, t: i64, lean: &Report, after: &Shield) {
+    fn check_lean(
+        mut self,
+        (agent, u_rl, targets, t): (Vec2, Vec2, &[TargetState], i64),
+        lean: &Report,
+        after: &Shield,
+    ) {
+        // The common step leaves the route state alone: it requires that there is none.
+        assert!(self.avoid.is_none() && after.avoid.is_none());
         let mut report = Report::default();
-        let targets: Vec<TargetState> = self
-            .centres
-            .iter()
-            .map(|&position| TargetState { position, velocity: Vec2::zeros() })
-            .collect();
-        let done = self.general_step(agent, u_rl, &targets, t, &mut report);
+        let done = self.general_step(agent, u_rl, targets, t, &mut report);
         assert!(done.is_ok(), "the general step failed where the common step did not: {done:?}");
         let bits = |r: &Report| {
             (
