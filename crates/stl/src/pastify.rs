@@ -41,8 +41,9 @@ impl Formula {
 }
 
 fn interval(lo: u64, hi: u64, f: &Formula) -> Result<Interval> {
+    // `Interval::UNBOUNDED` means "no upper bound": a delayed bound may not reach it.
     let bound = |x: u64| {
-        u32::try_from(x).map_err(|_| Error::Pastify {
+        u32::try_from(x).ok().filter(|&b| b < Interval::UNBOUNDED).ok_or(Error::Pastify {
             span: f.span,
             why: "the delay exceeds the largest interval bound (4294967294 steps)",
         })
@@ -94,8 +95,12 @@ fn past(f: &Formula, r: u64, unrolled: &Cell<usize>) -> Result<Formula> {
             let own = a.horizon();
             let d = r - own;
             let inner = boxed(a, own)?;
-            let hi = if i.is_unbounded() { u64::from(i.hi) } else { u64::from(i.hi) + d };
-            let w = interval(u64::from(i.lo) + d, hi, f)?;
+            let w = if i.is_unbounded() {
+                let lo = interval(u64::from(i.lo) + d, 0, f)?.lo;
+                Interval { lo, hi: Interval::UNBOUNDED }
+            } else {
+                interval(u64::from(i.lo) + d, u64::from(i.hi) + d, f)?
+            };
             node(match f.kind {
                 FormulaKind::Once(..) => FormulaKind::Once(w, inner),
                 _ => FormulaKind::Historically(w, inner),

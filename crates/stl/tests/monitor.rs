@@ -407,3 +407,31 @@ fn arithmetic_that_is_not_a_number_is_an_error_in_both_semantics() {
     assert_eq!(m.push(&[4.0]).unwrap().len(), 1);
     assert!(matches!(m.push(&[-1.0]), Err(Error::Overflow { t: 1, .. })));
 }
+
+#[test]
+fn dense_windows_enter_and_leave_at_their_own_change_points() {
+    use stl::DenseSignal;
+    // 0.9 - 0.2 + 0.2 rounds below 0.9: a window test in another form than the change points'
+    // once dropped the value 5 on [0.7, 0.9).
+    let x = DenseSignal { times: vec![0.0, 0.9, 5.9], values: vec![0.0, 5.0, 0.0] };
+    for (text, at, want) in [("F[0,200] (x >= 1)", 0.8, 4.0), ("O[0,200] (x >= 1)", 6.0, 4.0)] {
+        let m = Monitor::new(&parse(text).unwrap(), &["x"]).unwrap();
+        let rho = m.dense_robustness(std::slice::from_ref(&x), 1e-3).unwrap();
+        let k = rho.times.iter().rposition(|&t| t <= at).unwrap();
+        assert_eq!(rho.values[k], want, "{text} at {at}: {rho:?}");
+    }
+    // A signal the formula does not read may be empty.
+    let m = Monitor::new(&parse("x >= 1").unwrap(), &["x", "y"]).unwrap();
+    let none = DenseSignal { times: vec![], values: vec![] };
+    assert_eq!(m.dense_robustness(&[x, none], 1.0).unwrap().values, vec![-1.0, 4.0, -1.0]);
+}
+
+#[test]
+fn pastify_never_turns_a_bound_into_no_bound() {
+    // The once waits 2 steps for the eventually beside it: 4294967293 + 2 would be
+    // 4294967295, which means "no upper bound".
+    let f = parse("F[0,2] (y >= 0) & once[0,4294967293] (x >= 0)").unwrap();
+    assert!(matches!(f.pastify(), Err(Error::Pastify { .. })), "{:?}", f.pastify());
+    let open = parse("F[0,2] (y >= 0) & once[3,inf] (x >= 0)").unwrap().pastify().unwrap();
+    assert!(format!("{open}").contains("inf"), "{open}");
+}

@@ -47,27 +47,27 @@ pub(crate) fn eval(
 
 /// The change points of the columns the formula reads, from the latest first sample on.
 fn common_grid(columns: &[DenseSignal<f64>]) -> Result<Vec<f64>> {
-    let start =
-        columns.iter().filter_map(|c| c.times.first().copied()).fold(f64::NEG_INFINITY, f64::max);
-    // As RTAMT: a signal that ends first holds its last value to the end of the longest.
-    let end =
-        columns.iter().filter_map(|c| c.times.last().copied()).fold(f64::NEG_INFINITY, f64::max);
-    let mut grid: Vec<f64> = columns
-        .iter()
-        .flat_map(|c| c.times.iter().copied())
-        .filter(|&t| t >= start && t <= end)
-        .collect();
-    grid.push(start);
-    grid.sort_by(f64::total_cmp);
-    grid.dedup();
     if columns.is_empty() || columns.iter().any(|c| c.times.is_empty()) {
         return Err(Error::Dense { why: "the signals have no common time span" });
     }
+    // As RTAMT: from the latest first sample on, a signal that ends first holding its last
+    // value to the end of the longest.
+    let start =
+        columns.iter().filter_map(|c| c.times.first().copied()).fold(f64::NEG_INFINITY, f64::max);
+    let mut grid: Vec<f64> =
+        columns.iter().flat_map(|c| c.times.iter().copied()).filter(|&t| t >= start).collect();
+    grid.sort_by(f64::total_cmp);
+    grid.dedup();
     Ok(grid)
 }
 
 /// The column's value at every grid time (the last sample at or before it).
+/// Zeros for a signal without samples: one the formula does not read (those it reads have
+/// samples, `common_grid`), so the zeros are never used.
 fn resample(c: &DenseSignal<f64>, grid: &[f64]) -> Vec<f64> {
+    if c.values.is_empty() {
+        return vec![0.0; grid.len()];
+    }
     let mut k = 0;
     grid.iter()
         .map(|&t| {
@@ -198,11 +198,14 @@ impl Dense<'_> {
         }
         points.sort_by(f64::total_cmp);
         points.dedup();
+        // Whether segment k counts at `t`, tested in the form its change points were built in
+        // (`times[k] - b`, `next(k) - a`; mirrored for the past), so that a segment enters and
+        // leaves exactly at its points, without a rounding round trip.
         let counts = |k: usize, t: f64| -> bool {
             if past {
-                s.times[k] <= t - a && t - b < next(k)
+                s.times[k] + a <= t && t < next(k) + b
             } else {
-                s.times[k] <= t + b && t + a < next(k)
+                s.times[k] - b <= t && t < next(k) - a
             }
         };
         let mut deque: VecDeque<(usize, V)> = VecDeque::new();
@@ -210,7 +213,7 @@ impl Dense<'_> {
         let mut values = Vec::with_capacity(points.len());
         for &t in &points {
             // Enter every segment whose start is reached.
-            while hi < n && (if past { s.times[hi] <= t - a } else { s.times[hi] <= t + b }) {
+            while hi < n && (if past { s.times[hi] + a <= t } else { s.times[hi] - b <= t }) {
                 let v = s.values[hi];
                 while deque.back().is_some_and(|&(_, w)| D::dominated(w, v)) {
                     deque.pop_back();
