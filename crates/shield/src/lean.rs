@@ -46,10 +46,10 @@ const MAX_EVENTS: usize = 16;
 
 impl Shield {
     /// Whether this shield's steps may take [`lean_step`](Self::lean_step): no untils, and for
-    /// the exact shield no regions to keep or avoid; never for the CBF-QP.
+    /// the exact shield no regions to keep or avoid (an until keeps one); never for the CBF-QP.
     pub(crate) fn lean_applies(&self) -> bool {
         match self.config.mode {
-            Mode::Exact => !self.has_untils && !self.has_keeps && self.avoid.is_none(),
+            Mode::Exact => !self.has_keeps && self.avoid.is_none(),
             Mode::None => !self.has_untils,
             Mode::CbfQp => false,
         }

@@ -402,6 +402,27 @@ impl Batch {
         self.slots.get(i).map(|s| s.episode)
     }
 
+    /// The batched loop `shieldsim batch` times: `steps` steps with the action batches of
+    /// `pool` in turn from batch `from` on, into `out` with the info buffers, the ended
+    /// episodes taken each step. Returns the wall time of the steps and how many episodes
+    /// ended. An empty pool is an error (no actions), not a panic.
+    pub fn time_steps(
+        &mut self,
+        pool: &[Vec<f64>],
+        from: usize,
+        steps: usize,
+        out: &mut Outputs,
+    ) -> Result<(std::time::Duration, usize), BatchError> {
+        let mut finished = 0;
+        let start = std::time::Instant::now();
+        for k in from..from + steps {
+            let actions = pool.get(k % pool.len().max(1)).map_or(&[][..], Vec::as_slice);
+            self.step(actions, out.buffers(true))?;
+            finished += self.take_finished().len();
+        }
+        Ok((start.elapsed(), finished))
+    }
+
     /// Statistics of episodes that ended at the last step, by environment index.
     pub fn take_finished(&mut self) -> Vec<(usize, EpisodeStats)> {
         self.slots

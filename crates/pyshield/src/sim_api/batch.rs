@@ -346,16 +346,9 @@ impl BatchCore {
         }
         let mut out = sim::batch::Outputs::for_batch(&self.inner);
         let batch = &mut self.inner;
-        let wall = py
-            .detach(|| {
-                let start = std::time::Instant::now();
-                for k in 0..steps {
-                    batch.step(&batches[k % batches.len()], out.buffers(true))?;
-                    std::hint::black_box(batch.take_finished());
-                }
-                Ok(start.elapsed().as_secs_f64())
-            })
-            .map_err(Failure::Batch)?;
+        let (wall, _) =
+            py.detach(|| batch.time_steps(&batches, 0, steps, &mut out)).map_err(Failure::Batch)?;
+        let wall = wall.as_secs_f64();
         Ok(wall)
     }
 

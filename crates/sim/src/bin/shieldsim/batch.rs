@@ -22,17 +22,10 @@ pub(crate) fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
         .map(|_| (0..2 * n).map(|_| u_max * (2.0 * rng.random::<f64>() - 1.0)).collect())
         .collect();
     b.reset(Some(seed), &mut out.obs)?;
-    let mut finished = 0;
-    let mut timed = None;
-    for k in 0..=steps {
-        // Step 0 is an untimed warm-up (thread pool start, first allocations).
-        if k == 1 {
-            timed = Some(std::time::Instant::now());
-        }
-        b.step(&pool[k as usize % pool.len()], out.buffers(true))?;
-        finished += b.take_finished().len();
-    }
-    let wall = timed.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    // Step 0 is an untimed warm-up (thread pool start, first allocations).
+    let (_, warm) = b.time_steps(&pool, 0, 1, &mut out)?;
+    let (wall, timed) = b.time_steps(&pool, 1, steps as usize, &mut out)?;
+    let (finished, wall) = (warm + timed, wall.as_secs_f64());
     let env_steps = n * steps;
     let rate = if wall > 0.0 { env_steps as f64 / wall } else { 0.0 };
     if json {
