@@ -12,7 +12,7 @@
 //! dense-time evaluation: the untimed until by a backward pass over the merged pieces, and
 //! `p U[a,b] q` as `F[a,b] q & G[0,a] (p U q)`.
 
-use std::collections::VecDeque;
+use super::window::MonoDeque;
 
 use super::plan::Node;
 use super::value::{Direction, Max, Min, Value, vmax, vmin};
@@ -208,27 +208,21 @@ impl Dense<'_> {
                 s.times[k] - b <= t && t < next(k) - a
             }
         };
-        let mut deque: VecDeque<(usize, V)> = VecDeque::new();
+        let mut deque = MonoDeque::<V, D>::new();
         let (mut lo, mut hi) = (0usize, 0usize); // segments lo..hi have entered
         let mut values = Vec::with_capacity(points.len());
         for &t in &points {
             // Enter every segment whose start is reached.
             while hi < n && (if past { s.times[hi] + a <= t } else { s.times[hi] - b <= t }) {
-                let v = s.values[hi];
-                while deque.back().is_some_and(|&(_, w)| D::dominated(w, v)) {
-                    deque.pop_back();
-                }
-                deque.push_back((hi, v));
+                deque.push(hi as u64, s.values[hi]);
                 hi += 1;
             }
             // Leave the segments that no longer count (they leave in order).
             while lo < hi && !counts(lo, t) {
                 lo += 1;
             }
-            while deque.front().is_some_and(|&(k, _)| k < lo) {
-                deque.pop_front();
-            }
-            values.push(deque.front().map_or_else(D::empty, |&(_, v)| v));
+            deque.evict_below(lo as u64);
+            values.push(deque.front().unwrap_or_else(D::empty));
         }
         DenseSignal { times: points, values }
     }
