@@ -12,8 +12,8 @@
 //! declines (returns `None`, having changed nothing) wherever the general path would do
 //! something else, and the general path then runs from the same state:
 //!
-//! - the plan is longer than 16 events, or empty while waiting or holding (an empty plan
-//!   while approaching it takes: no barrier, and only the input disc);
+//! - the plan is empty while waiting or holding (an empty plan while approaching it takes: no
+//!   barrier, and only the input disc);
 //! - the agent is inside an alternative of the first event (a visit to register, a wait or a
 //!   hold going on);
 //! - the first event's entry shape is not a disc, or no action meets both discs.
@@ -27,6 +27,7 @@ use crate::exact::{Disc, project_two};
 use crate::geometry::{Shape, Vec2, sup_inf_value};
 use crate::plan::{Engagement, Event};
 use crate::shield::{Mode, Shield, tame};
+use crate::task::Region;
 
 /// What the common step decided.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,9 +41,6 @@ pub(crate) struct LeanStep {
     /// The first event's alternative the barrier chose (index into its regions).
     pub(crate) choice: usize,
 }
-
-/// The longest plan the common step takes (its drift bounds live on the stack).
-const MAX_EVENTS: usize = 16;
 
 impl Shield {
     /// Whether this shield's steps may take [`lean_step`](Self::lean_step): no untils, and for
@@ -59,9 +57,8 @@ impl Shield {
     /// general path must run (see the module's documentation). Changes nothing.
     #[inline]
     pub(crate) fn lean_step(&self, x: Vec2, u_rl: Vec2) -> Option<LeanStep> {
-        if self.plan.len() > MAX_EVENTS {
-            return None;
-        }
+        #[cfg(debug_assertions)]
+        debug_assert_eq!(self.lean_plan, LeanPlan::of(&self.plan, &self.regions, &self.entry));
         let Some(first) = self.plan.first() else {
             if self.engagement != Engagement::Approach {
                 return None;
@@ -91,7 +88,7 @@ impl Shield {
         let d0 = self.entry[r0].signed_distance(self.centres[r0], x);
         let mut best = (floor.min(reach - d0 / closing), first.choice, floor, reach);
         if first.regions.len() >= 2 {
-            let tau = self.plan.iter().map(|e| e.deadline).min().unwrap_or(first.deadline) - self.t;
+            let tau = self.lean_plan.due - self.t;
             for (k, &r) in first.regions.iter().enumerate() {
                 if k == best.1 {
                     continue;
@@ -156,52 +153,41 @@ impl Shield {
     /// its two targets' speeds when `inflate` (`Lookahead::inflate`).
     #[inline]
     fn lean_chain_at(&self, first_region: usize, t: i64, inflate: bool) -> (f64, f64) {
-        let events: &[Event] = &self.plan;
-        let n = events.len();
+        let [e1, rest @ ..] = &self.lean_plan.events[..] else {
+            return (f64::INFINITY, f64::INFINITY);
+        };
         let s = 1.0 / self.closing;
         let tf = t as f64;
         // The earliest deadline from each event on (the general chain's `min` of `D_l - t`
         // over the same integers: the same value, since each difference is exact).
-        let mut due = [0i64; MAX_EVENTS];
-        let mut m = i64::MAX;
-        for j in (0..n).rev() {
-            m = m.min(events[j].deadline);
-            due[j] = m;
-        }
-        let tau = |j: usize| {
-            let m = due[j] as f64 - tf;
+        let tau = |e: &LeanEvent| {
+            let m = e.due - tf;
             if m > 0.0 { m } else { 0.0 }
         };
-        let e1 = &events[0];
-        let mut rp = first_region;
-        let d1 = e1.deadline as f64 - tf;
-        let r1 = e1.release as f64 - tf;
+        let first = &self.regions[first_region];
+        let d1 = e1.deadline - tf;
+        let r1 = e1.release - tf;
         let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
         let alpha = if r1 > 0.0 { r1 } else { 0.0 };
-        let tau_1 = tau(0);
-        let beta = s * self.regions[rp].v_max * tau_1;
+        let tau_1 = tau(e1);
+        let beta = s * first.v_max * tau_1;
         let (mut floor, mut reach) = (d1 - alpha, d1 - beta);
-        let h = e1.hold as f64;
+        let h = e1.hold;
         let mut dep_alpha = if wait1 > alpha + 1.0 { wait1 + h } else { alpha + 1.0 + h };
         let mut dep_beta = beta + 1.0 + h;
         let mut t_dep = drift(tau_1.max(wait1), h);
-        for (j, e) in (1..).zip(&events[1..]) {
-            let tau_j = tau(j);
-            let rj = e.region();
-            let (vp, vj) = (self.regions[rp].v_max, self.regions[rj].v_max);
-            let gap = sup_inf_value(
-                &self.regions[rp].shape,
-                self.centres[rp],
-                &self.entry[rj],
-                self.centres[rj],
-            );
+        let (mut shape_p, mut cp, mut vp) = (&first.shape, self.centres[first_region], first.v_max);
+        for e in rest {
+            let tau_j = tau(e);
+            let (cj, vj) = (self.centres[e.region], e.v_max);
+            let gap = sup_inf_value(shape_p, cp, &e.entry, cj);
             let gap = if inflate { gap + vp + vj } else { gap } + self.detour;
             let travel = s * (gap + vp * t_dep + vj * tau_j);
-            let release = e.release as f64 - tf;
+            let release = e.release - tf;
             let arrive = dep_alpha + travel;
             let alpha = if release > arrive { release } else { arrive };
             let beta = dep_beta + travel;
-            let dj = e.deadline as f64 - tf;
+            let dj = e.deadline - tf;
             if dj - alpha < floor {
                 floor = dj - alpha;
             }
@@ -209,13 +195,84 @@ impl Shield {
                 reach = dj - beta;
             }
             let wait = if e.depart_at_deadline { dj } else { f64::NEG_INFINITY };
-            let h = e.hold as f64;
+            let h = e.hold;
             dep_alpha = if wait > alpha + 1.0 { wait + h } else { alpha + 1.0 + h };
             dep_beta = beta + 1.0 + h;
             t_dep = drift(tau_j.max(wait), h);
-            rp = rj;
+            (shape_p, cp, vp) = (&e.shape, cj, vj);
         }
         (floor, reach)
+    }
+}
+
+/// One event of the plan as the common step's chain reads it: its times converted to `f64`
+/// once (each conversion exact where the plan's integers are, and the same rounding where
+/// not, so the chain's arithmetic is unchanged) and the shapes and speed of the region the
+/// plan uses, copied out of the region tables.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct LeanEvent {
+    deadline: f64,
+    release: f64,
+    hold: f64,
+    /// The earliest deadline of this event and the ones after it.
+    due: f64,
+    depart_at_deadline: bool,
+    /// The region the plan uses, with its speed and shapes below (for every event after the
+    /// first; the first event's alternative is the step's choice, and these are zeros).
+    region: usize,
+    v_max: f64,
+    shape: Shape,
+    entry: Shape,
+}
+
+/// The plan in the form the common step reads, rebuilt wherever the plan may change (a reset,
+/// a step on the general path); the common step itself changes only the first event's choice,
+/// which this form leaves out. Builds with debug assertions check on every common step that
+/// it matches the plan.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct LeanPlan {
+    events: Vec<LeanEvent>,
+    /// The plan's earliest deadline (`i64::MAX` for an empty plan).
+    due: i64,
+}
+
+impl LeanPlan {
+    /// Mirrors `plan` (with its regions' `regions` and `entry` shapes), reusing the storage.
+    pub(crate) fn rebuild(&mut self, plan: &[Event], regions: &[Region], entry: &[Shape]) {
+        self.events.clear();
+        let mut due = i64::MAX;
+        for (j, e) in plan.iter().enumerate().rev() {
+            due = due.min(e.deadline);
+            // The first event's region is the step's choice, read from the region tables.
+            let (region, v_max, shape, entry) = match j {
+                0 => (0, 0.0, Shape::Disc { radius: 0.0 }, Shape::Disc { radius: 0.0 }),
+                _ => {
+                    let r = e.region();
+                    (r, regions[r].v_max, regions[r].shape, entry[r])
+                }
+            };
+            self.events.push(LeanEvent {
+                deadline: e.deadline as f64,
+                release: e.release as f64,
+                hold: e.hold as f64,
+                due: due as f64,
+                depart_at_deadline: e.depart_at_deadline,
+                region,
+                v_max,
+                shape,
+                entry,
+            });
+        }
+        self.events.reverse();
+        self.due = due;
+    }
+
+    /// A fresh mirror of `plan` (the debug check's reference).
+    #[cfg(debug_assertions)]
+    fn of(plan: &[Event], regions: &[Region], entry: &[Shape]) -> LeanPlan {
+        let mut fresh = LeanPlan::default();
+        fresh.rebuild(plan, regions, entry);
+        fresh
     }
 }
 
@@ -229,7 +286,6 @@ fn drift(time: f64, hold: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::shield::{Config, Report, TargetState};
-    use crate::task::Region;
 
     fn disc(name: &str, r: f64, v: f64) -> Region {
         Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: v }

@@ -318,6 +318,8 @@ pub struct Shield {
     pub(crate) has_keeps: bool,
     /// Whether its steps may take the common step ([`crate::lean`]).
     pub(crate) lean: bool,
+    /// The plan in the form the common step reads, rebuilt wherever the plan may change.
+    pub(crate) lean_plan: crate::lean::LeanPlan,
     /// The extra length of a leg between events around regions to avoid (0 without).
     pub(crate) detour: f64,
 }
@@ -475,6 +477,7 @@ impl Shield {
             detour,
             limitations,
             lean: false,
+            lean_plan: crate::lean::LeanPlan::default(),
         };
         shield.lean = shield.lean_applies();
         Ok(shield)
@@ -638,6 +641,7 @@ impl Shield {
         self.ready = true;
         let refused = self.start_problem(agent).is_some();
         self.register(agent, t, &mut Vec::new());
+        self.lean_plan.rebuild(&self.plan, &self.regions, &self.entry);
         Ok(if refused { f64::NEG_INFINITY } else { self.barrier(agent) })
     }
 
@@ -1026,7 +1030,11 @@ impl Shield {
                 return Ok(());
             }
         }
-        self.general_step(agent, u_rl, targets, t, out)
+        let done = self.general_step(agent, u_rl, targets, t, out);
+        if self.lean {
+            self.lean_plan.rebuild(&self.plan, &self.regions, &self.entry);
+        }
+        done
     }
 
     /// Builds with debug assertions: the general path from the state before the common step
