@@ -409,6 +409,40 @@ fn arithmetic_that_is_not_a_number_is_an_error_in_both_semantics() {
 }
 
 #[test]
+fn overflow_is_an_error_for_the_verdict_as_for_the_robustness() {
+    // Equal infinite sides of an overflow: the affine branches of the offline monitor (one
+    // column against a constant, one column against another), its general branch, and the
+    // online monitor's predicate folds and general predicates. A Boolean verdict would be a
+    // silent `true` or `false` where the robustness has no value.
+    let x = vec![1.0, 1e10, 2.0];
+    let tr = Trace::new().with("x", x.clone()).unwrap().with("y", x.clone()).unwrap();
+    let texts = [
+        "G[0,2] (1e300 * x >= 1e300 * y)",
+        "G[0,2] (1e300 * x <= 1e300 * y)",
+        "G[0,2] (1e300 * x > 1e300 * y | x >= 5)",
+        "G[0,2] (1e300 * x - 1e300 * y >= 0)",
+        "G[0,2] (exp(x) >= exp(y))",
+        "G[0,1] (1e300 * x >= 1e300 * y & F[0,1] (y >= 0))",
+    ];
+    for text in texts {
+        let f = parse(text).unwrap();
+        for mode in [Mode::Truncated, Mode::Strict] {
+            let rho = f.robustness(&tr, mode);
+            let sat = f.satisfied(&tr, mode);
+            assert!(matches!(rho, Err(Error::Overflow { t: 1, .. })), "{text}: {rho:?}");
+            assert!(matches!(sat, Err(Error::Overflow { t: 1, .. })), "{text}: {sat:?}");
+        }
+        let mut m = OnlineMonitor::new(&f, &["x", "y"]).unwrap();
+        assert!(m.push(&[1.0, 1.0]).is_ok(), "{text}");
+        let err = m.push(&[1e10, 1e10]).unwrap_err();
+        assert!(matches!(err, Error::Overflow { t: 1, .. }), "{text}: {err}");
+    }
+    // One side alone overflowing is a verdict: an infinite robustness, no error.
+    let f = parse("G[0,2] (1e300 * x >= 0)").unwrap();
+    assert_eq!(f.satisfied(&tr, Mode::Truncated).unwrap(), vec![true; 3]);
+}
+
+#[test]
 fn dense_windows_enter_and_leave_at_their_own_change_points() {
     use stl::DenseSignal;
     // 0.9 - 0.2 + 0.2 rounds below 0.9: a window test in another form than the change points'

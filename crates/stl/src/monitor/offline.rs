@@ -138,19 +138,27 @@ impl Evaluator<'_, '_> {
                         None => (c0, 0.0, &ZEROS[..0]),
                     })
                 };
-                // Each branch computes `c0 + c1 * x` per side, as `Lin::at` does.
+                // Each branch computes `c0 + c1 * x` per side, as `Lin::at` does. Sides whose
+                // difference is not a number (equal infinities of an overflow) are an error;
+                // a robustness shows them as a NaN value, a Boolean verdict needs a scan.
+                let mut nan = None;
                 match (affine(lhs), affine(rhs)) {
                     (Some((a0, a1, xs)), Some((b0, _, []))) if !xs.is_empty() => {
-                        out.extend(xs.iter().map(|&x| V::compare(a0 + a1 * x, cmp, b0)))
+                        out.extend(xs.iter().map(|&x| V::compare(a0 + a1 * x, cmp, b0)));
+                        if !V::SHOWS_NAN {
+                            nan = xs.iter().position(|&x| (a0 + a1 * x - b0).is_nan());
+                        }
                     }
                     (Some((a0, a1, xs)), Some((b0, b1, ys)))
                         if !xs.is_empty() && !ys.is_empty() =>
                     {
+                        let sides = |(&x, &y)| (a0 + a1 * x, b0 + b1 * y);
                         out.extend(
-                            xs.iter()
-                                .zip(ys)
-                                .map(|(&x, &y)| V::compare(a0 + a1 * x, cmp, b0 + b1 * y)),
-                        )
+                            xs.iter().zip(ys).map(sides).map(|(l, r)| V::compare(l, cmp, r)),
+                        );
+                        if !V::SHOWS_NAN {
+                            nan = xs.iter().zip(ys).map(sides).position(|(l, r)| (l - r).is_nan());
+                        }
                     }
                     _ => {
                         let (l, r) = (self.linear(lhs), self.linear(rhs));
@@ -165,6 +173,9 @@ impl Evaluator<'_, '_> {
                             return Err(Error::Overflow { span: *span, t: t as u64 });
                         }
                     }
+                }
+                if let Some(t) = nan {
+                    return Err(Error::Overflow { span: *span, t: t as u64 });
                 }
                 let invalid = out.iter().any(|v| v.is_invalid());
                 if invalid {

@@ -102,18 +102,21 @@ impl Pred {
     /// Its value, `None` if the arithmetic overflowed (a NaN robustness).
     #[inline(always)]
     fn value<V: Value>(&self, s: &[f64]) -> Option<V> {
-        let v: V = self.raw(s);
-        if v.is_invalid() { None } else { Some(v) }
+        let (v, overflowed) = self.raw::<V>(s);
+        if overflowed { None } else { Some(v) }
     }
 
-    /// Its value, invalid if the arithmetic overflowed.
+    /// Its value, and whether the arithmetic overflowed: the difference of the sides is not a
+    /// number (equal infinite sides), an error in both semantics, so that a Boolean verdict
+    /// never stands where the robustness has none.
     #[inline(always)]
-    fn raw<V: Value>(&self, s: &[f64]) -> V {
+    fn raw<V: Value>(&self, s: &[f64]) -> (V, bool) {
         let (l, r) = match self.sides {
             Sides::ColumnConst { c0, c1, k, r } => (c0 + c1 * s[k], r),
             Sides::General { ref lhs, ref rhs } => (lhs.at(s), rhs.at(s)),
         };
-        V::difference(if self.flip { r - l } else { l - r }, self.inclusive)
+        let rho = if self.flip { r - l } else { l - r };
+        (V::difference(rho, self.inclusive), rho.is_nan())
     }
 }
 
@@ -183,11 +186,10 @@ impl Instant {
                 // Every predicate is evaluated and checked once at the end, without a branch
                 // per predicate (an invalid value would vanish in the fold, hence the flag).
                 let (first, rest) = preds.split_first()?;
-                let mut acc = first.raw::<V>(s);
-                let mut bad = acc.is_invalid();
+                let (mut acc, mut bad) = first.raw::<V>(s);
                 for p in rest {
-                    let v: V = p.raw(s);
-                    bad |= v.is_invalid();
+                    let (v, overflowed) = p.raw::<V>(s);
+                    bad |= overflowed;
                     acc = if *and { vmin(acc, v) } else { vmax(acc, v) };
                 }
                 if bad { None } else { Some(acc) }
@@ -415,11 +417,11 @@ impl<V: Value> Stream<V> {
             }
             Stream::Pred(Node::Pred { lhs, cmp, rhs, span }) => {
                 if let Some(s) = sample {
-                    let v = V::compare(lhs.at(s), *cmp, rhs.at(s));
-                    if v.is_invalid() {
+                    let (l, r) = (lhs.at(s), rhs.at(s));
+                    if (l - r).is_nan() {
                         return Err(Error::Overflow { span: *span, t });
                     }
-                    out.push(v);
+                    out.push(V::compare(l, *cmp, r));
                 }
             }
             Stream::Pred(_) => {}

@@ -27,12 +27,16 @@ pub(crate) trait Value: Copy + PartialOrd + std::fmt::Debug + 'static {
     }
     /// Whether the value is unusable (a NaN robustness).
     fn is_invalid(self) -> bool;
+    /// Whether an overflowed predicate shows in the value itself ([`is_invalid`](Self::is_invalid)
+    /// of a NaN robustness); a Boolean cannot show it, so its checks look at the sides.
+    const SHOWS_NAN: bool;
 
     /// The offline work buffers of this type.
     fn pool(pools: &mut Pools) -> &mut Vec<Vec<Self>>;
 }
 
 impl Value for f64 {
+    const SHOWS_NAN: bool = true;
     const BOTTOM: f64 = f64::NEG_INFINITY;
     const TOP: f64 = f64::INFINITY;
 
@@ -65,6 +69,7 @@ impl Value for f64 {
 }
 
 impl Value for bool {
+    const SHOWS_NAN: bool = false;
     const BOTTOM: bool = false;
     const TOP: bool = true;
 
@@ -148,6 +153,7 @@ impl PartialOrd for Dual {
 }
 
 impl Value for Dual {
+    const SHOWS_NAN: bool = true;
     const BOTTOM: Dual = Dual { rho: f64::NEG_INFINITY, sat: false };
     const TOP: Dual = Dual { rho: f64::INFINITY, sat: true };
 
