@@ -984,16 +984,13 @@ impl Shield {
             return Err(Error::TimeWentBack { t, last: self.t });
         }
         // Every input finite is the rule: one branch-free pass decides it, and only otherwise
-        // do the checks below look for the first bad value, to name it.
-        let finite = targets.iter().fold(
-            agent.x.is_finite() & agent.y.is_finite() & u_rl.x.is_finite() & u_rl.y.is_finite(),
-            |ok, s| {
-                ok & s.position.x.is_finite()
-                    & s.position.y.is_finite()
-                    & s.velocity.x.is_finite()
-                    & s.velocity.y.is_finite()
-            },
-        );
+        // do the checks below look for the first bad value, to name it. `v * 0.0` is a zero
+        // for every finite `v` and NaN for an infinity or a NaN, so a sum of such products is
+        // zero exactly when every input is finite (two lanes at a time).
+        let zeros = targets.iter().fold(agent * 0.0 + u_rl * 0.0, |z, s| {
+            z + s.position * 0.0 + s.velocity * 0.0
+        });
+        let finite = zeros.x == 0.0 && zeros.y == 0.0;
         if finite {
             self.check_count(targets.len())?;
             for (c, s) in self.centres.iter_mut().zip(targets) {

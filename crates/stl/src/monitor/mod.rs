@@ -145,6 +145,9 @@ impl Monitor {
             }
         }
         for &k in &self.used {
+            if all_finite(columns[k]) {
+                continue;
+            }
             if let Some(i) = columns[k].iter().position(|x| !x.is_finite()) {
                 return Err(Error::NonFiniteSample {
                     signal: self.names[k].clone(),
@@ -340,5 +343,44 @@ impl Formula {
     /// Satisfaction at time `t` (see [`Monitor::satisfied_at`]).
     pub fn satisfied_at(&self, trace: &Trace, t: u64, mode: Mode) -> Result<bool> {
         Monitor::new(self, trace.names())?.satisfied_at(&trace.columns(), t, mode)
+    }
+}
+
+/// Whether every value is finite, in a pass without branches: `x * 0.0` is a zero for a finite
+/// `x` and NaN for an infinity or a NaN, and four running sums of such products stay zero
+/// exactly when every value is finite (independent sums, so the pass runs in vector lanes).
+#[inline]
+fn all_finite(xs: &[f64]) -> bool {
+    let mut sums = [0.0f64; 4];
+    let chunks = xs.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (s, &x) in sums.iter_mut().zip(c) {
+            *s += x * 0.0;
+        }
+    }
+    for (s, &x) in sums.iter_mut().zip(rest) {
+        *s += x * 0.0;
+    }
+    sums.iter().all(|&s| s == 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    #[test]
+    fn all_finite_finds_every_non_finite_value_wherever_it_is() {
+        let finite = [0.0, -0.0, 1e308, -1e308, f64::MIN_POSITIVE, 5e-324, 3.5, -2.0, 7.0];
+        for n in 0..=finite.len() {
+            assert!(all_finite(&finite[..n]), "{n}");
+            for at in 0..n {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut xs = finite[..n].to_vec();
+                    xs[at] = bad;
+                    assert!(!all_finite(&xs), "{bad} at {at} of {n}");
+                }
+            }
+        }
     }
 }
