@@ -987,9 +987,9 @@ impl Shield {
         // do the checks below look for the first bad value, to name it. `v * 0.0` is a zero
         // for every finite `v` and NaN for an infinity or a NaN, so a sum of such products is
         // zero exactly when every input is finite (two lanes at a time).
-        let zeros = targets.iter().fold(agent * 0.0 + u_rl * 0.0, |z, s| {
-            z + s.position * 0.0 + s.velocity * 0.0
-        });
+        let zeros = targets
+            .iter()
+            .fold(agent * 0.0 + u_rl * 0.0, |z, s| z + s.position * 0.0 + s.velocity * 0.0);
         let finite = zeros.x == 0.0 && zeros.y == 0.0;
         if finite {
             self.check_count(targets.len())?;

@@ -469,3 +469,41 @@ fn pastify_never_turns_a_bound_into_no_bound() {
     let open = parse("F[0,2] (y >= 0) & once[3,inf] (x >= 0)").unwrap().pastify().unwrap();
     assert!(format!("{open}").contains("inf"), "{open}");
 }
+
+/// Whether `phi` has no until, since or unless: operators whose dense reading (RTAMT's) is
+/// not the discrete one even on unit-spaced samples.
+fn windows_only(phi: &stl::Formula) -> bool {
+    use stl::FormulaKind as K;
+    let here = !matches!(phi.kind, K::Until(..) | K::Since(..) | K::Unless(..));
+    let mut below = true;
+    phi.for_each_child(|c| below &= windows_only(c));
+    here && below
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    /// On samples one unit apart, dense time is discrete time: a window's segments are the
+    /// samples its discrete window reads. Compared wherever the discrete windows lie inside
+    /// the trace (dense time holds the last value for ever, truncated time cuts there), by
+    /// value (the two may break ties between 0 and -0 differently).
+    #[test]
+    fn dense_time_on_unit_samples_is_discrete_time(phi in formula(4, 6), tr in trace(40)) {
+        prop_assume!(windows_only(&phi) && phi.is_bounded_future());
+        let m = Monitor::new(&phi, &SIGNALS).unwrap();
+        let discrete = m.robustness(&columns(&tr), Mode::Truncated).unwrap();
+        let n = tr[0].len();
+        let dense: Vec<stl::DenseSignal<f64>> = tr
+            .iter()
+            .map(|values| stl::DenseSignal { times: (0..n).map(|t| t as f64).collect(), values: values.clone() })
+            .collect();
+        let got = m.dense_robustness(&dense, 1.0).unwrap();
+        prop_assert!(got.times.windows(2).all(|w| w[0] < w[1]), "{:?}", got.times);
+        prop_assert!(got.values.windows(2).all(|w| !same(w[0], w[1])), "not compressed: {:?}", got);
+        let defined = (n as u64).saturating_sub(m.horizon()) as usize;
+        for (t, &want) in discrete.iter().enumerate().take(defined) {
+            let k = got.times.iter().rposition(|&s| s <= t as f64).unwrap();
+            prop_assert!(same(got.values[k], want), "t={} dense {} discrete {} for {}", t, got.values[k], want, phi);
+        }
+    }
+}

@@ -37,7 +37,13 @@ pub(crate) fn eval(
     used: &[usize],
     unit: f64,
 ) -> Result<DenseSignal<f64>> {
-    let read: Vec<DenseSignal<f64>> = used.iter().map(|&k| columns[k].clone()).collect();
+    // The time span is that of the signals the formula reads, or of all of them for one that
+    // reads none (a constant).
+    let read: Vec<&DenseSignal<f64>> = if used.is_empty() {
+        columns.iter().collect()
+    } else {
+        used.iter().map(|&k| &columns[k]).collect()
+    };
     let grid = common_grid(&read)?;
     let sampled: Vec<Vec<f64>> = columns.iter().map(|c| resample(c, &grid)).collect();
     let ev = Dense { grid: &grid, columns: &sampled, unit };
@@ -46,7 +52,7 @@ pub(crate) fn eval(
 }
 
 /// The change points of the columns the formula reads, from the latest first sample on.
-fn common_grid(columns: &[DenseSignal<f64>]) -> Result<Vec<f64>> {
+fn common_grid(columns: &[&DenseSignal<f64>]) -> Result<Vec<f64>> {
     if columns.is_empty() || columns.iter().any(|c| c.times.is_empty()) {
         return Err(Error::Dense { why: "the signals have no common time span" });
     }
@@ -54,10 +60,17 @@ fn common_grid(columns: &[DenseSignal<f64>]) -> Result<Vec<f64>> {
     // value to the end of the longest.
     let start =
         columns.iter().filter_map(|c| c.times.first().copied()).fold(f64::NEG_INFINITY, f64::max);
-    let mut grid: Vec<f64> =
-        columns.iter().flat_map(|c| c.times.iter().copied()).filter(|&t| t >= start).collect();
-    grid.sort_by(f64::total_cmp);
-    grid.dedup();
+    let mut grid = Vec::new();
+    let mut union = Vec::new();
+    for c in columns {
+        union.clear();
+        union_sorted(
+            grid.iter().copied(),
+            c.times.iter().copied().filter(|&t| t >= start),
+            &mut union,
+        );
+        std::mem::swap(&mut grid, &mut union);
+    }
     Ok(grid)
 }
 
@@ -189,15 +202,17 @@ impl Dense<'_> {
         let n = s.times.len();
         // Segment k is [times[k], next(k)); the last value holds for ever (RTAMT's reading).
         let next = |k: usize| if k + 1 < n { s.times[k + 1] } else { f64::INFINITY };
-        // The times where the set of segments that count can change.
-        let mut points: Vec<f64> = vec![start];
-        for k in 0..n {
-            let (from, to) =
-                if past { (s.times[k] + a, next(k) + b) } else { (s.times[k] - b, next(k) - a) };
-            points.extend([from, to].into_iter().filter(|t| t.is_finite() && *t > start));
-        }
-        points.sort_by(f64::total_cmp);
-        points.dedup();
+        // The times where the set of segments that count can change: where each segment
+        // enters and where it leaves, two sequences that grow with `k`, merged.
+        let (enter, leave): (f64, f64) = if past { (a, b) } else { (-b, -a) };
+        let later = |t: &f64| t.is_finite() && *t > start;
+        let mut points: Vec<f64> = Vec::with_capacity(2 * n + 1);
+        points.push(start);
+        union_sorted(
+            s.times.iter().map(|&t| t + enter).filter(later),
+            (0..n).map(|k| next(k) + leave).filter(later),
+            &mut points,
+        );
         // Whether segment k counts at `t`, tested in the form its change points were built in
         // (`times[k] - b`, `next(k) - a`; mirrored for the past), so that a segment enters and
         // leaves exactly at its points, without a rounding round trip.
@@ -224,7 +239,8 @@ impl Dense<'_> {
             deque.evict_below(lo as u64);
             values.push(deque.front().unwrap_or_else(D::empty));
         }
-        DenseSignal { times: points, values }
+        // Compressed, so that nested windows do not multiply their points level by level.
+        compress(DenseSignal { times: points, values })
     }
 }
 
@@ -251,9 +267,8 @@ fn merge<V: Copy, W: Copy, X>(
     b: &DenseSignal<W>,
     f: impl Fn(V, W) -> X,
 ) -> DenseSignal<X> {
-    let mut times: Vec<f64> = a.times.iter().chain(&b.times).copied().collect();
-    times.sort_by(f64::total_cmp);
-    times.dedup();
+    let mut times = Vec::with_capacity(a.times.len() + b.times.len());
+    union_sorted(a.times.iter().copied(), b.times.iter().copied(), &mut times);
     let (mut i, mut j) = (0, 0);
     let values = times
         .iter()
@@ -268,4 +283,28 @@ fn merge<V: Copy, W: Copy, X>(
         })
         .collect();
     DenseSignal { times, values }
+}
+
+/// Appends to `out` the union of two sequences sorted by `total_cmp`, in that order and
+/// without a value equal to the one before (what sorting the two together and dropping
+/// repeats would give, in one linear pass). `out` may already end with a value of its own.
+fn union_sorted(a: impl Iterator<Item = f64>, b: impl Iterator<Item = f64>, out: &mut Vec<f64>) {
+    let (mut a, mut b) = (a.peekable(), b.peekable());
+    loop {
+        let next = match (a.peek(), b.peek()) {
+            (Some(x), Some(y)) => {
+                if x.total_cmp(y).is_le() {
+                    a.next()
+                } else {
+                    b.next()
+                }
+            }
+            (Some(_), None) => a.next(),
+            (None, _) => b.next(),
+        };
+        let Some(t) = next else { break };
+        if out.last() != Some(&t) {
+            out.push(t);
+        }
+    }
 }
