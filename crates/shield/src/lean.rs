@@ -78,27 +78,28 @@ impl Shield {
         // A visit to register: the general path's business. Outside every alternative,
         // `register` only sets the engagement to approaching (a wait or a hold the agent has
         // left is broken off), and the step goes on from there.
-        if first.regions.iter().any(|&r| self.inside(r, x)) {
+        let alts = &self.lean_plan.first[..];
+        if alts.iter().any(|a| a.shape.contains(self.centres[a.region], x)) {
             return None;
         }
         // The alternative with the highest barrier (`choose_alternative`, in its order).
         let closing = self.closing;
-        let r0 = first.region();
-        let (floor, reach) = self.lean_chain(r0);
-        let d0 = self.entry[r0].signed_distance(self.centres[r0], x);
+        let planned = alts.get(first.choice)?;
+        let (floor, reach) = self.lean_chain(planned);
+        let d0 = planned.entry.signed_distance(self.centres[planned.region], x);
         let mut best = (floor.min(reach - d0 / closing), first.choice, floor, reach);
-        if first.regions.len() >= 2 {
+        if alts.len() >= 2 {
             let tau = self.lean_plan.due - self.t;
-            for (k, &r) in first.regions.iter().enumerate() {
+            for (k, a) in alts.iter().enumerate() {
                 if k == best.1 {
                     continue;
                 }
-                let dist = self.entry[r].signed_distance(self.centres[r], x);
-                let arrive = (dist + self.regions[r].v_max * tau as f64) / closing;
+                let dist = a.entry.signed_distance(self.centres[a.region], x);
+                let arrive = (dist + a.v_max * tau as f64) / closing;
                 if (first.deadline - self.t) as f64 - arrive <= best.0 {
                     continue;
                 }
-                let (floor, reach) = self.lean_chain(r);
+                let (floor, reach) = self.lean_chain(a);
                 let b = floor.min(reach - dist / closing);
                 if b > best.0 {
                     best = (b, k, floor, reach);
@@ -112,9 +113,9 @@ impl Shield {
             Mode::CbfQp => return None,
         };
         // The exact shield's two discs (`exact`, `first_event_levels` while approaching).
-        let r = first.regions[choice];
-        let Shape::Disc { radius } = self.entry[r] else { return None };
-        let (cfg, v) = (&self.config, self.regions[r].v_max);
+        let chosen = alts.get(choice)?;
+        let Shape::Disc { radius } = chosen.entry else { return None };
+        let (cfg, v) = (&self.config, chosen.v_max);
         let stay = radius - cfg.d_max - v - cfg.margin;
         let enter = if self.t + 1 >= first.release { stay } else { f64::NEG_INFINITY };
         let reach_level = if floor >= 1.0 {
@@ -125,7 +126,7 @@ impl Shield {
         } else {
             // Within a step of the floor: the chain one step on, every distance grown by a
             // step of both targets' motion, says whether the reach branch still holds.
-            let (floor, reach) = self.lean_chain_at(r, self.t + 1, true);
+            let (floor, reach) = self.lean_chain_at(chosen, self.t + 1, true);
             if floor >= 0.0 {
                 radius + reach * closing - v - cfg.d_max - cfg.margin
             } else {
@@ -136,23 +137,23 @@ impl Shield {
         let (level, feasible) =
             if level > f64::NEG_INFINITY { (level, true) } else { (radius, false) };
         let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
-        let disc = Disc { centre: self.centres[r] - x, radius: level };
+        let disc = Disc { centre: self.centres[chosen.region] - x, radius: level };
         let action = project_two(action, &input, &disc)?;
         Some(LeanStep { action, barrier, feasible, choice })
     }
 
-    /// The chain's `floor` and `reach` while approaching the plan's first event in region
-    /// `first_region`, at `self.t`: the arithmetic of [`crate::plan::chain`] with the default
-    /// lookahead, without the time derivatives and event indices only gradients read.
+    /// The chain's `floor` and `reach` while approaching the plan's first event in its
+    /// alternative `first`, at `self.t`: the arithmetic of [`crate::plan::chain`] with the
+    /// default lookahead, without the time derivatives and event indices only gradients read.
     #[inline]
-    fn lean_chain(&self, first_region: usize) -> (f64, f64) {
-        self.lean_chain_at(first_region, self.t, false)
+    fn lean_chain(&self, first: &LeanRegion) -> (f64, f64) {
+        self.lean_chain_at(first, self.t, false)
     }
 
     /// [`lean_chain`](Self::lean_chain) at time `t`, with every pairwise distance grown by
     /// its two targets' speeds when `inflate` (`Lookahead::inflate`).
     #[inline]
-    fn lean_chain_at(&self, first_region: usize, t: i64, inflate: bool) -> (f64, f64) {
+    fn lean_chain_at(&self, first: &LeanRegion, t: i64, inflate: bool) -> (f64, f64) {
         let [e1, rest @ ..] = &self.lean_plan.events[..] else {
             return (f64::INFINITY, f64::INFINITY);
         };
@@ -164,7 +165,6 @@ impl Shield {
             let m = e.due - tf;
             if m > 0.0 { m } else { 0.0 }
         };
-        let first = &self.regions[first_region];
         let d1 = e1.deadline - tf;
         let r1 = e1.release - tf;
         let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
@@ -176,11 +176,11 @@ impl Shield {
         let mut dep_alpha = if wait1 > alpha + 1.0 { wait1 + h } else { alpha + 1.0 + h };
         let mut dep_beta = beta + 1.0 + h;
         let mut t_dep = drift(tau_1.max(wait1), h);
-        let (mut shape_p, mut cp, mut vp) = (&first.shape, self.centres[first_region], first.v_max);
+        let (mut shape_p, mut cp, mut vp) = (&first.shape, self.centres[first.region], first.v_max);
         for e in rest {
             let tau_j = tau(e);
-            let (cj, vj) = (self.centres[e.region], e.v_max);
-            let gap = sup_inf_value(shape_p, cp, &e.entry, cj);
+            let (cj, vj) = (self.centres[e.at.region], e.at.v_max);
+            let gap = sup_inf_value(shape_p, cp, &e.at.entry, cj);
             let gap = if inflate { gap + vp + vj } else { gap } + self.detour;
             let travel = s * (gap + vp * t_dep + vj * tau_j);
             let release = e.release - tf;
@@ -199,16 +199,31 @@ impl Shield {
             dep_alpha = if wait > alpha + 1.0 { wait + h } else { alpha + 1.0 + h };
             dep_beta = beta + 1.0 + h;
             t_dep = drift(tau_j.max(wait), h);
-            (shape_p, cp, vp) = (&e.shape, cj, vj);
+            (shape_p, cp, vp) = (&e.at.shape, cj, vj);
         }
         (floor, reach)
     }
 }
 
+/// A region as the common step reads it: its index, shapes and speed, copied out of the
+/// region tables.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct LeanRegion {
+    region: usize,
+    shape: Shape,
+    entry: Shape,
+    v_max: f64,
+}
+
+impl LeanRegion {
+    fn new(r: usize, regions: &[Region], entry: &[Shape]) -> LeanRegion {
+        LeanRegion { region: r, shape: regions[r].shape, entry: entry[r], v_max: regions[r].v_max }
+    }
+}
+
 /// One event of the plan as the common step's chain reads it: its times converted to `f64`
 /// once (each conversion exact where the plan's integers are, and the same rounding where
-/// not, so the chain's arithmetic is unchanged) and the shapes and speed of the region the
-/// plan uses, copied out of the region tables.
+/// not, so the chain's arithmetic is unchanged) and the region the plan uses.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct LeanEvent {
     deadline: f64,
@@ -217,12 +232,9 @@ pub(crate) struct LeanEvent {
     /// The earliest deadline of this event and the ones after it.
     due: f64,
     depart_at_deadline: bool,
-    /// The region the plan uses, with its speed and shapes below (for every event after the
-    /// first; the first event's alternative is the step's choice, and these are zeros).
-    region: usize,
-    v_max: f64,
-    shape: Shape,
-    entry: Shape,
+    /// The region the plan uses (for every event after the first; the first event's
+    /// alternative is the step's choice, and this is region 0 there).
+    at: LeanRegion,
 }
 
 /// The plan in the form the common step reads, rebuilt wherever the plan may change (a reset,
@@ -232,6 +244,8 @@ pub(crate) struct LeanEvent {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub(crate) struct LeanPlan {
     events: Vec<LeanEvent>,
+    /// The first event's alternatives, in order.
+    first: Vec<LeanRegion>,
     /// The plan's earliest deadline (`i64::MAX` for an empty plan).
     due: i64,
 }
@@ -243,27 +257,22 @@ impl LeanPlan {
         let mut due = i64::MAX;
         for (j, e) in plan.iter().enumerate().rev() {
             due = due.min(e.deadline);
-            // The first event's region is the step's choice, read from the region tables.
-            let (region, v_max, shape, entry) = match j {
-                0 => (0, 0.0, Shape::Disc { radius: 0.0 }, Shape::Disc { radius: 0.0 }),
-                _ => {
-                    let r = e.region();
-                    (r, regions[r].v_max, regions[r].shape, entry[r])
-                }
-            };
+            // The first event's region is the step's choice, among `first`.
+            let r = if j == 0 { 0 } else { e.region() };
             self.events.push(LeanEvent {
                 deadline: e.deadline as f64,
                 release: e.release as f64,
                 hold: e.hold as f64,
                 due: due as f64,
                 depart_at_deadline: e.depart_at_deadline,
-                region,
-                v_max,
-                shape,
-                entry,
+                at: LeanRegion::new(r, regions, entry),
             });
         }
         self.events.reverse();
+        self.first.clear();
+        if let Some(e) = plan.first() {
+            self.first.extend(e.regions.iter().map(|&r| LeanRegion::new(r, regions, entry)));
+        }
         self.due = due;
     }
 
