@@ -474,3 +474,42 @@ def test_dense_time_refuses_rtamt_iff_with_a_reason() -> None:
     spec.spec = "(x >= 0) iff (x <= 1)"
     with pytest.raises(ours.RTAMTException, match="implies"):
         spec.parse()
+
+
+def test_dense_update_forgets_what_no_later_update_reads() -> None:
+    """A long stream of dense updates: each returns what evaluating the whole history would
+    return from its first sample on, while the history kept stays as short as the formula's
+    past reach (it grew with the stream, and each update re-read all of it)."""
+    rng = random.Random(5)
+    for text in (
+        "historically[0:2](x >= 0) and once[0:1.5](y <= 1)",
+        "always[0:1](x >= y) or (x >= 1) since[0:3] (y >= 0)",
+        "eventually[0:2](x >= 1)",
+    ):
+        spec = ours.StlDenseTimeSpecification()
+        spec.declare_var("x", "float")
+        spec.declare_var("y", "float")
+        spec.spec = text
+        spec.parse()
+        full: dict[str, list[list[float]]] = {"x": [], "y": []}
+        t, longest = 0.0, 0
+        for _ in range(150):
+            chunk = {}
+            for name in ("x", "y"):
+                samples = []
+                for _ in range(rng.randint(1, 3)):
+                    t += rng.choice([0.25, 0.5, 1.0])
+                    samples.append([t, float(rng.randint(-4, 4)) / 2])
+                chunk[name] = samples
+                full[name].extend(samples)
+            start = min(s[0][0] for s in chunk.values())
+            got = spec.update(["x", chunk["x"]], ["y", chunk["y"]])
+            whole = ours.StlDenseTimeSpecification()
+            whole.declare_var("x", "float")
+            whole.declare_var("y", "float")
+            whole.spec = text
+            whole.parse()
+            want = [p for p in whole.evaluate(["x", full["x"]], ["y", full["y"]]) if p[0] >= start]
+            assert got == want, (text, start)
+            longest = max(longest, *(len(s) for s in spec._history.values()))
+        assert longest < 40, (text, longest)

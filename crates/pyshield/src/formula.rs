@@ -170,6 +170,13 @@ impl Formula {
         self.inner.horizon()
     }
 
+    /// Samples before `t` that the value at `t` depends on (the past-time operators' reach;
+    /// 4294967295 or more for an unbounded one).
+    #[getter]
+    fn past_horizon(&self) -> u64 {
+        self.inner.past_horizon()
+    }
+
     /// The past-time form (RTAMT's `pastify`): past operators only, its value at `t` that of
     /// this formula at `t - horizon`, so an online monitor gives it with sample `t`.
     fn pastify(&self) -> Result<Formula> {

@@ -35,6 +35,7 @@ connective; the error says what to write instead), ``==`` and ``!==``, IA-STL se
 
 from __future__ import annotations
 
+import bisect
 import logging
 import math
 import re
@@ -53,6 +54,8 @@ __all__ = [
 ]
 
 _UNITS = ("s", "ms", "us", "ns")
+# A past reach of this many steps or more is unbounded (`Interval::UNBOUNDED`).
+_UNBOUNDED = 4294967295
 _TYPES = ("float", "int", "long", "complex", "bool", "real")
 _IO = ("input", "output", "internal")
 # The first future-time operator RTAMT's online monitor meets, as it names it.
@@ -426,7 +429,27 @@ class StlDenseTimeSpecification(StlDiscreteTimeSpecification):
         if not all(self._history.get(n) for n in formula.signals):
             return []
         out = self._dense(self._history)
+        self._forget(formula)
         return [p for p in out if p[0] >= start]
+
+    def _forget(self, formula: _pyshield.Formula) -> None:
+        """Drops the samples no later update can read, so that a stream costs time in
+        proportion to the formula's past reach, not to its length. A later update's first
+        sample comes after every signal's last one; its values there read back at most the
+        past-time operators' reach, so each signal keeps its last sample before that reach
+        (whose value holds from before it) and one more for rounding. With an unbounded past
+        operator the whole history counts."""
+        steps = formula.past_horizon
+        if steps >= _UNBOUNDED:
+            return
+        lasts = [s[-1][0] for s in self._history.values() if s]
+        if not lasts:
+            return
+        cut = min(lasts) - steps * self._RESOLUTION * (1.0 + 1e-9) - 1e-9
+        for samples in self._history.values():
+            keep = bisect.bisect_left(samples, (cut,)) - 2
+            if keep > 0:
+                del samples[:keep]
 
 
 def _time(t: Any) -> float:
