@@ -157,6 +157,7 @@ fn stl_error(e: stl::Error) -> Raise {
         | stl::Error::TraceTooShort { .. }
         | stl::Error::TimeOutOfRange { .. }
         | stl::Error::Overflow { .. }
+        | stl::Error::DenseOverflow { .. }
         | stl::Error::SampleWidth { .. }
         | stl::Error::Unbounded { .. }
         | stl::Error::TooLarge { .. }

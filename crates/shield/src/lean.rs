@@ -241,13 +241,20 @@ pub(crate) struct LeanEvent {
 /// a step on the general path); the common step itself changes only the first event's choice,
 /// which this form leaves out. Builds with debug assertions check on every common step that
 /// it matches the plan.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub(crate) struct LeanPlan {
     events: Vec<LeanEvent>,
     /// The first event's alternatives, in order.
     first: Vec<LeanRegion>,
     /// The plan's earliest deadline (`i64::MAX` for an empty plan).
     due: i64,
+}
+
+impl Default for LeanPlan {
+    /// The mirror of an empty plan.
+    fn default() -> LeanPlan {
+        LeanPlan { events: Vec::new(), first: Vec::new(), due: i64::MAX }
+    }
 }
 
 impl LeanPlan {

@@ -84,6 +84,16 @@ pub enum Error {
         /// The sample.
         t: u64,
     },
+    /// A predicate's arithmetic gave NaN in dense time, at a time of the signals' common span.
+    #[error(
+        "predicate arithmetic is not a number at time {time} (an overflow, a square root of a negative number, 0/0, ...)"
+    )]
+    DenseOverflow {
+        /// The predicate.
+        span: Span,
+        /// The time (the start of the piece where it happens).
+        time: f64,
+    },
     /// An online sample with the wrong number of values.
     #[error("sample has {got} values, but the monitor reads {expected} signals")]
     SampleWidth {
@@ -155,6 +165,7 @@ impl Error {
             Error::Parse(e) => Some(e.span),
             Error::UnknownSignal { span, .. }
             | Error::Overflow { span, .. }
+            | Error::DenseOverflow { span, .. }
             | Error::Unbounded { span, .. }
             | Error::TooLarge { span, .. }
             | Error::Pastify { span, .. } => Some(*span),

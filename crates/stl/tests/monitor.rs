@@ -410,10 +410,12 @@ fn arithmetic_that_is_not_a_number_is_an_error_in_both_semantics() {
 
 #[test]
 fn overflow_is_an_error_for_the_verdict_as_for_the_robustness() {
-    // Equal infinite sides of an overflow: the affine branches of the offline monitor (one
-    // column against a constant, one column against another), its general branch, and the
-    // online monitor's predicate folds and general predicates. A Boolean verdict would be a
-    // silent `true` or `false` where the robustness has no value.
+    // Equal infinite sides of an overflow: the offline monitor's affine branch of one column
+    // against another and its general branch, the same at one time (`*_at`, which evaluate
+    // a slice of the trace and must name the sample in the trace's numbering), and the
+    // online monitor's predicate folds. A Boolean verdict would be a silent `true` or
+    // `false` where the robustness has no value. (A column against a constant cannot give
+    // NaN: constants are finite.)
     let x = vec![1.0, 1e10, 2.0];
     let tr = Trace::new().with("x", x.clone()).unwrap().with("y", x.clone()).unwrap();
     let texts = [
@@ -432,11 +434,28 @@ fn overflow_is_an_error_for_the_verdict_as_for_the_robustness() {
             assert!(matches!(rho, Err(Error::Overflow { t: 1, .. })), "{text}: {rho:?}");
             assert!(matches!(sat, Err(Error::Overflow { t: 1, .. })), "{text}: {sat:?}");
         }
+        let m = Monitor::new(&f, &["x", "y"]).unwrap();
+        let cols = [&x[..], &x[..]];
+        let at = [
+            m.robustness_at(&cols, 1, Mode::Truncated).map(|_| ()),
+            m.satisfied_at(&cols, 1, Mode::Truncated).map(|_| ()),
+            m.judge_at(&cols, 1, Mode::Truncated).map(|_| ()),
+        ];
+        for got in at {
+            assert!(matches!(got, Err(Error::Overflow { t: 1, .. })), "{text}: {got:?}");
+        }
         let mut m = OnlineMonitor::new(&f, &["x", "y"]).unwrap();
         assert!(m.push(&[1.0, 1.0]).is_ok(), "{text}");
         let err = m.push(&[1e10, 1e10]).unwrap_err();
         assert!(matches!(err, Error::Overflow { t: 1, .. }), "{text}: {err}");
     }
+    // Dense time names the time, not an index into its merged grid.
+    let m = Monitor::new(&parse("1e300 * x >= 1e300 * y").unwrap(), &["x", "y"]).unwrap();
+    let x = stl::DenseSignal { times: vec![0.0, 2.5], values: vec![1.0, 1e10] };
+    let y = stl::DenseSignal { times: vec![0.0, 1.0, 2.5], values: vec![1.0, 2.0, 1e10] };
+    let err = m.dense_robustness(&[x, y], 1.0).unwrap_err();
+    assert!(matches!(err, Error::DenseOverflow { time: 2.5, .. }), "{err}");
+    assert!(err.to_string().contains("at time 2.5"), "{err}");
     // One side alone overflowing is a verdict: an infinite robustness, no error.
     let f = parse("G[0,2] (1e300 * x >= 0)").unwrap();
     assert_eq!(f.satisfied(&tr, Mode::Truncated).unwrap(), vec![true; 3]);

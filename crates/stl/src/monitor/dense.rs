@@ -132,7 +132,7 @@ impl Dense<'_> {
                     }
                     let (l, r) = (lhs.at(&row), rhs.at(&row));
                     if (l - r).is_nan() {
-                        return Err(Error::Overflow { span: *span, t: k as u64 });
+                        return Err(Error::DenseOverflow { span: *span, time: self.grid[k] });
                     }
                     values.push(V::compare(l, *cmp, r));
                 }

@@ -216,13 +216,19 @@ impl Monitor {
         let (from, to) =
             (t.saturating_sub(self.past) as usize, (last.min(n as u64 - 1) + 1) as usize);
         let window: Vec<&[f64]> = columns.iter().map(|c| &c[from..to]).collect();
+        // An overflow's sample is numbered in the slice: renumber it in the trace.
+        let in_trace = |e: Error| match e {
+            Error::Overflow { span, t } => Error::Overflow { span, t: t + from as u64 },
+            e => e,
+        };
         if from == t as usize {
-            return self.with_pools(|pools| {
-                offline::eval_first::<V>(&self.root, &window, to - from, pools)
-            });
+            return self
+                .with_pools(|pools| offline::eval_first::<V>(&self.root, &window, to - from, pools))
+                .map_err(in_trace);
         }
-        let values =
-            self.with_pools(|pools| offline::eval::<V>(&self.root, &window, to - from, pools))?;
+        let values = self
+            .with_pools(|pools| offline::eval::<V>(&self.root, &window, to - from, pools))
+            .map_err(in_trace)?;
         Ok(values[t as usize - from])
     }
 
