@@ -290,11 +290,14 @@ def test_vector_steps_report_what_the_per_episode_dicts_report() -> None:
             assert arrays is None
             continue
         assert arrays is not None
-        index, values = arrays
-        assert list(index) == [i for i, _ in dicts]
-        for j, (_, d) in enumerate(dicts):
+        mask, values = arrays
+        assert list(np.flatnonzero(mask)) == [i for i, _ in dicts]
+        for i, d in dicts:
             for key, v in d.items():
-                assert values[key][j] == v, key
+                assert values[key][i] == v, key
+        # Zero (false) for every environment whose episode did not end.
+        for key, column in values.items():
+            assert column.shape == (6,) and not np.any(column[~mask]), key
         ended += len(dicts)
     assert ended == 6
 

@@ -100,13 +100,8 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
         for key in ("u", "u_cbf", "executed_action", "barrier", "slack", "intervened"):
             info["_" + key] = self._all
         if finished is not None:
-            index, values = finished
-            mask = np.zeros(self.num_envs, dtype=bool)
-            mask[index] = True
-            stats = {}
-            for k in EPISODE_KEYS:
-                stats[k] = np.zeros(self.num_envs, dtype=bool if k == "satisfied" else np.float64)
-                stats[k][index] = values[k]
+            # One value per environment, zero where no episode ended (Rust lays them out).
+            mask, stats = finished
             info["episode_stats"] = stats
             info["_episode_stats"] = mask
             info["satisfied"], info["_satisfied"] = stats["satisfied"], mask

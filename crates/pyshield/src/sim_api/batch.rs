@@ -36,8 +36,9 @@ struct Buffers {
 /// `num_envs` environments stepped together in Rust on a pool of `threads` threads, with the
 /// GIL released. Auto-reset is Gymnasium's `NEXT_STEP`; `reset_finished` gives same-step
 /// reset instead. The arrays it returns are its own buffers, rewritten by every call.
-/// The episodes that ended at a step: their indices, and their statistics by key.
-type Ended<'py> = (Bound<'py, PyArray1<usize>>, Bound<'py, PyDict>);
+/// The episodes that ended at a step: a mask over the environments, and their statistics by
+/// key, one value per environment (zero where none ended).
+type Ended<'py> = (Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>);
 
 #[pyclass(module = "pyshield._pyshield")]
 pub(crate) struct BatchCore {
@@ -258,9 +259,10 @@ impl BatchCore {
     }
 
     /// The same step, with the statistics of the episodes that ended as arrays: `None`, or
-    /// `(indices, {key: values})` with one value per ended episode for every key of
-    /// `EPISODE_KEYS` (`satisfied` as bool, the others as float64), what a vector
-    /// environment's info scatters without a loop in Python.
+    /// `(mask, {key: values})`, the mask true for the environments whose episode ended and,
+    /// for every key of `EPISODE_KEYS` (`satisfied` as bool, the others as float64), one
+    /// value per environment, zero (false) where none ended: a vector environment's info as
+    /// Gymnasium lays it out, built without a loop in Python.
     ///
     /// With `fresh`, every buffer is a new array written by this step alone, so the arrays
     /// of earlier steps stay as they were: Gymnasium's `copy=True` without copying.
@@ -275,19 +277,25 @@ impl BatchCore {
         if finished.is_empty() {
             return Ok(None);
         }
-        let index: Vec<usize> = finished.iter().map(|(i, _)| *i).collect();
+        let n = self.inner.len();
+        let mut mask = vec![false; n];
+        for (i, _) in &finished {
+            mask[*i] = true;
+        }
         let values = PyDict::new(py);
         for (k, key) in sim::EpisodeStats::keys().iter().enumerate() {
-            let column = finished.iter().map(|(_, s)| s.fields()[k].1);
+            let column = finished.iter().map(|(i, s)| (*i, s.fields()[k].1));
             if *key == "satisfied" {
-                let v: Vec<bool> = column.map(|x| matches!(x, Stat::Bool(true))).collect();
+                let mut v = vec![false; n];
+                column.for_each(|(i, x)| v[i] = matches!(x, Stat::Bool(true)));
                 values.set_item(key, PyArray1::from_vec(py, v))?;
             } else {
-                let v: Vec<f64> = column.map(stat_f64).collect();
+                let mut v = vec![0.0; n];
+                column.for_each(|(i, x)| v[i] = stat_f64(x));
                 values.set_item(key, PyArray1::from_vec(py, v))?;
             }
         }
-        Ok(Some((PyArray1::from_vec(py, index), values)))
+        Ok(Some((PyArray1::from_vec(py, mask), values)))
     }
 
     /// The executed action of the last step in the learner's units, float32:
