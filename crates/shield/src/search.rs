@@ -169,15 +169,35 @@ impl Dfs<'_> {
         })
     }
 
-    fn run(&mut self) {
+    /// Visits the complete sequences below the current prefix, in order. Searching (`out`
+    /// `None`), it keeps the best in `best`, prunes what cannot beat it, and settles after
+    /// `MAX_NODES` prefixes. Collecting, it pushes every sequence with its chain into `out`,
+    /// and gives up (`false`, `out` incomplete) past [`MAX_SEQUENCES`] sequences or
+    /// `MAX_NODES / 16` prefixes, few enough that the search, which visits no more, stays
+    /// within its own limit.
+    fn walk(&mut self, mut out: Option<&mut Vec<Sequence>>) -> bool {
         let total: usize = self.groups.iter().map(Vec::len).sum();
         if self.current.len() == total {
-            let b = self.value(None);
-            if self.best.as_ref().is_none_or(|(best, _)| b > *best) {
-                self.best = Some((b, self.current.clone()));
+            match out {
+                None => {
+                    let b = self.value(None);
+                    if self.best.as_ref().is_none_or(|(best, _)| b > *best) {
+                        self.best = Some((b, self.current.clone()));
+                    }
+                }
+                Some(out) => {
+                    if out.len() == MAX_SEQUENCES {
+                        return false;
+                    }
+                    let look = Lookahead { inflate: false, later_deadline: None };
+                    let c = chain(&self.current, self.world, self.t, Engagement::Approach, look);
+                    let (floor, reach, first) = (c.floor, c.reach, self.current[0].region());
+                    out.push(Sequence { floor, reach, first, events: self.current.clone() });
+                }
             }
-            return;
+            return true;
         }
+        let limit = if out.is_some() { MAX_NODES / 16 } else { MAX_NODES };
         for g in 0..self.groups.len() {
             let h = self.heads[g];
             if h == self.groups[g].len() {
@@ -185,8 +205,8 @@ impl Dfs<'_> {
             }
             let event = &self.groups[g][h];
             for choice in 0..event.regions.len() {
-                if self.nodes >= MAX_NODES {
-                    return;
+                if self.nodes >= limit {
+                    return out.is_none();
                 }
                 self.nodes += 1;
                 let mut e = event.clone();
@@ -196,16 +216,24 @@ impl Dfs<'_> {
                 }
                 self.current.push(e);
                 self.heads[g] += 1;
-                let later = self.later_deadline();
-                let bound = self.value(later);
-                // Adding events only lowers the barrier: prune what cannot beat the best.
-                if self.best.as_ref().is_none_or(|(best, _)| bound > *best) {
-                    self.run();
-                }
+                let go_on = match out.as_deref_mut() {
+                    None => {
+                        let later = self.later_deadline();
+                        let bound = self.value(later);
+                        // Adding events only lowers the barrier: prune what cannot beat the
+                        // best.
+                        !self.best.as_ref().is_none_or(|(best, _)| bound > *best) || self.walk(None)
+                    }
+                    Some(out) => self.walk(Some(out)),
+                };
                 self.heads[g] -= 1;
                 self.current.pop();
+                if !go_on {
+                    return false;
+                }
             }
         }
+        true
     }
 
     fn value(&mut self, later: Option<i64>) -> f64 {
@@ -221,6 +249,88 @@ impl Dfs<'_> {
             }
         };
         c.barrier(d, self.world.closing)
+    }
+}
+
+/// The most sequences [`Sequences`] keeps.
+pub const MAX_SEQUENCES: usize = 256;
+
+/// A complete sequence with its chain's two numbers.
+#[derive(Debug, Clone, PartialEq)]
+struct Sequence {
+    floor: f64,
+    reach: f64,
+    /// The first event's region.
+    first: usize,
+    events: Vec<Event>,
+}
+
+/// Every sequence [`search`] chooses among at a time `t`, in its order, with the floor and
+/// reach of each one's chain. The agent's position enters a sequence's barrier only through
+/// the first leg's distance, so [`best`](Self::best) chooses for any position what `search`
+/// would, without searching again: `search` keeps the first sequence of the largest barrier,
+/// and what it prunes has a bound, hence a barrier, no larger than the best it has (adding
+/// events to a prefix only lowers its chain's two numbers).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sequences {
+    sequences: Vec<Sequence>,
+}
+
+impl Sequences {
+    /// The sequences of `groups` at `t` (as [`search`] takes them), or `None` when there are
+    /// more than [`MAX_SEQUENCES`].
+    pub fn new(
+        groups: &[Vec<Event>],
+        world: &World<'_>,
+        t: i64,
+        keeps: &[KeepWindow],
+    ) -> Option<Sequences> {
+        let groups: Vec<Vec<Event>> = groups.iter().filter(|g| !g.is_empty()).cloned().collect();
+        let mut sequences = Vec::new();
+        if groups.is_empty() {
+            return Some(Sequences { sequences });
+        }
+        let mut dfs = Dfs {
+            groups: &groups,
+            keeps,
+            first_leg: Vec::new(),
+            world,
+            x: Vec2::zeros(),
+            t,
+            heads: vec![0; groups.len()],
+            current: Vec::new(),
+            best: None,
+            nodes: 0,
+        };
+        if !dfs.walk(Some(&mut sequences)) {
+            return None;
+        }
+        if sequences.is_empty() && !keeps.is_empty() {
+            // As `search`: no order keeps inside the kept regions, so the best ignoring them.
+            dfs.keeps = &[];
+            dfs.nodes = 0;
+            if !dfs.walk(Some(&mut sequences)) {
+                return None;
+            }
+        }
+        Some(Sequences { sequences })
+    }
+
+    /// What [`search`] finds for the agent at `x`, in `world` (the one these were made in).
+    pub fn best(&self, world: &World<'_>, x: Vec2) -> Option<Candidate> {
+        let mut legs: Vec<Option<f64>> = vec![None; world.regions.len()];
+        let mut best: Option<(f64, &Sequence)> = None;
+        for s in &self.sequences {
+            let d = *legs[s.first].get_or_insert_with(|| world.first_leg(s.first, x));
+            let b = s.floor.min(s.reach - d / world.closing);
+            if best.is_none_or(|(old, _)| b > old) {
+                best = Some((b, s));
+            }
+        }
+        best.map(|(barrier, s)| {
+            let visits = s.events.iter().filter(|e| e.periodic).count();
+            Candidate { events: s.events.clone(), barrier, visits }
+        })
     }
 }
 
@@ -266,9 +376,87 @@ fn run_search(
         best: None,
         nodes: 0,
     };
-    dfs.run();
+    dfs.walk(None);
     dfs.best.map(|(barrier, events)| {
         let visits = events.iter().filter(|e| e.periodic).count();
         Candidate { events, barrier, visits }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Shape;
+    use crate::task::{Region, compile};
+
+    /// A small xorshift: uniform in [0, 1).
+    fn draw(state: &mut u64) -> f64 {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The kept sequences choose what the search chooses, for starts anywhere, with untils
+    /// that keep regions among them; and a reset at the same time and centres uses them.
+    #[test]
+    fn kept_sequences_choose_as_the_search_does() {
+        let disc = |name: &str, r: f64, v: f64| Region {
+            name: name.into(),
+            shape: Shape::Disc { radius: r },
+            v_max: v,
+        };
+        let cases: Vec<(&str, Vec<Region>)> = vec![
+            ("G[0,210] F[0,90] (a | b)", vec![disc("a", 0.5, 0.03), disc("b", 0.5, 0.03)]),
+            (
+                "F[0,60] G[0,10] (a | c) & F[150,180] b & G[0,190] F[0,110] (b | c)",
+                vec![disc("a", 0.6, 0.01), disc("b", 0.6, 0.01), disc("c", 0.5, 0.015)],
+            ),
+            (
+                "k U[0,80] (a | b) & F[100,150] c",
+                vec![
+                    disc("k", 4.0, 0.0),
+                    disc("a", 0.4, 0.0),
+                    disc("b", 0.5, 0.0),
+                    disc("c", 0.5, 0.01),
+                ],
+            ),
+        ];
+        let mut rng = 0x2545_F491_4F6C_DD1Du64;
+        for (text, regions) in cases {
+            let spec = stl::parse(text).unwrap();
+            let tasks = compile(&spec, &regions).unwrap();
+            for _ in 0..20 {
+                let centres: Vec<Vec2> = regions
+                    .iter()
+                    .map(|_| Vec2::new(10.0 * draw(&mut rng), 10.0 * draw(&mut rng)))
+                    .collect();
+                let entry: Vec<Shape> = regions.iter().map(|r| r.shape).collect();
+                let world = World::new(&regions, &centres, 0.16, &entry);
+                let groups: Vec<Vec<Event>> = tasks
+                    .iter()
+                    .enumerate()
+                    .map(|(i, task)| task_events(task, i, Progress::start(task)))
+                    .collect();
+                let t = (30.0 * draw(&mut rng)) as i64;
+                let keeps: Vec<KeepWindow> = tasks
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, task)| match task.kind {
+                        TaskKind::Until { keep, deadline, .. } => {
+                            Some(KeepWindow { task: i, region: keep, rho: 0.1, until: deadline })
+                        }
+                        _ => None,
+                    })
+                    .collect();
+                let kept = Sequences::new(&groups, &world, t, &keeps).expect("few sequences");
+                for _ in 0..25 {
+                    let x = Vec2::new(12.0 * draw(&mut rng) - 1.0, 12.0 * draw(&mut rng) - 1.0);
+                    let found = search(&groups, &world, x, t, &keeps);
+                    assert!(found.is_some(), "{text}");
+                    assert_eq!(kept.best(&world, x), found, "{text} at {x:?}, t = {t}");
+                }
+            }
+        }
+    }
 }

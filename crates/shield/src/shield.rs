@@ -320,8 +320,21 @@ pub struct Shield {
     pub(crate) lean: bool,
     /// The plan in the form the common step reads, rebuilt wherever the plan may change.
     pub(crate) lean_plan: crate::lean::LeanPlan,
+    /// The sequences the last reset chose among, for a reset at the same time with the
+    /// region centres where they were (every episode of a scenario whose targets start where
+    /// they always do): only the agent's start differs, and choosing again is cheap.
+    start_plans: Option<StartPlans>,
     /// The extra length of a leg between events around regions to avoid (0 without).
     pub(crate) detour: f64,
+}
+
+/// The sequences a reset chooses among at time `t` with the region centres at `centres`
+/// (`None`: too many to keep).
+#[derive(Debug, Clone)]
+struct StartPlans {
+    t: i64,
+    centres: Vec<Vec2>,
+    sequences: Option<crate::search::Sequences>,
 }
 
 /// The regions to avoid in a specification with visits, which the barrier routes around.
@@ -478,6 +491,7 @@ impl Shield {
             limitations,
             lean: false,
             lean_plan: crate::lean::LeanPlan::default(),
+            start_plans: None,
         };
         shield.lean = shield.lean_applies();
         Ok(shield)
@@ -637,7 +651,7 @@ impl Shield {
             a.zones.base = None;
         }
         self.engagement = Engagement::Approach;
-        self.plan = self.best_plan(&self.progress, agent, t).map(|c| c.events).unwrap_or_default();
+        self.plan = self.start_plan(agent, t).map(|c| c.events).unwrap_or_default();
         self.ready = true;
         let refused = self.start_problem(agent).is_some();
         self.register(agent, t, &mut Vec::new());
@@ -645,14 +659,43 @@ impl Shield {
         Ok(if refused { f64::NEG_INFINITY } else { self.barrier(agent) })
     }
 
-    fn best_plan(&self, progress: &[Progress], x: Vec2, t: i64) -> Option<Candidate> {
-        let groups: Vec<Vec<Event>> = self
-            .tasks
+    /// [`best_plan`](Self::best_plan) at the start of an episode, from the sequences of the
+    /// last reset where time and centres are the same to the bit (`StartPlans`).
+    fn start_plan(&mut self, agent: Vec2, t: i64) -> Option<Candidate> {
+        let same = self.start_plans.as_ref().is_some_and(|s| {
+            s.t == t
+                && s.centres
+                    .iter()
+                    .zip(&self.centres)
+                    .all(|(a, b)| (a.x.to_bits(), a.y.to_bits()) == (b.x.to_bits(), b.y.to_bits()))
+        });
+        if !same {
+            let groups: Vec<Vec<Event>> = self.task_groups(&self.progress);
+            let keeps = self.keep_windows(&self.progress);
+            let sequences = crate::search::Sequences::new(&groups, &self.world(), t, &keeps);
+            self.start_plans = Some(StartPlans { t, centres: self.centres.clone(), sequences });
+        }
+        let found = match self.start_plans.as_ref().and_then(|s| s.sequences.as_ref()) {
+            Some(sequences) => sequences.best(&self.world(), agent),
+            None => self.best_plan(&self.progress, agent, t),
+        };
+        #[cfg(debug_assertions)]
+        assert_eq!(found, self.best_plan(&self.progress, agent, t), "start plans differ");
+        found
+    }
+
+    /// Each task's pending events given `progress`.
+    fn task_groups(&self, progress: &[Progress]) -> Vec<Vec<Event>> {
+        self.tasks
             .iter()
             .zip(progress)
             .enumerate()
             .map(|(i, (task, p))| task_events(task, i, *p))
-            .collect();
+            .collect()
+    }
+
+    fn best_plan(&self, progress: &[Progress], x: Vec2, t: i64) -> Option<Candidate> {
+        let groups = self.task_groups(progress);
         let keeps = self.keep_windows(progress);
         search(&groups, &self.world(), x, t, &keeps)
     }
