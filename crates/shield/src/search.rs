@@ -278,7 +278,7 @@ pub struct Sequences {
 
 impl Sequences {
     /// The sequences of `groups` at `t` (as [`search`] takes them), or `None` when there are
-    /// more than [`MAX_SEQUENCES`].
+    /// more than [`MAX_SEQUENCES`] or listing them takes more than `MAX_NODES / 16` prefixes.
     pub fn new(
         groups: &[Vec<Event>],
         world: &World<'_>,
@@ -398,7 +398,7 @@ mod tests {
     }
 
     /// The kept sequences choose what the search chooses, for starts anywhere, with untils
-    /// that keep regions among them; and a reset at the same time and centres uses them.
+    /// that keep regions among them; too many are not kept.
     #[test]
     fn kept_sequences_choose_as_the_search_does() {
         let disc = |name: &str, r: f64, v: f64| Region {
@@ -458,5 +458,16 @@ mod tests {
                 }
             }
         }
+        // Five visits of four alternatives each: 1,024 sequences.
+        let regions: Vec<Region> = ["a", "b", "c", "d"].map(|n| disc(n, 0.5, 0.01)).into();
+        let tasks = compile(&stl::parse("G[0,250] F[0,50] (a | b | c | d)").unwrap(), &regions);
+        let tasks = tasks.unwrap();
+        let groups: Vec<Vec<Event>> =
+            tasks.iter().map(|task| task_events(task, 0, Progress::start(task))).collect();
+        let centres: Vec<Vec2> = (0..4).map(|k| Vec2::new(k as f64, 1.0)).collect();
+        let entry: Vec<Shape> = regions.iter().map(|r| r.shape).collect();
+        let world = World::new(&regions, &centres, 0.16, &entry);
+        assert_eq!(groups[0].len(), 5);
+        assert!(Sequences::new(&groups, &world, 0, &[]).is_none());
     }
 }

@@ -320,21 +320,24 @@ pub struct Shield {
     pub(crate) lean: bool,
     /// The plan in the form the common step reads, rebuilt wherever the plan may change.
     pub(crate) lean_plan: crate::lean::LeanPlan,
-    /// The sequences the last reset chose among, for a reset at the same time with the
-    /// region centres where they were (every episode of a scenario whose targets start where
-    /// they always do): only the agent's start differs, and choosing again is cheap.
+    /// The sequences resets chose among, for a reset at the same time with the region centres
+    /// where they were (every episode of a scenario whose targets start where they always
+    /// do): only the agent's start differs, and choosing again is cheap.
     start_plans: Option<StartPlans>,
     /// The extra length of a leg between events around regions to avoid (0 without).
     pub(crate) detour: f64,
 }
 
-/// The sequences a reset chooses among at time `t` with the region centres at `centres`
-/// (`None`: too many to keep).
+/// The sequences a reset chooses among at time `t` with the region centres at `centres`:
+/// made at the second reset with that time and those centres (a scenario whose targets start
+/// anywhere never pays for them), `None` until then or when there are too many to keep.
 #[derive(Debug, Clone)]
 struct StartPlans {
     t: i64,
     centres: Vec<Vec2>,
     sequences: Option<crate::search::Sequences>,
+    /// Whether `sequences` was tried.
+    tried: bool,
 }
 
 /// The regions to avoid in a specification with visits, which the barrier routes around.
@@ -670,10 +673,15 @@ impl Shield {
                     .all(|(a, b)| (a.x.to_bits(), a.y.to_bits()) == (b.x.to_bits(), b.y.to_bits()))
         });
         if !same {
+            let centres = self.centres.clone();
+            self.start_plans = Some(StartPlans { t, centres, sequences: None, tried: false });
+        } else if self.start_plans.as_ref().is_some_and(|s| !s.tried) {
             let groups: Vec<Vec<Event>> = self.task_groups(&self.progress);
             let keeps = self.keep_windows(&self.progress);
             let sequences = crate::search::Sequences::new(&groups, &self.world(), t, &keeps);
-            self.start_plans = Some(StartPlans { t, centres: self.centres.clone(), sequences });
+            if let Some(s) = &mut self.start_plans {
+                (s.sequences, s.tried) = (sequences, true);
+            }
         }
         let found = match self.start_plans.as_ref().and_then(|s| s.sequences.as_ref()) {
             Some(sequences) => sequences.best(&self.world(), agent),
