@@ -12,6 +12,7 @@ import random
 import sys
 from pathlib import Path
 
+import pyshield
 import pytest
 import rtamt
 from pyshield import rtamt as ours
@@ -513,3 +514,6 @@ def test_dense_update_forgets_what_no_later_update_reads() -> None:
             assert got == want, (text, start)
             longest = max(longest, *(len(s) for s in spec._history.values()))
         assert longest < 40, (text, longest)
+    # An unbounded past operator reads back to the start: all of the history counts.
+    assert pyshield.Formula("historically[0,3] (x >= 0)").past_horizon == 3
+    assert pyshield.Formula("once (x >= 0) & F[0,5] (y >= 0)").past_horizon is None

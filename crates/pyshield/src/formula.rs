@@ -170,11 +170,12 @@ impl Formula {
         self.inner.horizon()
     }
 
-    /// Samples before `t` that the value at `t` depends on (the past-time operators' reach;
-    /// 4294967295 or more for an unbounded one).
+    /// Samples before `t` that the value at `t` depends on (the past-time operators' reach),
+    /// `None` where an unbounded past operator reads back to the start.
     #[getter]
-    fn past_horizon(&self) -> u64 {
-        self.inner.past_horizon()
+    fn past_horizon(&self) -> Option<u64> {
+        let steps = self.inner.past_horizon();
+        (steps < u64::from(stl::ast::Interval::UNBOUNDED)).then_some(steps)
     }
 
     /// The past-time form (RTAMT's `pastify`): past operators only, its value at `t` that of

@@ -58,7 +58,7 @@ impl Shield {
     #[inline]
     pub(crate) fn lean_step(&self, x: Vec2, u_rl: Vec2) -> Option<LeanStep> {
         #[cfg(debug_assertions)]
-        debug_assert_eq!(self.lean_plan, LeanPlan::of(&self.plan, &self.regions, &self.entry));
+        assert_eq!(self.lean_plan, LeanPlan::of(&self.plan, &self.regions, &self.entry));
         let Some(first) = self.plan.first() else {
             if self.engagement != Engagement::Approach {
                 return None;

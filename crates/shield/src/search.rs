@@ -1,7 +1,7 @@
 //! Plans: the pending events of each task, and the search for the best sequence.
 
 use crate::geometry::Vec2;
-use crate::plan::{Engagement, Event, Lookahead, World, chain};
+use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain};
 use crate::task::{Task, TaskKind};
 
 /// How far a task has come in the current episode.
@@ -107,6 +107,12 @@ pub struct Candidate {
 }
 
 impl Candidate {
+    /// The sequence `events` with its barrier.
+    fn new(events: Vec<Event>, barrier: f64) -> Candidate {
+        let visits = events.iter().filter(|e| e.periodic).count();
+        Candidate { events, barrier, visits }
+    }
+
     /// The ranking of plans: feasible ones first, then fewest periodic visits, then the largest
     /// barrier. `true` if `self` is better than `other`.
     pub fn better_than(&self, other: &Candidate) -> bool {
@@ -151,7 +157,28 @@ struct Dfs<'a> {
     nodes: usize,
 }
 
-impl Dfs<'_> {
+impl<'a> Dfs<'a> {
+    /// A walk of the orders of `groups` (none empty) at `(x, t)` under `keeps`.
+    fn new(
+        groups: &'a [Vec<Event>],
+        world: &'a World<'a>,
+        (x, t): (Vec2, i64),
+        keeps: &'a [KeepWindow],
+    ) -> Dfs<'a> {
+        Dfs {
+            groups,
+            keeps,
+            first_leg: vec![None; world.regions.len()],
+            world,
+            x,
+            t,
+            heads: vec![0; groups.len()],
+            current: Vec::new(),
+            best: None,
+            nodes: 0,
+        }
+    }
+
     /// The earliest deadline among events not yet placed.
     fn later_deadline(&self) -> Option<i64> {
         self.groups
@@ -189,10 +216,9 @@ impl Dfs<'_> {
                     if out.len() == MAX_SEQUENCES {
                         return false;
                     }
-                    let look = Lookahead { inflate: false, later_deadline: None };
-                    let c = chain(&self.current, self.world, self.t, Engagement::Approach, look);
-                    let (floor, reach, first) = (c.floor, c.reach, self.current[0].region());
-                    out.push(Sequence { floor, reach, first, events: self.current.clone() });
+                    let chain = self.chain(None);
+                    let first = self.current[0].region();
+                    out.push(Sequence { chain, first, events: self.current.clone() });
                 }
             }
             return true;
@@ -236,37 +262,43 @@ impl Dfs<'_> {
         true
     }
 
-    fn value(&mut self, later: Option<i64>) -> f64 {
+    /// The chain of the current prefix, approaching, no later than `later`.
+    fn chain(&self, later: Option<i64>) -> Chain {
         let look = Lookahead { inflate: false, later_deadline: later };
-        let c = chain(&self.current, self.world, self.t, Engagement::Approach, look);
-        let first = self.current[0].region();
-        let d = match self.first_leg[first] {
-            Some(d) => d,
-            None => {
-                let d = self.world.first_leg(first, self.x);
-                self.first_leg[first] = Some(d);
-                d
-            }
-        };
+        chain(&self.current, self.world, self.t, Engagement::Approach, look)
+    }
+
+    fn value(&mut self, later: Option<i64>) -> f64 {
+        let c = self.chain(later);
+        let d = first_leg(&mut self.first_leg, self.world, self.current[0].region(), self.x);
         c.barrier(d, self.world.closing)
     }
+}
+
+/// The first leg's distance from `x` to region `r`, computed once per region into `legs` (a
+/// route around the regions to avoid is worth computing once, not once per sequence).
+fn first_leg(legs: &mut [Option<f64>], world: &World<'_>, r: usize, x: Vec2) -> f64 {
+    *legs[r].get_or_insert_with(|| world.first_leg(r, x))
+}
+
+/// `groups` without the empty ones.
+fn pending(groups: &[Vec<Event>]) -> Vec<Vec<Event>> {
+    groups.iter().filter(|g| !g.is_empty()).cloned().collect()
 }
 
 /// The most sequences [`Sequences`] keeps.
 pub const MAX_SEQUENCES: usize = 256;
 
-/// A complete sequence with its chain's two numbers.
+/// A complete sequence with its chain.
 #[derive(Debug, Clone, PartialEq)]
 struct Sequence {
-    floor: f64,
-    reach: f64,
+    chain: Chain,
     /// The first event's region.
     first: usize,
     events: Vec<Event>,
 }
 
-/// Every sequence [`search`] chooses among at a time `t`, in its order, with the floor and
-/// reach of each one's chain. The agent's position enters a sequence's barrier only through
+/// Every sequence [`search`] chooses among at a time `t`, in its order, with its chain. The agent's position enters a sequence's barrier only through
 /// the first leg's distance, so [`best`](Self::best) chooses for any position what `search`
 /// would, without searching again: `search` keeps the first sequence of the largest barrier,
 /// and what it prunes has a bound, hence a barrier, no larger than the best it has (adding
@@ -285,23 +317,13 @@ impl Sequences {
         t: i64,
         keeps: &[KeepWindow],
     ) -> Option<Sequences> {
-        let groups: Vec<Vec<Event>> = groups.iter().filter(|g| !g.is_empty()).cloned().collect();
+        let groups = pending(groups);
         let mut sequences = Vec::new();
         if groups.is_empty() {
             return Some(Sequences { sequences });
         }
-        let mut dfs = Dfs {
-            groups: &groups,
-            keeps,
-            first_leg: Vec::new(),
-            world,
-            x: Vec2::zeros(),
-            t,
-            heads: vec![0; groups.len()],
-            current: Vec::new(),
-            best: None,
-            nodes: 0,
-        };
+        // The agent's position plays no part in listing them.
+        let mut dfs = Dfs::new(&groups, world, (Vec2::zeros(), t), keeps);
         if !dfs.walk(Some(&mut sequences)) {
             return None;
         }
@@ -321,16 +343,12 @@ impl Sequences {
         let mut legs: Vec<Option<f64>> = vec![None; world.regions.len()];
         let mut best: Option<(f64, &Sequence)> = None;
         for s in &self.sequences {
-            let d = *legs[s.first].get_or_insert_with(|| world.first_leg(s.first, x));
-            let b = s.floor.min(s.reach - d / world.closing);
+            let b = s.chain.barrier(first_leg(&mut legs, world, s.first, x), world.closing);
             if best.is_none_or(|(old, _)| b > old) {
                 best = Some((b, s));
             }
         }
-        best.map(|(barrier, s)| {
-            let visits = s.events.iter().filter(|e| e.periodic).count();
-            Candidate { events: s.events.clone(), barrier, visits }
-        })
+        best.map(|(barrier, s)| Candidate::new(s.events.clone(), barrier))
     }
 }
 
@@ -346,7 +364,7 @@ pub fn search(
     t: i64,
     keeps: &[KeepWindow],
 ) -> Option<Candidate> {
-    let groups: Vec<Vec<Event>> = groups.iter().filter(|g| !g.is_empty()).cloned().collect();
+    let groups = pending(groups);
     if groups.is_empty() {
         return None;
     }
@@ -364,23 +382,9 @@ fn run_search(
     t: i64,
     keeps: &[KeepWindow],
 ) -> Option<Candidate> {
-    let mut dfs = Dfs {
-        groups,
-        keeps,
-        first_leg: vec![None; world.regions.len()],
-        world,
-        x,
-        t,
-        heads: vec![0; groups.len()],
-        current: Vec::new(),
-        best: None,
-        nodes: 0,
-    };
+    let mut dfs = Dfs::new(groups, world, (x, t), keeps);
     dfs.walk(None);
-    dfs.best.map(|(barrier, events)| {
-        let visits = events.iter().filter(|e| e.periodic).count();
-        Candidate { events, barrier, visits }
-    })
+    dfs.best.map(|(barrier, events)| Candidate::new(events, barrier))
 }
 
 #[cfg(test)]

@@ -328,16 +328,24 @@ pub struct Shield {
     pub(crate) detour: f64,
 }
 
-/// The sequences a reset chooses among at time `t` with the region centres at `centres`:
-/// made at the second reset with that time and those centres (a scenario whose targets start
-/// anywhere never pays for them), `None` until then or when there are too many to keep.
+/// What the resets at time `t` with the region centres at `centres` know of their plans.
 #[derive(Debug, Clone)]
 struct StartPlans {
     t: i64,
     centres: Vec<Vec2>,
-    sequences: Option<crate::search::Sequences>,
-    /// Whether `sequences` was tried.
-    tried: bool,
+    kept: Kept,
+}
+
+/// The sequences of [`StartPlans`]: listed at the second reset with the same time and centres,
+/// so that a scenario whose targets start anywhere never pays for the listing.
+#[derive(Debug, Clone)]
+enum Kept {
+    /// One reset so far: none listed.
+    Seen,
+    /// Listed.
+    Sequences(crate::search::Sequences),
+    /// Too many to keep: every reset searches.
+    TooMany,
 }
 
 /// The regions to avoid in a specification with visits, which the barrier routes around.
@@ -674,18 +682,21 @@ impl Shield {
         });
         if !same {
             let centres = self.centres.clone();
-            self.start_plans = Some(StartPlans { t, centres, sequences: None, tried: false });
-        } else if self.start_plans.as_ref().is_some_and(|s| !s.tried) {
-            let groups: Vec<Vec<Event>> = self.task_groups(&self.progress);
+            self.start_plans = Some(StartPlans { t, centres, kept: Kept::Seen });
+        } else if self.start_plans.as_ref().is_some_and(|s| matches!(s.kept, Kept::Seen)) {
+            let groups = self.task_groups(&self.progress);
             let keeps = self.keep_windows(&self.progress);
-            let sequences = crate::search::Sequences::new(&groups, &self.world(), t, &keeps);
+            let kept = match crate::search::Sequences::new(&groups, &self.world(), t, &keeps) {
+                Some(sequences) => Kept::Sequences(sequences),
+                None => Kept::TooMany,
+            };
             if let Some(s) = &mut self.start_plans {
-                (s.sequences, s.tried) = (sequences, true);
+                s.kept = kept;
             }
         }
-        let found = match self.start_plans.as_ref().and_then(|s| s.sequences.as_ref()) {
-            Some(sequences) => sequences.best(&self.world(), agent),
-            None => self.best_plan(&self.progress, agent, t),
+        let found = match self.start_plans.as_ref().map(|s| &s.kept) {
+            Some(Kept::Sequences(sequences)) => sequences.best(&self.world(), agent),
+            _ => self.best_plan(&self.progress, agent, t),
         };
         #[cfg(debug_assertions)]
         assert_eq!(found, self.best_plan(&self.progress, agent, t), "start plans differ");

@@ -54,8 +54,6 @@ __all__ = [
 ]
 
 _UNITS = ("s", "ms", "us", "ns")
-# A past reach of this many steps or more is unbounded (`Interval::UNBOUNDED`).
-_UNBOUNDED = 4294967295
 _TYPES = ("float", "int", "long", "complex", "bool", "real")
 _IO = ("input", "output", "internal")
 # The first future-time operator RTAMT's online monitor meets, as it names it.
@@ -440,7 +438,7 @@ class StlDenseTimeSpecification(StlDiscreteTimeSpecification):
         (whose value holds from before it) and one more for rounding. With an unbounded past
         operator the whole history counts."""
         steps = formula.past_horizon
-        if steps >= _UNBOUNDED:
+        if steps is None:
             return
         lasts = [s[-1][0] for s in self._history.values() if s]
         if not lasts:

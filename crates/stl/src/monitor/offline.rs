@@ -140,14 +140,13 @@ impl Evaluator<'_, '_> {
                 };
                 // Each branch computes `c0 + c1 * x` per side, as `Lin::at` does. Sides whose
                 // difference is not a number (equal infinities of an overflow) are an error;
-                // a robustness shows them as a NaN value, a Boolean verdict needs a scan.
+                // a robustness shows them as a NaN value, a Boolean verdict needs a scan. A
+                // column against a constant needs none: constants are finite (the parser
+                // refuses others), and an infinity minus a finite number is never NaN.
                 let mut nan = None;
                 match (affine(lhs), affine(rhs)) {
                     (Some((a0, a1, xs)), Some((b0, _, []))) if !xs.is_empty() => {
                         out.extend(xs.iter().map(|&x| V::compare(a0 + a1 * x, cmp, b0)));
-                        if !V::SHOWS_NAN {
-                            nan = xs.iter().position(|&x| (a0 + a1 * x - b0).is_nan());
-                        }
                     }
                     (Some((a0, a1, xs)), Some((b0, b1, ys)))
                         if !xs.is_empty() && !ys.is_empty() =>
