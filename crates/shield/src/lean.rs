@@ -237,9 +237,9 @@ pub(crate) struct LeanEvent {
     at: LeanRegion,
 }
 
-/// The plan in the form the common step reads, rebuilt wherever the plan may change (a reset,
-/// a step on the general path); the common step itself changes only the first event's choice,
-/// which this form leaves out. Builds with debug assertions check on every common step that
+/// The plan in the form the common step reads, rebuilt wherever the plan changes
+/// (`Shield::set_plan`: a reset, a re-plan, a plan restored); the common step and
+/// `choose_alternative` change only the first event's choice, which this form leaves out. Builds with debug assertions check on every common step that
 /// it matches the plan.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct LeanPlan {

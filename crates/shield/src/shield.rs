@@ -318,7 +318,8 @@ pub struct Shield {
     pub(crate) has_keeps: bool,
     /// Whether its steps may take the common step ([`crate::lean`]).
     pub(crate) lean: bool,
-    /// The plan in the form the common step reads, rebuilt wherever the plan may change.
+    /// The plan in the form the common step reads, rebuilt wherever the plan changes
+    /// ([`set_plan`](Self::set_plan)).
     pub(crate) lean_plan: crate::lean::LeanPlan,
     /// The sequences resets chose among, for a reset at the same time with the region centres
     /// where they were (every episode of a scenario whose targets start where they always
@@ -662,12 +663,19 @@ impl Shield {
             a.zones.base = None;
         }
         self.engagement = Engagement::Approach;
-        self.plan = self.start_plan(agent, t).map(|c| c.events).unwrap_or_default();
+        let plan = self.start_plan(agent, t).map(|c| c.events).unwrap_or_default();
+        self.set_plan(plan);
         self.ready = true;
         let refused = self.start_problem(agent).is_some();
         self.register(agent, t, &mut Vec::new());
-        self.lean_plan.rebuild(&self.plan, &self.regions, &self.entry);
         Ok(if refused { f64::NEG_INFINITY } else { self.barrier(agent) })
+    }
+
+    /// Takes `plan` as the plan, and mirrors it for the common step (`LeanPlan`): every change
+    /// of the plan but its first event's choice goes through here.
+    fn set_plan(&mut self, plan: Vec<Event>) {
+        self.plan = plan;
+        self.lean_plan.rebuild(&self.plan, &self.regions, &self.entry);
     }
 
     /// [`best_plan`](Self::best_plan) at the start of an episode, from the sequences of the
@@ -836,7 +844,7 @@ impl Shield {
                         let after = self.barrier(x);
                         if after < 0.0 && after < before {
                             // Not inside the plan's choice: approach it.
-                            self.plan = plan;
+                            self.set_plan(plan);
                             self.progress = progress;
                             self.engagement = Engagement::Approach;
                             hits.truncate(n);
@@ -918,7 +926,7 @@ impl Shield {
         };
         if take {
             self.progress = progress;
-            self.plan = counted.map(|c| c.events).unwrap_or_default();
+            self.set_plan(counted.map(|c| c.events).unwrap_or_default());
             self.engagement = Engagement::Approach;
             self.forget_base();
         }
@@ -933,7 +941,8 @@ impl Shield {
             _ => Progress::Visit { done: true },
         };
         self.engagement = Engagement::Approach;
-        self.plan = self.best_plan(&self.progress, x, t).map(|c| c.events).unwrap_or_default();
+        let plan = self.best_plan(&self.progress, x, t).map(|c| c.events).unwrap_or_default();
+        self.set_plan(plan);
         self.forget_base();
     }
 
@@ -1089,11 +1098,7 @@ impl Shield {
                 return Ok(());
             }
         }
-        let done = self.general_step(agent, u_rl, targets, t, out);
-        if self.lean {
-            self.lean_plan.rebuild(&self.plan, &self.regions, &self.entry);
-        }
-        done
+        self.general_step(agent, u_rl, targets, t, out)
     }
 
     /// Builds with debug assertions: the general path from the state before the common step
