@@ -147,14 +147,19 @@ def pyshield_rate(n: int, shield: str, threads: int, seconds: float, min_steps: 
     return n * steps / wall
 
 
-def in_process(n: int, shield: str, threads: int, steps: int) -> dict[str, float]:
+def in_process(n: int, shield: str, threads: int, steps: int, keep_obs: bool = False) -> dict[str, float]:
     """The Rust loop and `VectorEnv.step` in this one process on two identical batches (same
     scenario, seed and actions, so the same trajectories, episode ends and resets at the same
     steps), one step of each in turn for `steps` turns: the Rust loop through
     `BatchCore._time_rust_loop` (what `shieldsim batch` runs, with the GIL released; its own
     wall time of the step), then `step` from Python, timed around the call. Alternating single
     steps puts both under the same minute of the host, whose speed drifts by more than the
-    gap being measured."""
+    gap being measured.
+
+    With `keep_obs`, the loop holds each step's observations until the next step has returned,
+    as a learner does (Stable-Baselines3 keeps them as `_last_obs`): with `copy=True` that step
+    cannot write into them, so the observations alternate between two arrays (one of them out
+    of cache), while the arrays the loop dropped are written again in place."""
     make = lambda: pyshield.VectorEnv("case1", num_envs=n, seed=0, shield=shield, threads=threads)  # noqa: E731
     rust_env, venv = make(), make()
     rust_env.reset(seed=0)
@@ -162,17 +167,20 @@ def in_process(n: int, shield: str, threads: int, steps: int) -> dict[str, float
     rng = np.random.default_rng(0)
     pool = [rng.uniform(-1, 1, size=(n, 2)).astype(np.float32) for _ in range(16)]
     rust, python = [], []
+    held: list[np.ndarray] = []  # what the loop keeps of a step until the next returns
     for k in range(steps + 1):
         actions = pool[k % 16]
         r = rust_env.core._time_rust_loop([actions], 1)
         start = time.perf_counter()
-        venv.step(actions)
+        obs = venv.step(actions)[0]
         p = time.perf_counter() - start
+        held[:] = [obs] if keep_obs else []
+        del obs
         if k > 0:  # step 0 warms both up
             rust.append(r)
             python.append(p)
     med = statistics.median
-    return {"envs": n, "steps": steps, "rust_median_us": med(rust) * 1e6,
+    return {"envs": n, "steps": steps, "keep_obs": keep_obs, "rust_median_us": med(rust) * 1e6,
             "pyshield_median_us": med(python) * 1e6, "ratio_of_medians": med(rust) / med(python),
             "ratio_of_sums": sum(rust) / sum(python)}
 
@@ -200,13 +208,17 @@ def main() -> int:
     ap.add_argument("--in-process", type=int, metavar="STEPS",
                     help="instead: at each N, the Rust loop and VectorEnv.step in this process, "
                          "one step each in turn for STEPS turns (--repeats runs)")
+    ap.add_argument("--keep-obs", action="store_true",
+                    help="with --in-process: hold each step's observations until the next "
+                         "step returns, as a learner does")
     args = ap.parse_args()
     if args.in_process:
         for n in args.envs:
             for _ in range(args.repeats):
-                r = in_process(n, args.shield, args.threads, args.in_process)
+                r = in_process(n, args.shield, args.threads, args.in_process, args.keep_obs)
                 print(json.dumps(r), file=sys.stderr, flush=True)
-                print(f"envs {n}, shield {args.shield}, {args.threads} threads, {r['steps']} "
+                kept = ", observations kept a step" if args.keep_obs else ""
+                print(f"envs {n}, shield {args.shield}, {args.threads} threads{kept}, {r['steps']} "
                       f"alternating steps: Rust loop {r['rust_median_us']:.0f} us, VectorEnv.step "
                       f"{r['pyshield_median_us']:.0f} us per step (medians); VectorEnv.step runs "
                       f"at {r['ratio_of_medians']:.3f} of the Rust loop's speed "

@@ -269,6 +269,50 @@ def test_vector_env_is_a_gymnasium_vector_env_with_next_step_autoreset() -> None
     assert not trunc.any() and "episode_stats" not in info
 
 
+def test_vector_info_is_laid_out_as_gymnasium_does() -> None:
+    """The info `VectorEnv.step` returns (built in Rust): every per-step entry over all
+    environments with an all-true, read-only `_key` mask; the executed action in action units;
+    and, at the step that ends episodes, `satisfied` and `robustness` as the columns of
+    `episode_stats`, each masked by the environments whose episode ended."""
+    sc = pyshield.Scenario.load("case1")
+    venv = pyshield.VectorEnv(sc, num_envs=4, seed=6, shield="exact", threads=2)
+    venv.reset(seed=6)
+    rng = np.random.default_rng(6)
+    per_step = ("u", "u_cbf", "executed_action", "barrier", "slack", "intervened")
+    for step in range(1, 302):
+        obs, rew, term, trunc, info = venv.step(rng.uniform(-1, 1, size=(4, 2)).astype(np.float32))
+        ended = step == 300
+        expected = set(per_step) | {"_" + k for k in per_step}
+        if ended:
+            expected |= {
+                "episode_stats",
+                "_episode_stats",
+                "satisfied",
+                "_satisfied",
+                "robustness",
+                "_robustness",
+            }
+        assert set(info) == expected, step
+        for key in per_step:
+            assert info[key].shape[0] == 4, key
+            mask = info["_" + key]
+            assert mask.dtype == np.bool_ and mask.shape == (4,) and mask.all(), key
+            assert not mask.flags.writeable, key
+        assert info["executed_action"].dtype == np.float32
+        np.testing.assert_array_equal(
+            info["executed_action"], np.clip(info["u"] / sc.u_max, -1, 1).astype(np.float32)
+        )
+        if ended:
+            stats, mask = info["episode_stats"], info["_episode_stats"]
+            assert mask.all() and trunc.all()
+            for key in ("satisfied", "robustness"):
+                np.testing.assert_array_equal(info[key], stats[key])
+                np.testing.assert_array_equal(info["_" + key], mask)
+    # A write into the shared mask is refused instead of corrupting every later step.
+    with pytest.raises(ValueError):
+        info["_u"][0] = False
+
+
 def test_vector_steps_report_what_the_per_episode_dicts_report() -> None:
     """`BatchCore.step_vector` (arrays, what VectorEnv reads) against `step` (one dict per
     ended episode, what the SB3 adapter reads), on twin batches."""
@@ -389,9 +433,9 @@ def test_vector_env_copy_semantics() -> None:
 
 
 def test_vector_env_fresh_arrays_equal_the_shared_buffers_and_stay_put() -> None:
-    """copy=True has Rust write each step into new arrays: the values equal copy=False's bit
-    for bit (across an episode's end and a reset), and no later step or reset changes an
-    array returned before."""
+    """copy=True has Rust write each step into arrays no one holds: the values equal
+    copy=False's bit for bit (across an episode's end and a reset), and no later step or reset
+    changes an array returned before."""
     n, keys = 5, ("u", "u_cbf", "executed_action", "barrier", "slack", "intervened")
     fresh = pyshield.VectorEnv("case2", num_envs=n, seed=4, copy=True)
     shared = pyshield.VectorEnv("case2", num_envs=n, seed=4, copy=False)
@@ -417,6 +461,35 @@ def test_vector_env_fresh_arrays_equal_the_shared_buffers_and_stay_put() -> None
     assert ended, "the run crossed an episode's end"
     for array, snapshot in kept:
         assert array.tobytes() == snapshot, "an array returned with copy=True was overwritten"
+
+
+def test_vector_env_copy_writes_again_only_arrays_python_dropped() -> None:
+    """copy=True writes a step into the arrays of the last step that Python dropped (the
+    warmest ones), array by array, and never into one Python still holds: here the loop keeps
+    the observations only, so they alternate between two arrays while the others stay put."""
+    n = 6
+    venv = pyshield.VectorEnv("case1", num_envs=n, seed=2, copy=True)
+    twin = pyshield.VectorEnv("case1", num_envs=n, seed=2, copy=False)
+    venv.reset(seed=2)
+    twin.reset(seed=2)
+    rng = np.random.default_rng(4)
+    held, snapshot, ids = None, b"", set()
+    first = None
+    for step in range(40):
+        act = rng.uniform(-1, 1, size=(n, 2))
+        obs, rew, _, _, info = venv.step(act)
+        expected = twin.step(act)
+        assert obs.tobytes() == expected[0].tobytes() and rew.tobytes() == expected[1].tobytes()
+        if held is not None:
+            assert obs is not held and held.tobytes() == snapshot, step
+        now = (id(rew), id(info["u"]), id(info["barrier"]))
+        if first is None:
+            first = now
+        assert now == first, "a dropped array is written again in place"
+        ids.add(id(obs))
+        held, snapshot = obs, obs.tobytes()
+        del rew, info
+    assert len(ids) == 2, "the kept observations alternate between two arrays"
 
 
 def test_a_buffer_rust_cannot_write_is_a_state_error() -> None:

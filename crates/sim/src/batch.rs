@@ -41,6 +41,45 @@ pub fn observe(env: &Env, out: &mut [f64]) {
     out[out.len() - 1] = (h - f64::from(env.t())) / h;
 }
 
+/// Where a batched step reads each environment's action (m per step).
+pub trait Actions: Sync {
+    /// How many values it holds: two per environment.
+    fn values(&self) -> usize;
+    /// Environment `k`'s action; `k` is below `values() / 2`.
+    fn action(&self, k: usize) -> Vec2;
+}
+
+impl Actions for [f64] {
+    fn values(&self) -> usize {
+        self.len()
+    }
+
+    fn action(&self, k: usize) -> Vec2 {
+        Vec2::new(self[2 * k], self[2 * k + 1])
+    }
+}
+
+/// Actions in a learner's units, `values[2k..2k + 2] * scale` m per step for environment `k`
+/// (converted to f64 before the product).
+#[derive(Debug, Clone, Copy)]
+pub struct Scaled<'a, T> {
+    /// Two values per environment.
+    pub values: &'a [T],
+    /// One unit, m per step.
+    pub scale: f64,
+}
+
+impl<T: Copy + Into<f64> + Sync> Actions for Scaled<'_, T> {
+    fn values(&self) -> usize {
+        self.values.len()
+    }
+
+    fn action(&self, k: usize) -> Vec2 {
+        let (x, y): (f64, f64) = (self.values[2 * k].into(), self.values[2 * k + 1].into());
+        Vec2::new(x * self.scale, y * self.scale)
+    }
+}
+
 /// Environments per unit of parallel work.
 const CHUNK: usize = 64;
 
@@ -61,6 +100,10 @@ pub struct Batch {
     seed: u64,
     pool: rayon::ThreadPool,
     obs_dim: usize,
+    /// Whether some slot may hold statistics not yet taken: set by a step that ended an
+    /// episode (or failed part-way), cleared by [`Batch::take_finished`], which skips the scan
+    /// of every slot when it is clear (the usual step, where no episode ends).
+    unclaimed: bool,
 }
 
 /// Errors of a batch.
@@ -130,6 +173,10 @@ pub struct Outputs {
     pub slack: Vec<f64>,
     /// Interventions.
     pub intervened: Vec<bool>,
+    /// Executed actions in the learner's units, two per environment.
+    pub executed_action: Vec<f32>,
+    /// One learner's action unit, m per step (1 unless set).
+    pub action_scale: f64,
 }
 
 impl Outputs {
@@ -146,6 +193,8 @@ impl Outputs {
             barrier: vec![0.0; n],
             slack: vec![0.0; n],
             intervened: vec![false; n],
+            executed_action: vec![0.0; 2 * n],
+            action_scale: 1.0,
         }
     }
 
@@ -162,6 +211,8 @@ impl Outputs {
                 barrier: &mut self.barrier,
                 slack: &mut self.slack,
                 intervened: &mut self.intervened,
+                executed_action: &mut self.executed_action,
+                action_scale: self.action_scale,
             }),
         }
     }
@@ -182,6 +233,11 @@ pub struct InfoBuffers<'a> {
     pub slack: &'a mut [f64],
     /// Whether the shield changed the action.
     pub intervened: &'a mut [bool],
+    /// The executed action in the learner's units, `clip(u / action_scale, -1, 1)` as
+    /// float32 (what a Gymnasium action space of `[-1, 1]` holds).
+    pub executed_action: &'a mut [f32],
+    /// One learner's action unit, m per step.
+    pub action_scale: f64,
 }
 
 impl<'a> InfoBuffers<'a> {
@@ -193,17 +249,34 @@ impl<'a> InfoBuffers<'a> {
         pieces: usize,
     ) -> impl IndexedParallelIterator<Item = Option<InfoBuffers<'a>>> {
         match info {
-            Some(InfoBuffers { executed, u_cbf, barrier, slack, intervened }) => Either::Left(
-                executed
-                    .par_chunks_mut(2 * n)
-                    .zip(u_cbf.par_chunks_mut(2 * n))
-                    .zip(barrier.par_chunks_mut(n))
-                    .zip(slack.par_chunks_mut(n))
-                    .zip(intervened.par_chunks_mut(n))
-                    .map(|((((executed, u_cbf), barrier), slack), intervened)| {
-                        Some(InfoBuffers { executed, u_cbf, barrier, slack, intervened })
-                    }),
-            ),
+            Some(info) => {
+                let action_scale = info.action_scale;
+                Either::Left(
+                    info.executed
+                        .par_chunks_mut(2 * n)
+                        .zip(info.u_cbf.par_chunks_mut(2 * n))
+                        .zip(info.barrier.par_chunks_mut(n))
+                        .zip(info.slack.par_chunks_mut(n))
+                        .zip(info.intervened.par_chunks_mut(n))
+                        .zip(info.executed_action.par_chunks_mut(2 * n))
+                        .map(
+                            move |(
+                                ((((executed, u_cbf), barrier), slack), intervened),
+                                learner,
+                            )| {
+                                Some(InfoBuffers {
+                                    executed,
+                                    u_cbf,
+                                    barrier,
+                                    slack,
+                                    intervened,
+                                    executed_action: learner,
+                                    action_scale,
+                                })
+                            },
+                        ),
+                )
+            }
             None => Either::Right((0..pieces).into_par_iter().map(|_| None)),
         }
     }
@@ -215,6 +288,10 @@ impl<'a> InfoBuffers<'a> {
             None => (Vec2::zeros(), Vec2::zeros(), 0.0, false),
         };
         self.executed[2 * k..2 * k + 2].copy_from_slice(&[u.x, u.y]);
+        let scale = self.action_scale;
+        // Dividing by one changes no value; skipping it spares a division per value.
+        let learner = |v: f64| (if scale == 1.0 { v } else { v / scale }).clamp(-1.0, 1.0) as f32;
+        self.executed_action[2 * k..2 * k + 2].copy_from_slice(&[learner(u.x), learner(u.y)]);
         self.u_cbf[2 * k..2 * k + 2].copy_from_slice(&[cbf.x, cbf.y]);
         self.barrier[k] = env.barrier();
         self.slack[k] = slack;
@@ -249,7 +326,7 @@ impl Batch {
                 finished: None,
             })
             .collect();
-        Ok(Batch { slots, seed, pool, obs_dim: scenario.obs_dim() })
+        Ok(Batch { slots, seed, pool, obs_dim: scenario.obs_dim(), unclaimed: false })
     }
 
     /// Number of environments.
@@ -308,7 +385,17 @@ impl Batch {
 
     /// Steps every environment with `actions` (2 values each), writing into `out`.
     pub fn step(&mut self, actions: &[f64], out: StepBuffers<'_>) -> Result<(), BatchError> {
-        self.check("actions", actions.len(), 2)?;
+        self.step_with(actions, out)
+    }
+
+    /// [`Batch::step`] with the actions read from `actions` where each environment's work runs
+    /// (a learner's float32 array scaled to m per step, say) instead of from a copy made first.
+    pub fn step_with<A: Actions + ?Sized>(
+        &mut self,
+        actions: &A,
+        out: StepBuffers<'_>,
+    ) -> Result<(), BatchError> {
+        self.check("actions", actions.values(), 2)?;
         self.check("observations", out.obs.len(), self.obs_dim)?;
         self.check("rewards", out.rewards.len(), 1)?;
         self.check("terminated", out.terminated.len(), 1)?;
@@ -319,17 +406,19 @@ impl Batch {
             self.check("barrier", info.barrier.len(), 1)?;
             self.check("slack", info.slack.len(), 1)?;
             self.check("intervened", info.intervened.len(), 1)?;
+            self.check("executed actions in learner units", info.executed_action.len(), 2)?;
         }
         let (seed, dim) = (self.seed, self.obs_dim);
         let StepBuffers { obs, rewards, terminated, truncated, info } = out;
-        let body = |slots: &mut [Slot],
-                    actions: &[f64],
+        let body = |first: usize,
+                    slots: &mut [Slot],
                     obs: &mut [f64],
                     rewards: &mut [f64],
                     terminated: &mut [bool],
                     truncated: &mut [bool],
                     mut info: Option<InfoBuffers<'_>>|
-         -> Result<(), BatchError> {
+         -> Result<usize, BatchError> {
+            let mut ended = 0;
             for (k, slot) in slots.iter_mut().enumerate() {
                 let fail = |error| BatchError::Env { index: slot.index as usize, error };
                 terminated[k] = false;
@@ -340,13 +429,14 @@ impl Batch {
                     rewards[k] = 0.0;
                     truncated[k] = false;
                 } else {
-                    let u = Vec2::new(actions[2 * k], actions[2 * k + 1]);
+                    let u = actions.action(first + k);
                     let (r, done) = slot.env.step(u).map_err(fail)?;
                     rewards[k] = r;
                     truncated[k] = done;
                     if done {
                         slot.finished = Some(slot.env.finish().map_err(fail)?);
                         slot.needs_reset = true;
+                        ended += 1;
                     }
                 }
                 observe(&slot.env, &mut obs[k * dim..(k + 1) * dim]);
@@ -354,25 +444,30 @@ impl Batch {
                     info.write(k, &slot.env);
                 }
             }
-            Ok(())
+            Ok(ended)
         };
         let slots = &mut self.slots;
         // A batch of one chunk runs on the calling thread: waking the pool costs more.
-        if slots.len() <= CHUNK {
-            return body(slots, actions, obs, rewards, terminated, truncated, info);
-        }
-        let infos = InfoBuffers::par_pieces(info, CHUNK, slots.len().div_ceil(CHUNK));
-        self.pool.install(|| {
-            slots
-                .par_chunks_mut(CHUNK)
-                .zip(actions.par_chunks(CHUNK * 2))
-                .zip(obs.par_chunks_mut(CHUNK * dim))
-                .zip(rewards.par_chunks_mut(CHUNK))
-                .zip(terminated.par_chunks_mut(CHUNK))
-                .zip(truncated.par_chunks_mut(CHUNK))
-                .zip(infos)
-                .try_for_each(|((((((s, a), o), r), te), tr), i)| body(s, a, o, r, te, tr, i))
-        })
+        let ended = if slots.len() <= CHUNK {
+            body(0, slots, obs, rewards, terminated, truncated, info)
+        } else {
+            let infos = InfoBuffers::par_pieces(info, CHUNK, slots.len().div_ceil(CHUNK));
+            self.pool.install(|| {
+                slots
+                    .par_chunks_mut(CHUNK)
+                    .enumerate()
+                    .zip(obs.par_chunks_mut(CHUNK * dim))
+                    .zip(rewards.par_chunks_mut(CHUNK))
+                    .zip(terminated.par_chunks_mut(CHUNK))
+                    .zip(truncated.par_chunks_mut(CHUNK))
+                    .zip(infos)
+                    .map(|((((((c, s), o), r), te), tr), i)| body(c * CHUNK, s, o, r, te, tr, i))
+                    .try_reduce(|| 0, |a, b| Ok(a + b))
+            })
+        };
+        // A failed step may have ended episodes in the chunks that ran.
+        self.unclaimed |= ended.as_ref().map_or(true, |&n| n > 0);
+        ended.map(|_| ())
     }
 
     /// Starts the next episode of every environment whose episode ended at the last step, and
@@ -425,6 +520,9 @@ impl Batch {
 
     /// Statistics of episodes that ended at the last step, by environment index.
     pub fn take_finished(&mut self) -> Vec<(usize, EpisodeStats)> {
+        if !std::mem::replace(&mut self.unclaimed, false) {
+            return Vec::new();
+        }
         self.slots
             .iter_mut()
             .enumerate()

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use shield::Mode;
-use sim::batch::{Batch, Outputs};
+use sim::batch::{Batch, Outputs, Scaled};
 use sim::rollout::{RolloutConfig, run};
 use sim::{Policy, Scenario};
 
@@ -238,4 +238,44 @@ fn counts_out_of_range_are_refused_by_the_library() {
         "episodes = 18446744073709551615 must be in [1, 100000000]"
     );
     assert_eq!(rollout_err(1, 1000), "threads = 1000 must be in [1, 256]");
+}
+
+/// Actions read in place from a learner's float32 array (`step_with` on [`Scaled`]) step the
+/// batch exactly as the f64 copy scaled first does; the executed actions in learner units are
+/// `clip(u / scale, -1, 1)` as float32 for any scale; and the statistics of ended episodes wait
+/// for `take_finished`, however many steps later it comes, while steps that end none give none.
+#[test]
+fn scaled_actions_step_as_their_f64_copy_and_ended_episodes_wait_to_be_taken() {
+    let sc = Arc::new(Scenario::preset("case2").unwrap());
+    let (u_max, horizon) = (sc.u_max, sc.horizon as usize);
+    let n = 70; // more than one chunk of work
+    let mut a = Batch::new(Arc::clone(&sc), n, Mode::Exact, 3, 2).unwrap();
+    let mut b = Batch::new(sc, n, Mode::Exact, 3, 2).unwrap();
+    let mut out_a = Outputs::for_batch(&a);
+    let mut out_b = Outputs { action_scale: u_max, ..Outputs::for_batch(&b) };
+    a.reset(Some(3), &mut out_a.obs).unwrap();
+    b.reset(Some(3), &mut out_b.obs).unwrap();
+    let learner = |u: f64, s: f64| (u / s).clamp(-1.0, 1.0) as f32;
+    for step in 1..=horizon + 1 {
+        let units: Vec<f32> =
+            (0..2 * n).map(|j| (((j * 13 + step * 7) % 29) as f32 / 14.0 - 1.0) * 1.3).collect();
+        let scaled: Vec<f64> = units.iter().map(|&v| f64::from(v) * u_max).collect();
+        a.step(&scaled, out_a.buffers(true)).unwrap();
+        b.step_with(&Scaled { values: &units[..], scale: u_max }, out_b.buffers(true)).unwrap();
+        assert!(out_a.obs.iter().zip(&out_b.obs).all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert_eq!(out_a.executed, out_b.executed);
+        for (j, &u) in out_a.executed.iter().enumerate() {
+            assert_eq!(out_a.executed_action[j], learner(u, 1.0), "value {j}, step {step}");
+            assert_eq!(out_b.executed_action[j], learner(u, u_max), "value {j}, step {step}");
+        }
+        assert_eq!(a.take_finished().len(), if step == horizon { n } else { 0 }, "step {step}");
+        // `b` is not asked at the last step, only after the step that starts new episodes.
+        if step < horizon {
+            assert!(b.take_finished().is_empty(), "step {step}");
+        }
+    }
+    let late = b.take_finished();
+    assert_eq!(late.len(), n);
+    assert!(late.iter().enumerate().all(|(k, (i, s))| *i == k && s.steps == horizon as u64));
+    assert!(b.take_finished().is_empty());
 }

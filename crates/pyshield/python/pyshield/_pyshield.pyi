@@ -252,6 +252,15 @@ class BatchCore:
     def step_vector(
         self, actions: npt.ArrayLike, *, fresh: bool = False
     ) -> tuple[npt.NDArray[np.bool_], dict[str, npt.NDArray[Any]]] | None: ...
+    def step_gym(
+        self, actions: npt.ArrayLike, *, fresh: bool = False
+    ) -> tuple[
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        dict[str, Any],
+    ]: ...
     @property
     def executed_action(self) -> npt.NDArray[np.float32]: ...
     def reset_finished(self) -> int: ...

@@ -38,11 +38,11 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
     ``robustness`` and ``episode_stats`` (a dict of arrays, keys in ``EPISODE_KEYS``).
 
     Rust writes every result into buffers it owns. With ``copy=True`` (the default) each call
-    returns arrays that no later call writes (the same as copies, without the copying): Rust
-    writes into the arrays of the step before last once Python holds none of them any more,
-    or into new ones; with ``copy=False`` it returns one set of buffers, which the next call
-    overwrites. ``shield_params`` replaces ``[shield]`` parameters, as for
-    :class:`pyshield.ShieldedEnv`.
+    returns arrays that no later call writes (the same as copies, without the copying): each
+    array is one Python holds no reference to any more (the last step's if it was dropped,
+    else the step before last's) or a new one; with ``copy=False`` it returns one set of
+    buffers, which the next call overwrites. ``shield_params`` replaces ``[shield]``
+    parameters, as for :class:`pyshield.ShieldedEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -65,7 +65,6 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
-        self._all = np.ones(self.num_envs, dtype=bool)
 
     def reset(
         self,
@@ -87,26 +86,8 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        finished = self._core.step_vector(actions, fresh=self.copy)
-        core = self._core
-        info: dict[str, Any] = {
-            "u": core.executed,
-            "u_cbf": core.u_cbf,
-            "executed_action": core.executed_action,
-            "barrier": core.barrier,
-            "slack": core.slack,
-            "intervened": core.intervened,
-        }
-        for key in ("u", "u_cbf", "executed_action", "barrier", "slack", "intervened"):
-            info["_" + key] = self._all
-        if finished is not None:
-            # One value per environment, zero where no episode ended (Rust lays them out).
-            mask, stats = finished
-            info["episode_stats"] = stats
-            info["_episode_stats"] = mask
-            info["satisfied"], info["_satisfied"] = stats["satisfied"], mask
-            info["robustness"], info["_robustness"] = stats["robustness"], mask
-        return core.obs, core.rewards, core.terminated, core.truncated, info
+        # Rust steps the batch and builds the whole result, info dict included.
+        return self._core.step_gym(actions, fresh=self.copy)
 
     def close_extras(self, **kwargs: Any) -> None:
         pass

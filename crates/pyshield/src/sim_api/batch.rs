@@ -7,9 +7,10 @@ use numpy::ndarray::Dimension;
 use numpy::{
     Element, PyArray, PyArray1, PyArray2, PyArrayMethods, PyReadwriteArray, PyUntypedArrayMethods,
 };
+use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
-use sim::batch::{Batch, InfoBuffers, StepBuffers};
+use pyo3::types::{PyDict, PyString};
+use sim::batch::{Actions, Batch, InfoBuffers, Scaled, StepBuffers};
 
 use sim::metrics::Stat;
 
@@ -20,17 +21,55 @@ use crate::shield_api::parse_mode;
 
 /// Buffers of a batch, owned here and handed to Python as numpy arrays written in place.
 struct Buffers {
-    obs: Py<PyArray2<f64>>,
-    rewards: Py<PyArray1<f64>>,
-    terminated: Py<PyArray1<bool>>,
-    truncated: Py<PyArray1<bool>>,
-    executed: Py<PyArray2<f64>>,
-    u_cbf: Py<PyArray2<f64>>,
-    barrier: Py<PyArray1<f64>>,
-    slack: Py<PyArray1<f64>>,
-    intervened: Py<PyArray1<bool>>,
+    obs: Twin<PyArray2<f64>>,
+    rewards: Twin<PyArray1<f64>>,
+    terminated: Twin<PyArray1<bool>>,
+    truncated: Twin<PyArray1<bool>>,
+    executed: Twin<PyArray2<f64>>,
+    u_cbf: Twin<PyArray2<f64>>,
+    barrier: Twin<PyArray1<f64>>,
+    slack: Twin<PyArray1<f64>>,
+    intervened: Twin<PyArray1<bool>>,
     /// The executed action in the learner's units, `clip(u / action_scale, -1, 1)`, float32.
-    executed_action: Py<PyArray2<f32>>,
+    executed_action: Twin<PyArray2<f32>>,
+}
+
+/// One output array: the one the next step writes (`now`) and, after steps into arrays no
+/// earlier return can see (`fresh`), the one it replaced, kept to be written again once
+/// Python lets go of it.
+struct Twin<A> {
+    now: Py<A>,
+    spare: Option<Py<A>>,
+}
+
+/// Whether `array` is held by nothing but this batch: Python has dropped it (a view or an
+/// exported buffer holds a reference to its array), so writing it again changes nothing
+/// anyone can see.
+fn only_ours<A>(_py: Python<'_>, array: &Py<A>) -> bool {
+    // SAFETY: the pointer is a live object (the `Py` holds a reference to it) and the caller
+    // holds the GIL (the `Python` token), as reading the count requires.
+    unsafe { pyo3::ffi::Py_REFCNT(array.as_ptr()) == 1 }
+}
+
+impl<A> Twin<A> {
+    fn new(now: Py<A>) -> Twin<A> {
+        Twin { now, spare: None }
+    }
+
+    /// Makes `now` an array no earlier return can see any more. The warmest that qualifies is
+    /// taken: `now` itself when Python has dropped it (a loop that does not keep a step's
+    /// result), else the spare when Python has dropped that (the usual loop, which keeps the
+    /// last step's result until the next returns), else a new array from `make`.
+    fn renew(&mut self, py: Python<'_>, make: impl FnOnce() -> Py<A>) {
+        if only_ours(py, &self.now) {
+            return;
+        }
+        let next = match self.spare.take() {
+            Some(spare) if only_ours(py, &spare) => spare,
+            _ => make(),
+        };
+        self.spare = Some(std::mem::replace(&mut self.now, next));
+    }
 }
 
 /// `num_envs` environments stepped together in Rust on a pool of `threads` threads, with the
@@ -40,16 +79,28 @@ struct Buffers {
 /// key, one value per environment (zero where none ended).
 type Ended<'py> = (Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>);
 
+/// What Gymnasium's `VectorEnv.step` returns: observations, rewards, terminated, truncated
+/// and the info dict.
+type GymStep<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyDict>,
+);
+
 #[pyclass(module = "pyshield._pyshield")]
 pub(crate) struct BatchCore {
     inner: Batch,
     buffers: Buffers,
-    /// The buffers returned the step before last (`fresh` steps): reused once Python holds
-    /// none of their arrays any more.
-    spare: Option<Buffers>,
-    actions: Vec<f64>,
     scale: f64,
     targets: usize,
+    /// True for every environment, read-only: the `_key` mask of the info entries every
+    /// environment reports.
+    all: Py<PyArray1<bool>>,
+    /// The Rust-owned buffers `_time_rust_loop` steps into, kept between calls as
+    /// `shieldsim batch` keeps its own (so that no timed step writes fresh pages).
+    bench_out: Option<sim::batch::Outputs>,
 }
 
 /// Locks one of the batch's own buffers for writing: an error, not a panic, while Python holds
@@ -83,40 +134,34 @@ fn falses<'py>(py: Python<'py>, n: usize) -> Py<PyArray1<bool>> {
 }
 
 impl Buffers {
-    /// Whether this object holds the only reference to every array: Python has dropped them
-    /// all (a view or an exported buffer holds a reference to its array), so writing them
-    /// again changes nothing anyone can see.
-    fn unshared(&self, _py: Python<'_>) -> bool {
-        fn one<T>(array: &Py<T>) -> bool {
-            // SAFETY: the pointer is a live object (this `Py` holds a reference to it) and
-            // the caller holds the GIL (the `Python` token), as reading the count requires.
-            unsafe { pyo3::ffi::Py_REFCNT(array.as_ptr()) == 1 }
-        }
-        one(&self.obs)
-            && one(&self.rewards)
-            && one(&self.terminated)
-            && one(&self.truncated)
-            && one(&self.executed)
-            && one(&self.u_cbf)
-            && one(&self.barrier)
-            && one(&self.slack)
-            && one(&self.intervened)
-            && one(&self.executed_action)
+    /// Each array replaced by one no earlier return can see (see [`Twin::renew`]): a
+    /// `fresh` step's arrays, Gymnasium's `copy=True` without copying.
+    fn renew(&mut self, py: Python<'_>, n: usize, dim: usize) {
+        self.obs.renew(py, || zeros2(py, n, dim));
+        self.rewards.renew(py, || zeros1(py, n));
+        self.terminated.renew(py, || falses(py, n));
+        self.truncated.renew(py, || falses(py, n));
+        self.executed.renew(py, || zeros2(py, n, 2));
+        self.u_cbf.renew(py, || zeros2(py, n, 2));
+        self.barrier.renew(py, || zeros1(py, n));
+        self.slack.renew(py, || zeros1(py, n));
+        self.intervened.renew(py, || falses(py, n));
+        self.executed_action.renew(py, || PyArray2::zeros(py, [n, 2], false).unbind());
     }
 
     /// Buffers of `n` environments with `dim` values per observation, all zero.
     fn zeros(py: Python<'_>, n: usize, dim: usize) -> Buffers {
         Buffers {
-            obs: zeros2(py, n, dim),
-            rewards: zeros1(py, n),
-            terminated: falses(py, n),
-            truncated: falses(py, n),
-            executed: zeros2(py, n, 2),
-            u_cbf: zeros2(py, n, 2),
-            barrier: zeros1(py, n),
-            slack: zeros1(py, n),
-            intervened: falses(py, n),
-            executed_action: PyArray2::zeros(py, [n, 2], false).unbind(),
+            obs: Twin::new(zeros2(py, n, dim)),
+            rewards: Twin::new(zeros1(py, n)),
+            terminated: Twin::new(falses(py, n)),
+            truncated: Twin::new(falses(py, n)),
+            executed: Twin::new(zeros2(py, n, 2)),
+            u_cbf: Twin::new(zeros2(py, n, 2)),
+            barrier: Twin::new(zeros1(py, n)),
+            slack: Twin::new(zeros1(py, n)),
+            intervened: Twin::new(falses(py, n)),
+            executed_action: Twin::new(PyArray2::zeros(py, [n, 2], false).unbind()),
         }
     }
 }
@@ -133,25 +178,29 @@ impl BatchCore {
         seed: u64,
         threads: Option<usize>,
         action_scale: f64,
-    ) -> Result<BatchCore> {
+    ) -> PyResult<BatchCore> {
         if !(action_scale.is_finite() && action_scale > 0.0) {
             return Err(Failure::Parameter(format!(
                 "action_scale: {action_scale} must be a positive number"
-            )));
+            ))
+            .into());
         }
         let threads = sim::rollout::threads_or_all(threads);
         let inner =
-            Batch::new(Arc::clone(&scenario.inner), num_envs, parse_mode(shield)?, seed, threads)?;
+            Batch::new(Arc::clone(&scenario.inner), num_envs, parse_mode(shield)?, seed, threads)
+                .map_err(Failure::Batch)?;
         let dim = inner.obs_dim();
         let n = num_envs;
         let buffers = Buffers::zeros(py, n, dim);
+        let all = PyArray1::from_vec(py, vec![true; n]);
+        all.call_method1(intern!(py, "setflags"), (false,))?;
         Ok(BatchCore {
             inner,
             buffers,
-            spare: None,
-            actions: vec![0.0; 2 * n],
             scale: action_scale,
             targets: scenario.inner.targets.len(),
+            all: all.unbind(),
+            bench_out: None,
         })
     }
 
@@ -170,74 +219,74 @@ impl BatchCore {
     /// Observations, shape `(num_envs, obs_dim)`.
     #[getter]
     fn obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.buffers.obs.bind(py).clone()
+        self.buffers.obs.now.bind(py).clone()
     }
 
     /// Rewards of the last step.
     #[getter]
     fn rewards<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.buffers.rewards.bind(py).clone()
+        self.buffers.rewards.now.bind(py).clone()
     }
 
     /// Always false: episodes end by time only.
     #[getter]
     fn terminated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.buffers.terminated.bind(py).clone()
+        self.buffers.terminated.now.bind(py).clone()
     }
 
     /// True where the last step ended an episode.
     #[getter]
     fn truncated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.buffers.truncated.bind(py).clone()
+        self.buffers.truncated.now.bind(py).clone()
     }
 
     /// The executed actions `u_rl + u_cbf` of the last step (m per step), `(num_envs, 2)`.
     #[getter]
     fn executed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.buffers.executed.bind(py).clone()
+        self.buffers.executed.now.bind(py).clone()
     }
 
     /// The shield's corrections `u_cbf` of the last step (m per step), `(num_envs, 2)`.
     #[getter]
     fn u_cbf<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.buffers.u_cbf.bind(py).clone()
+        self.buffers.u_cbf.now.bind(py).clone()
     }
 
     /// Barrier values before the last step.
     #[getter]
     fn barrier<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.buffers.barrier.bind(py).clone()
+        self.buffers.barrier.now.bind(py).clone()
     }
 
     /// CBF-QP slack of the last step.
     #[getter]
     fn slack<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.buffers.slack.bind(py).clone()
+        self.buffers.slack.now.bind(py).clone()
     }
 
     /// Where the shield changed the action at the last step.
     #[getter]
     fn intervened<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.buffers.intervened.bind(py).clone()
+        self.buffers.intervened.now.bind(py).clone()
     }
 
     /// Resets every environment (re-seeding the run if `seed` is given) and writes the first
-    /// observations into `obs`; with `fresh`, into a new `obs` array, leaving the one returned
-    /// before untouched.
+    /// observations into `obs`; with `fresh`, into an `obs` array Python no longer holds,
+    /// leaving the ones returned before untouched.
     #[pyo3(signature = (seed = None, *, fresh = false))]
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>, fresh: bool) -> PyResult<()> {
         if fresh {
             let (n, dim) = (self.inner.len(), self.inner.obs_dim());
-            self.buffers.obs = zeros2(py, n, dim);
+            self.buffers.obs.renew(py, || zeros2(py, n, dim));
         }
         let result = {
-            let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
+            let mut lock = write_lock(py, &self.buffers.obs.now, "obs")?;
             let obs = flat(&mut lock, "obs")?;
             let batch = &mut self.inner;
             py.detach(|| batch.reset(seed, obs))
         };
         if result.is_err() && fresh {
-            self.buffers.obs = zeros2(py, self.inner.len(), self.inner.obs_dim());
+            self.buffers.obs = Twin::new(zeros2(py, self.inner.len(), self.inner.obs_dim()));
         }
         result.map_err(Failure::Batch)?;
         Ok(())
@@ -264,8 +313,9 @@ impl BatchCore {
     /// value per environment, zero (false) where none ended: a vector environment's info as
     /// Gymnasium lays it out, built without a loop in Python.
     ///
-    /// With `fresh`, every buffer is a new array written by this step alone, so the arrays
-    /// of earlier steps stay as they were: Gymnasium's `copy=True` without copying.
+    /// With `fresh`, every buffer is an array no earlier return can still see (one Python
+    /// has dropped, or a new one), so the arrays of earlier steps stay as they were:
+    /// Gymnasium's `copy=True` without copying.
     #[pyo3(signature = (actions, *, fresh = false))]
     fn step_vector<'py>(
         &mut self,
@@ -274,42 +324,81 @@ impl BatchCore {
         fresh: bool,
     ) -> PyResult<Option<Ended<'py>>> {
         let finished = self.advance(py, actions, fresh)?;
-        if finished.is_empty() {
-            return Ok(None);
+        ended_arrays(py, self.inner.len(), &finished)
+    }
+
+    /// `VectorEnv.step` whole: the same step as `step_vector`, returning Gymnasium's
+    /// `(obs, rewards, terminated, truncated, info)` with the info dict built here (each
+    /// entry with its `_key` mask; `episode_stats`, `satisfied` and `robustness` where an
+    /// episode ended), so that a step runs no Python but the call.
+    #[pyo3(signature = (actions, *, fresh = false))]
+    fn step_gym<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+        fresh: bool,
+    ) -> PyResult<GymStep<'py>> {
+        let finished = self.advance(py, actions, fresh)?;
+        let ended = ended_arrays(py, self.inner.len(), &finished)?;
+        let b = &self.buffers;
+        let info = PyDict::new(py);
+        let entries: [(&Bound<'py, PyString>, Bound<'py, PyAny>); 6] = [
+            (intern!(py, "u"), b.executed.now.bind(py).clone().into_any()),
+            (intern!(py, "u_cbf"), b.u_cbf.now.bind(py).clone().into_any()),
+            (intern!(py, "executed_action"), b.executed_action.now.bind(py).clone().into_any()),
+            (intern!(py, "barrier"), b.barrier.now.bind(py).clone().into_any()),
+            (intern!(py, "slack"), b.slack.now.bind(py).clone().into_any()),
+            (intern!(py, "intervened"), b.intervened.now.bind(py).clone().into_any()),
+        ];
+        for (key, value) in &entries {
+            info.set_item(key, value)?;
         }
-        let n = self.inner.len();
-        let mut mask = vec![false; n];
-        for (i, _) in &finished {
-            mask[*i] = true;
+        let all = self.all.bind(py);
+        for mask in [
+            intern!(py, "_u"),
+            intern!(py, "_u_cbf"),
+            intern!(py, "_executed_action"),
+            intern!(py, "_barrier"),
+            intern!(py, "_slack"),
+            intern!(py, "_intervened"),
+        ] {
+            info.set_item(mask, all)?;
         }
-        let values = PyDict::new(py);
-        for (k, key) in sim::EpisodeStats::keys().iter().enumerate() {
-            let column = finished.iter().map(|(i, s)| (*i, s.fields()[k].1));
-            if *key == "satisfied" {
-                let mut v = vec![false; n];
-                column.for_each(|(i, x)| v[i] = matches!(x, Stat::Bool(true)));
-                values.set_item(key, PyArray1::from_vec(py, v))?;
-            } else {
-                let mut v = vec![0.0; n];
-                column.for_each(|(i, x)| v[i] = stat_f64(x));
-                values.set_item(key, PyArray1::from_vec(py, v))?;
+        if let Some((mask, stats)) = ended {
+            info.set_item(intern!(py, "episode_stats"), &stats)?;
+            info.set_item(intern!(py, "_episode_stats"), &mask)?;
+            for (key, key_mask) in [
+                (intern!(py, "satisfied"), intern!(py, "_satisfied")),
+                (intern!(py, "robustness"), intern!(py, "_robustness")),
+            ] {
+                let column = stats
+                    .get_item(key)?
+                    .ok_or_else(|| Failure::State(format!("episode statistics lack {key}")))?;
+                info.set_item(key, column)?;
+                info.set_item(key_mask, &mask)?;
             }
         }
-        Ok(Some((PyArray1::from_vec(py, mask), values)))
+        Ok((
+            b.obs.now.bind(py).clone(),
+            b.rewards.now.bind(py).clone(),
+            b.terminated.now.bind(py).clone(),
+            b.truncated.now.bind(py).clone(),
+            info,
+        ))
     }
 
     /// The executed action of the last step in the learner's units, float32:
     /// `clip(u / action_scale, -1, 1)` (the batch's own buffer).
     #[getter]
     fn executed_action<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        self.buffers.executed_action.bind(py).clone()
+        self.buffers.executed_action.now.bind(py).clone()
     }
 
     /// Starts the next episode of every environment whose episode ended at the last step and
     /// writes its first observation into `obs` (same-step reset, as Stable-Baselines3 expects).
     /// Returns how many were reset.
     fn reset_finished(&mut self, py: Python<'_>) -> PyResult<usize> {
-        let mut lock = write_lock(py, &self.buffers.obs, "obs")?;
+        let mut lock = write_lock(py, &self.buffers.obs.now, "obs")?;
         let obs = flat(&mut lock, "obs")?;
         let batch = &mut self.inner;
         Ok(py.detach(|| batch.reset_finished(obs)).map_err(Failure::Batch)?)
@@ -352,10 +441,13 @@ impl BatchCore {
             finite(src, 2, &what)?;
             batches.push(src.iter().map(|s| s * self.scale).collect::<Vec<f64>>());
         }
-        let mut out = sim::batch::Outputs::for_batch(&self.inner);
+        let out = self.bench_out.get_or_insert_with(|| sim::batch::Outputs {
+            action_scale: self.scale,
+            ..sim::batch::Outputs::for_batch(&self.inner)
+        });
         let batch = &mut self.inner;
         let (wall, _) =
-            py.detach(|| batch.time_steps(&batches, 0, steps, &mut out)).map_err(Failure::Batch)?;
+            py.detach(|| batch.time_steps(&batches, 0, steps, out)).map_err(Failure::Batch)?;
         let wall = wall.as_secs_f64();
         Ok(wall)
     }
@@ -365,28 +457,53 @@ impl BatchCore {
     }
 }
 
-/// Reads `actions` into `out` scaled by `scale` when it is a C-contiguous `(n, 2)` array of
-/// `T` with every value finite, the same values as the conversion to float64 gives; `false`
-/// (with `out` partly written) when it is not such an array.
-fn read_scaled<T: Element + Copy + Into<f64>>(
-    actions: &Bound<'_, PyAny>,
+/// `actions` as the `(n, 2)` array of `T` it is, if it is one and numpy lets it be read.
+fn in_place<'py, T: Element>(
+    actions: &Bound<'py, PyAny>,
     n: usize,
-    scale: f64,
-    out: &mut [f64],
-) -> bool {
-    let Ok(array) = actions.cast::<PyArray2<T>>() else { return false };
+) -> Option<numpy::PyReadonlyArray2<'py, T>> {
+    let array = actions.cast::<PyArray2<T>>().ok()?;
     if array.shape() != [n, 2] {
-        return false;
+        return None;
     }
-    let Ok(ro) = array.try_readonly() else { return false };
-    let Ok(src) = ro.as_slice() else { return false };
-    let mut finite = true;
-    for (d, &s) in out.iter_mut().zip(src) {
-        let v: f64 = s.into();
-        finite &= v.is_finite();
-        *d = v * scale;
+    array.try_readonly().ok()
+}
+
+/// Whether every value is finite, in blocks the compiler can vectorise.
+fn all_finite<T: Copy + Into<f64>>(values: &[T]) -> bool {
+    values.chunks(64).all(|c| c.iter().fold(true, |ok, &v| ok & v.into().is_finite()))
+}
+
+/// The statistics of the episodes that ended (`finished`, by environment index) laid out
+/// over the `n` environments: `None` when none ended, else the mask and, for every key of
+/// `EpisodeStats::keys`, one value per environment (`satisfied` as bool, the others as
+/// float64), zero (false) where none ended.
+fn ended_arrays<'py>(
+    py: Python<'py>,
+    n: usize,
+    finished: &[(usize, sim::EpisodeStats)],
+) -> PyResult<Option<Ended<'py>>> {
+    if finished.is_empty() {
+        return Ok(None);
     }
-    finite
+    let mut mask = vec![false; n];
+    for (i, _) in finished {
+        mask[*i] = true;
+    }
+    let values = PyDict::new(py);
+    for (k, key) in sim::EpisodeStats::keys().iter().enumerate() {
+        let column = finished.iter().map(|(i, s)| (*i, s.fields()[k].1));
+        if *key == "satisfied" {
+            let mut v = vec![false; n];
+            column.for_each(|(i, x)| v[i] = matches!(x, Stat::Bool(true)));
+            values.set_item(key, PyArray1::from_vec(py, v))?;
+        } else {
+            let mut v = vec![0.0; n];
+            column.for_each(|(i, x)| v[i] = stat_f64(x));
+            values.set_item(key, PyArray1::from_vec(py, v))?;
+        }
+    }
+    Ok(Some((PyArray1::from_vec(py, mask), values)))
 }
 
 /// A statistic as the float64 the vector environment's info holds.
@@ -408,32 +525,42 @@ impl BatchCore {
         actions: &Bound<'_, PyAny>,
         fresh: bool,
     ) -> PyResult<Vec<(usize, sim::EpisodeStats)>> {
-        let n = self.inner.len();
+        let (n, scale) = (self.inner.len(), self.scale);
         // The learner's usual array (float32 or float64, C-contiguous, finite) is read in
-        // place in one pass; anything else through numpy, which also names what is wrong.
-        let read = read_scaled::<f32>(actions, n, self.scale, &mut self.actions)
-            || read_scaled::<f64>(actions, n, self.scale, &mut self.actions);
-        if !read {
-            let a = f64_array(actions, "actions")?;
-            expect_shape(&a, &[Some(n), Some(2)], "actions")?;
-            let ro = a.readonly();
-            let src = ro.as_slice().map_err(|e| Failure::Input(format!("actions: {e}")))?;
-            finite(src, 2, "actions")?;
-            for (d, s) in self.actions.iter_mut().zip(src) {
-                *d = s * self.scale;
-            }
+        // place by the environments' own work; anything else through numpy, which also names
+        // what is wrong.
+        if let Some(ro) = in_place::<f32>(actions, n)
+            && let Ok(values) = ro.as_slice()
+            && all_finite(values)
+        {
+            return self.step_from(py, &Scaled { values, scale }, fresh);
         }
+        if let Some(ro) = in_place::<f64>(actions, n)
+            && let Ok(values) = ro.as_slice()
+            && all_finite(values)
+        {
+            return self.step_from(py, &Scaled { values, scale }, fresh);
+        }
+        let a = f64_array(actions, "actions")?;
+        expect_shape(&a, &[Some(n), Some(2)], "actions")?;
+        let ro = a.readonly();
+        let values = ro.as_slice().map_err(|e| Failure::Input(format!("actions: {e}")))?;
+        finite(values, 2, "actions")?;
+        self.step_from(py, &Scaled { values, scale }, fresh)
+    }
+
+    /// [`BatchCore::advance`] once the actions are known to be good.
+    fn step_from<A: Actions + ?Sized>(
+        &mut self,
+        py: Python<'_>,
+        actions: &A,
+        fresh: bool,
+    ) -> PyResult<Vec<(usize, sim::EpisodeStats)>> {
+        let n = self.inner.len();
         if fresh {
-            // Arrays no earlier return can see: the spare set when Python has let go of it
-            // (the usual loop keeps only the last step's), new zeroed ones otherwise.
-            let dim = self.inner.obs_dim();
-            let next = match self.spare.take() {
-                Some(b) if b.unshared(py) => b,
-                _ => Buffers::zeros(py, n, dim),
-            };
-            self.spare = Some(std::mem::replace(&mut self.buffers, next));
+            self.buffers.renew(py, n, self.inner.obs_dim());
         }
-        let result = self.write_step(py);
+        let result = self.write_step(py, actions);
         if result.is_err() && fresh {
             self.buffers = Buffers::zeros(py, n, self.inner.obs_dim());
         }
@@ -441,19 +568,19 @@ impl BatchCore {
         Ok(self.inner.take_finished())
     }
 
-    /// Steps the batch with the scaled actions into the current buffers.
-    fn write_step(&mut self, py: Python<'_>) -> PyResult<()> {
+    /// Steps the batch with `actions` into the current buffers.
+    fn write_step<A: Actions + ?Sized>(&mut self, py: Python<'_>, actions: &A) -> PyResult<()> {
         let b = &self.buffers;
-        let mut obs = write_lock(py, &b.obs, "obs")?;
-        let mut rew = write_lock(py, &b.rewards, "rewards")?;
-        let mut term = write_lock(py, &b.terminated, "terminated")?;
-        let mut trunc = write_lock(py, &b.truncated, "truncated")?;
-        let mut exe = write_lock(py, &b.executed, "executed")?;
-        let mut cbf = write_lock(py, &b.u_cbf, "u_cbf")?;
-        let mut bar = write_lock(py, &b.barrier, "barrier")?;
-        let mut slack = write_lock(py, &b.slack, "slack")?;
-        let mut inter = write_lock(py, &b.intervened, "intervened")?;
-        let mut act = write_lock(py, &b.executed_action, "executed_action")?;
+        let mut obs = write_lock(py, &b.obs.now, "obs")?;
+        let mut rew = write_lock(py, &b.rewards.now, "rewards")?;
+        let mut term = write_lock(py, &b.terminated.now, "terminated")?;
+        let mut trunc = write_lock(py, &b.truncated.now, "truncated")?;
+        let mut exe = write_lock(py, &b.executed.now, "executed")?;
+        let mut cbf = write_lock(py, &b.u_cbf.now, "u_cbf")?;
+        let mut bar = write_lock(py, &b.barrier.now, "barrier")?;
+        let mut slack = write_lock(py, &b.slack.now, "slack")?;
+        let mut inter = write_lock(py, &b.intervened.now, "intervened")?;
+        let mut act = write_lock(py, &b.executed_action.now, "executed_action")?;
         let (obs, rewards) = (flat(&mut obs, "obs")?, flat(&mut rew, "rewards")?);
         let (terminated, truncated) =
             (flat(&mut term, "terminated")?, flat(&mut trunc, "truncated")?);
@@ -461,15 +588,19 @@ impl BatchCore {
         let (barrier, slack) = (flat(&mut bar, "barrier")?, flat(&mut slack, "slack")?);
         let intervened = flat(&mut inter, "intervened")?;
         let executed_action = flat(&mut act, "executed_action")?;
-        let (batch, actions, scale) = (&mut self.inner, &self.actions, self.scale);
+        let (batch, action_scale) = (&mut self.inner, self.scale);
         py.detach(|| {
-            let info = InfoBuffers { executed: &mut *executed, u_cbf, barrier, slack, intervened };
+            let info = InfoBuffers {
+                executed,
+                u_cbf,
+                barrier,
+                slack,
+                intervened,
+                executed_action,
+                action_scale,
+            };
             let out = StepBuffers { obs, rewards, terminated, truncated, info: Some(info) };
-            batch.step(actions, out)?;
-            for (a, u) in executed_action.iter_mut().zip(executed.iter()) {
-                *a = (u / scale).clamp(-1.0, 1.0) as f32;
-            }
-            Ok(())
+            batch.step_with(actions, out)
         })
         .map_err(Failure::Batch)?;
         Ok(())

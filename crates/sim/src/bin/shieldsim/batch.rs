@@ -15,7 +15,8 @@ pub(crate) fn batch(w: &mut impl Write, args: BatchArgs) -> anyhow::Result<()> {
     let threads = sim::rollout::threads_or_all(threads.map(|t| t as usize));
     let u_max = sc.u_max;
     let mut b = Batch::new(Arc::clone(&sc), n as usize, shield, seed, threads)?;
-    let mut out = Outputs::for_batch(&b);
+    // The executed actions in a learner's units too, as `pyshield.VectorEnv` reports them.
+    let mut out = Outputs { action_scale: u_max, ..Outputs::for_batch(&b) };
     // A pool of random action batches, drawn before timing (as a learner's actions are given).
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let pool: Vec<Vec<f64>> = (0..16)
