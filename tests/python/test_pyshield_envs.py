@@ -277,22 +277,21 @@ def test_vector_info_is_laid_out_as_gymnasium_does() -> None:
     sc = pyshield.Scenario.load("case1")
     venv = pyshield.VectorEnv(sc, num_envs=4, seed=6, shield="exact", threads=2)
     venv.reset(seed=6)
+    twin = pyshield._pyshield.BatchCore(sc, 4, seed=6, threads=2, action_scale=sc.u_max)
+    twin.reset(6)
     rng = np.random.default_rng(6)
     per_step = ("u", "u_cbf", "executed_action", "barrier", "slack", "intervened")
     for step in range(1, 302):
-        obs, rew, term, trunc, info = venv.step(rng.uniform(-1, 1, size=(4, 2)).astype(np.float32))
+        actions = rng.uniform(-1, 1, size=(4, 2)).astype(np.float32)
+        obs, rew, term, trunc, info = venv.step(actions)
+        dicts = twin.step(actions)  # one dict per ended episode: the values to compare with
         ended = step == 300
-        expected = set(per_step) | {"_" + k for k in per_step}
+        expected = [*per_step, *("_" + k for k in per_step)]
         if ended:
-            expected |= {
-                "episode_stats",
-                "_episode_stats",
-                "satisfied",
-                "_satisfied",
-                "robustness",
-                "_robustness",
-            }
-        assert set(info) == expected, step
+            expected += ["episode_stats", "_episode_stats", "satisfied", "_satisfied"]
+            expected += ["robustness", "_robustness"]
+        assert list(info) == expected, step
+        assert len(dicts) == (4 if ended else 0)
         for key in per_step:
             assert info[key].shape[0] == 4, key
             mask = info["_" + key]
@@ -302,20 +301,23 @@ def test_vector_info_is_laid_out_as_gymnasium_does() -> None:
         np.testing.assert_array_equal(
             info["executed_action"], np.clip(info["u"] / sc.u_max, -1, 1).astype(np.float32)
         )
+        np.testing.assert_array_equal(info["u"], twin.executed)
+        np.testing.assert_array_equal(info["barrier"], twin.barrier)
         if ended:
-            stats, mask = info["episode_stats"], info["_episode_stats"]
-            assert mask.all() and trunc.all()
-            for key in ("satisfied", "robustness"):
-                np.testing.assert_array_equal(info[key], stats[key])
-                np.testing.assert_array_equal(info["_" + key], mask)
+            assert info["_episode_stats"].all() and trunc.all()
+            for i, d in dicts:
+                assert info["satisfied"][i] == d["satisfied"] and info["_satisfied"][i]
+                assert info["robustness"][i] == d["robustness"] and info["_robustness"][i]
+                assert all(info["episode_stats"][k][i] == v for k, v in d.items())
     # A write into the shared mask is refused instead of corrupting every later step.
     with pytest.raises(ValueError):
         info["_u"][0] = False
 
 
 def test_vector_steps_report_what_the_per_episode_dicts_report() -> None:
-    """`BatchCore.step_vector` (arrays, what VectorEnv reads) against `step` (one dict per
-    ended episode, what the SB3 adapter reads), on twin batches."""
+    """`BatchCore.step_vector` (arrays, the ended episodes as VectorEnv's info lays them out)
+    against `step` (one dict per ended episode, what the SB3 adapter reads), on twin
+    batches."""
     sc = pyshield.Scenario.load("case2")
     a = pyshield._pyshield.BatchCore(sc, 6, shield="cbf-qp", seed=4, action_scale=sc.u_max)
     b = pyshield._pyshield.BatchCore(sc, 6, shield="cbf-qp", seed=4, action_scale=sc.u_max)
@@ -347,10 +349,11 @@ def test_vector_steps_report_what_the_per_episode_dicts_report() -> None:
 
 
 def test_vector_actions_of_every_layout_step_alike() -> None:
-    """float32 and float64 arrays read in place, a non-contiguous view, a list and an integer
-    array (through numpy) give the same steps; a NaN in a float32 array is named."""
+    """float32 and float64 arrays read in place, a non-contiguous view, Fortran-ordered arrays
+    (contiguous column by column), a list and an integer array (through numpy) give the same
+    steps; a NaN in a float32 array is named, and so is a value too large once scaled."""
     sc = pyshield.Scenario.load("case1")
-    cores = [pyshield._pyshield.BatchCore(sc, 3, seed=5, action_scale=sc.u_max) for _ in range(5)]
+    cores = [pyshield._pyshield.BatchCore(sc, 3, seed=5, action_scale=sc.u_max) for _ in range(7)]
     for c in cores:
         c.reset(5)
     rng = np.random.default_rng(3)
@@ -363,12 +366,13 @@ def test_vector_actions_of_every_layout_step_alike() -> None:
             a32.astype(np.float64),
             wide[:, ::2],
             a32.tolist(),
+            np.asfortranarray(a32),
+            np.asfortranarray(a32.astype(np.float64)),
             np.sign(a32).astype(int),
         ]
-        for c, a in zip(cores[:4], layouts[:4]):
+        for c, a in zip(cores, layouts):
             c.step_vector(a)
-        cores[4].step_vector(layouts[4])
-        for c in cores[1:4]:
+        for c in cores[1:6]:
             np.testing.assert_array_equal(c.obs, cores[0].obs)
             np.testing.assert_array_equal(c.executed, cores[0].executed)
     bad = np.zeros((3, 2), dtype=np.float32)
@@ -377,6 +381,13 @@ def test_vector_actions_of_every_layout_step_alike() -> None:
         cores[0].step_vector(bad)
     with pytest.raises(pyshield.InputError, match=r"shape \(3, 2\)"):
         cores[0].step_vector(np.zeros((2, 2), dtype=np.float32))
+    # Finite, but not once scaled: refused before any environment moves.
+    wide_scale = pyshield._pyshield.BatchCore(sc, 3, seed=5, action_scale=1e300)
+    wide_scale.reset(5)
+    huge = np.zeros((3, 2))
+    huge[1, 0] = 1e10
+    with pytest.raises(pyshield.InputError, match=r"row 1, column 0 is too large"):
+        wide_scale.step_vector(huge)
 
 
 def test_the_benchmarks_rust_loop_steps_the_batch_as_step_does() -> None:
@@ -490,6 +501,44 @@ def test_vector_env_copy_writes_again_only_arrays_python_dropped() -> None:
         held, snapshot = obs, obs.tobytes()
         del rew, info
     assert len(ids) == 2, "the kept observations alternate between two arrays"
+
+
+def test_vector_env_never_writes_an_array_someone_can_still_see_or_cannot_write() -> None:
+    """copy=True leaves alone an array the learner dropped but still holds a weak reference to,
+    and one it made read-only before dropping it (the step goes on in a new array); and an
+    array of the batch's own passed back as the actions, with copy=False, is read before the
+    step overwrites it, as a copy of it would be."""
+    import weakref
+
+    n = 3
+    venv = pyshield.VectorEnv("case1", num_envs=n, seed=8, copy=True)
+    venv.reset(seed=8)
+    act = np.full((n, 2), 0.3, dtype=np.float32)
+    venv.step(act)
+    obs, rew, *_ = venv.step(act)
+    seen, snapshot = weakref.ref(rew), rew.tobytes()
+    obs.setflags(write=False)
+    del obs, rew
+    new_obs, new_rew, *_ = venv.step(act)  # neither dropped array may be written
+    assert seen() is not None and seen() is not new_rew and seen().tobytes() == snapshot
+    assert new_obs.flags.writeable
+    # Dropped with no reference of any kind: written again in place (the warmest array; the
+    # batch keeps it alive, so its id stays its own).
+    kept_id = id(new_rew)
+    del new_obs, new_rew
+    again = venv.step(act)[1]
+    assert id(again) == kept_id
+    # copy=False: the batch's executed actions (in action units) fed back as the actions.
+    shared = pyshield.VectorEnv("case1", num_envs=n, seed=8, copy=False)
+    twin = pyshield.VectorEnv("case1", num_envs=n, seed=8, copy=False)
+    shared.reset(seed=8)
+    twin.reset(seed=8)
+    a, b = shared.step(act), twin.step(act)
+    for _ in range(5):
+        fed = a[4]["executed_action"]
+        copied = fed.copy()
+        a, b = shared.step(fed), twin.step(copied)
+        assert a[0].tobytes() == b[0].tobytes()
 
 
 def test_a_buffer_rust_cannot_write_is_a_state_error() -> None:

@@ -446,6 +446,9 @@ impl Batch {
             }
             Ok(ended)
         };
+        // Set while the work runs: a panic in it (a debug assertion) leaves it set, and so do
+        // the episodes it may have ended.
+        let before = std::mem::replace(&mut self.unclaimed, true);
         let slots = &mut self.slots;
         // A batch of one chunk runs on the calling thread: waking the pool costs more.
         let ended = if slots.len() <= CHUNK {
@@ -466,7 +469,7 @@ impl Batch {
             })
         };
         // A failed step may have ended episodes in the chunks that ran.
-        self.unclaimed |= ended.as_ref().map_or(true, |&n| n > 0);
+        self.unclaimed = before || ended.as_ref().map_or(true, |&n| n > 0);
         ended.map(|_| ())
     }
 
@@ -518,7 +521,8 @@ impl Batch {
         Ok((start.elapsed(), finished))
     }
 
-    /// Statistics of episodes that ended at the last step, by environment index.
+    /// Statistics of the episodes that ended and were not taken yet (those of the last step,
+    /// when it is called after every step), by environment index.
     pub fn take_finished(&mut self) -> Vec<(usize, EpisodeStats)> {
         if !std::mem::replace(&mut self.unclaimed, false) {
             return Vec::new();

@@ -279,3 +279,27 @@ fn scaled_actions_step_as_their_f64_copy_and_ended_episodes_wait_to_be_taken() {
     assert!(late.iter().enumerate().all(|(k, (i, s))| *i == k && s.steps == horizon as u64));
     assert!(b.take_finished().is_empty());
 }
+
+/// Every environment of a batch of several chunks executes its own action, read at its own
+/// index, through both [`Batch::step`] and [`Batch::step_with`] (no shield, actions inside the
+/// input bound, so each executed action is the one given).
+#[test]
+fn each_environment_reads_its_own_action_in_every_chunk() {
+    let sc = Arc::new(Scenario::preset("case1").unwrap());
+    let u_max = sc.u_max;
+    let n = 130; // two full chunks and a short one
+    let mut b = Batch::new(sc, n, Mode::None, 1, 2).unwrap();
+    let mut out = Outputs::for_batch(&b);
+    b.reset(Some(1), &mut out.obs).unwrap();
+    for step in 0..3 {
+        let units: Vec<f32> =
+            (0..2 * n).map(|j| ((j * 7 + step) % 97) as f32 / 97.0 * 0.7 - 0.35).collect();
+        let scaled: Vec<f64> = units.iter().map(|&v| f64::from(v) * u_max).collect();
+        if step % 2 == 0 {
+            b.step(&scaled, out.buffers(true)).unwrap();
+        } else {
+            b.step_with(&Scaled { values: &units[..], scale: u_max }, out.buffers(true)).unwrap();
+        }
+        assert_eq!(out.executed, scaled, "step {step}");
+    }
+}

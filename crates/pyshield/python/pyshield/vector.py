@@ -32,17 +32,21 @@ class VectorEnv(_batch.BatchBacked, gym.vector.VectorEnv):
     environment's action and returns the first observation of its next episode, with reward
     0.
 
-    ``info`` holds, as arrays over the environments (each with its ``_key`` mask): ``u``
-    (executed actions, m per step), ``u_cbf``, ``executed_action`` (``u`` in action units),
-    ``barrier``, ``slack`` and ``intervened``; where an episode ended, ``satisfied``,
-    ``robustness`` and ``episode_stats`` (a dict of arrays, keys in ``EPISODE_KEYS``).
+    ``info`` holds, as arrays over the environments (each with its ``_key`` mask, one
+    read-only all-true array shared by every step): ``u`` (executed actions, m per step),
+    ``u_cbf``, ``executed_action`` (``u`` in action units), ``barrier``, ``slack`` and
+    ``intervened``; where an episode ended, ``satisfied``, ``robustness`` and
+    ``episode_stats`` (a dict of arrays, keys in ``EPISODE_KEYS``).
+
+    ``step`` reads a C-ordered float32 or float64 array of actions in place, with the GIL
+    released: another thread must not write it until ``step`` returns.
 
     Rust writes every result into buffers it owns. With ``copy=True`` (the default) each call
     returns arrays that no later call writes (the same as copies, without the copying): each
-    array is one Python holds no reference to any more (the last step's if it was dropped,
-    else the step before last's) or a new one; with ``copy=False`` it returns one set of
-    buffers, which the next call overwrites. ``shield_params`` replaces ``[shield]``
-    parameters, as for :class:`pyshield.ShieldedEnv`.
+    array is one Python holds no reference to any more, weak ones included, and that is still
+    writeable (the last step's if it was dropped, else the step before last's) or a new one;
+    with ``copy=False`` it returns one set of buffers, which the next call overwrites.
+    ``shield_params`` replaces ``[shield]`` parameters, as for :class:`pyshield.ShieldedEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}

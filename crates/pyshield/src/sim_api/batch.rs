@@ -3,13 +3,14 @@
 
 use std::sync::Arc;
 
-use numpy::ndarray::Dimension;
+use numpy::ndarray::{Dimension, IntoDimension, Ix1, Ix2};
 use numpy::{
     Element, PyArray, PyArray1, PyArray2, PyArrayMethods, PyReadwriteArray, PyUntypedArrayMethods,
+    npyffi,
 };
 use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyString};
+use pyo3::types::PyDict;
 use sim::batch::{Actions, Batch, InfoBuffers, Scaled, StepBuffers};
 
 use sim::metrics::Stat;
@@ -21,38 +22,51 @@ use crate::shield_api::parse_mode;
 
 /// Buffers of a batch, owned here and handed to Python as numpy arrays written in place.
 struct Buffers {
-    obs: Twin<PyArray2<f64>>,
-    rewards: Twin<PyArray1<f64>>,
-    terminated: Twin<PyArray1<bool>>,
-    truncated: Twin<PyArray1<bool>>,
-    executed: Twin<PyArray2<f64>>,
-    u_cbf: Twin<PyArray2<f64>>,
-    barrier: Twin<PyArray1<f64>>,
-    slack: Twin<PyArray1<f64>>,
-    intervened: Twin<PyArray1<bool>>,
+    obs: Twin<f64, Ix2>,
+    rewards: Twin<f64, Ix1>,
+    terminated: Twin<bool, Ix1>,
+    truncated: Twin<bool, Ix1>,
+    executed: Twin<f64, Ix2>,
+    u_cbf: Twin<f64, Ix2>,
+    barrier: Twin<f64, Ix1>,
+    slack: Twin<f64, Ix1>,
+    intervened: Twin<bool, Ix1>,
     /// The executed action in the learner's units, `clip(u / action_scale, -1, 1)`, float32.
-    executed_action: Twin<PyArray2<f32>>,
+    executed_action: Twin<f32, Ix2>,
 }
 
 /// One output array: the one the next step writes (`now`) and, after steps into arrays no
 /// earlier return can see (`fresh`), the one it replaced, kept to be written again once
 /// Python lets go of it.
-struct Twin<A> {
-    now: Py<A>,
-    spare: Option<Py<A>>,
+struct Twin<T, D> {
+    now: Py<PyArray<T, D>>,
+    spare: Option<Py<PyArray<T, D>>>,
 }
 
-/// Whether `array` is held by nothing but this batch: Python has dropped it (a view or an
-/// exported buffer holds a reference to its array), so writing it again changes nothing
-/// anyone can see.
-fn only_ours<A>(_py: Python<'_>, array: &Py<A>) -> bool {
-    // SAFETY: the pointer is a live object (the `Py` holds a reference to it) and the caller
-    // holds the GIL (the `Python` token), as reading the count requires.
-    unsafe { pyo3::ffi::Py_REFCNT(array.as_ptr()) == 1 }
+/// Whether the batch may write `array` again without anyone seeing it: Python holds no
+/// reference to it (a view, an exported buffer or an earlier info dict would hold one) nor a
+/// weak reference, and it is still writeable (a user may have made it read-only).
+fn reusable<T: Element, D: Dimension>(py: Python<'_>, array: &Py<PyArray<T, D>>) -> bool {
+    let bound = array.bind(py);
+    // SAFETY: the pointers are the live array object this `Py` holds a reference to, and the
+    // caller holds the GIL (the `Python` token), as reading its count and fields requires.
+    unsafe {
+        let fields = &(*bound.as_array_ptr()).fields;
+        pyo3::ffi::Py_REFCNT(array.as_ptr()) == 1
+            && fields.weakreflist.is_null()
+            && (fields.flags & npyffi::NPY_ARRAY_WRITEABLE) != 0
+    }
 }
 
-impl<A> Twin<A> {
-    fn new(now: Py<A>) -> Twin<A> {
+/// The bytes `[start, end)` an array of the batch's own holds (they are contiguous).
+fn bytes<T: Element, D: Dimension>(py: Python<'_>, array: &Py<PyArray<T, D>>) -> (usize, usize) {
+    let bound = array.bind(py);
+    let start = bound.data() as usize;
+    (start, start + bound.len() * std::mem::size_of::<T>())
+}
+
+impl<T: Element, D: Dimension> Twin<T, D> {
+    fn new(now: Py<PyArray<T, D>>) -> Twin<T, D> {
         Twin { now, spare: None }
     }
 
@@ -60,24 +74,26 @@ impl<A> Twin<A> {
     /// taken: `now` itself when Python has dropped it (a loop that does not keep a step's
     /// result), else the spare when Python has dropped that (the usual loop, which keeps the
     /// last step's result until the next returns), else a new array from `make`.
-    fn renew(&mut self, py: Python<'_>, make: impl FnOnce() -> Py<A>) {
-        if only_ours(py, &self.now) {
+    fn renew(&mut self, py: Python<'_>, make: impl FnOnce() -> Py<PyArray<T, D>>) {
+        if reusable(py, &self.now) {
             return;
         }
         let next = match self.spare.take() {
-            Some(spare) if only_ours(py, &spare) => spare,
+            Some(spare) if reusable(py, &spare) => spare,
             _ => make(),
         };
         self.spare = Some(std::mem::replace(&mut self.now, next));
     }
-}
 
-/// `num_envs` environments stepped together in Rust on a pool of `threads` threads, with the
-/// GIL released. Auto-reset is Gymnasium's `NEXT_STEP`; `reset_finished` gives same-step
-/// reset instead. The arrays it returns are its own buffers, rewritten by every call.
-/// The episodes that ended at a step: a mask over the environments, and their statistics by
-/// key, one value per environment (zero where none ended).
-type Ended<'py> = (Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>);
+    /// Whether `[start, end)` shares a byte with either array.
+    fn overlaps(&self, py: Python<'_>, (start, end): (usize, usize)) -> bool {
+        let hit = |a: &Py<PyArray<T, D>>| {
+            let (s, e) = bytes(py, a);
+            start < e && s < end
+        };
+        hit(&self.now) || self.spare.as_ref().is_some_and(hit)
+    }
+}
 
 /// What Gymnasium's `VectorEnv.step` returns: observations, rewards, terminated, truncated
 /// and the info dict.
@@ -89,6 +105,14 @@ type GymStep<'py> = (
     Bound<'py, PyDict>,
 );
 
+/// The episodes that ended at a step: a mask over the environments, and their statistics by
+/// key, one value per environment (zero where none ended).
+type Ended<'py> = (Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>);
+
+/// `num_envs` environments stepped together in Rust on a pool of `threads` threads, with the
+/// GIL released. Auto-reset is Gymnasium's `NEXT_STEP`; `reset_finished` gives same-step
+/// reset instead. The arrays it returns are its own buffers, rewritten by the next call, or
+/// with `fresh` only once Python holds none of them any more.
 #[pyclass(module = "pyshield._pyshield")]
 pub(crate) struct BatchCore {
     inner: Batch,
@@ -121,47 +145,60 @@ fn flat<'a, T: Element, D: Dimension>(
     lock.as_slice_mut().map_err(|e| Failure::State(format!("{what}: {e}")))
 }
 
-fn zeros2<'py>(py: Python<'py>, n: usize, m: usize) -> Py<PyArray2<f64>> {
-    PyArray2::zeros(py, [n, m], false).unbind()
-}
-
-fn zeros1<'py>(py: Python<'py>, n: usize) -> Py<PyArray1<f64>> {
-    PyArray1::zeros(py, [n], false).unbind()
-}
-
-fn falses<'py>(py: Python<'py>, n: usize) -> Py<PyArray1<bool>> {
-    PyArray1::from_vec(py, vec![false; n]).unbind()
+/// A new array of zeros (false) of shape `dims`.
+fn zeros<T: Element, D: Dimension>(
+    py: Python<'_>,
+    dims: impl IntoDimension<Dim = D>,
+) -> Py<PyArray<T, D>> {
+    PyArray::zeros(py, dims, false).unbind()
 }
 
 impl Buffers {
     /// Each array replaced by one no earlier return can see (see [`Twin::renew`]): a
     /// `fresh` step's arrays, Gymnasium's `copy=True` without copying.
     fn renew(&mut self, py: Python<'_>, n: usize, dim: usize) {
-        self.obs.renew(py, || zeros2(py, n, dim));
-        self.rewards.renew(py, || zeros1(py, n));
-        self.terminated.renew(py, || falses(py, n));
-        self.truncated.renew(py, || falses(py, n));
-        self.executed.renew(py, || zeros2(py, n, 2));
-        self.u_cbf.renew(py, || zeros2(py, n, 2));
-        self.barrier.renew(py, || zeros1(py, n));
-        self.slack.renew(py, || zeros1(py, n));
-        self.intervened.renew(py, || falses(py, n));
-        self.executed_action.renew(py, || PyArray2::zeros(py, [n, 2], false).unbind());
+        self.obs.renew(py, || zeros(py, [n, dim]));
+        self.rewards.renew(py, || zeros(py, n));
+        self.terminated.renew(py, || zeros(py, n));
+        self.truncated.renew(py, || zeros(py, n));
+        self.executed.renew(py, || zeros(py, [n, 2]));
+        self.u_cbf.renew(py, || zeros(py, [n, 2]));
+        self.barrier.renew(py, || zeros(py, n));
+        self.slack.renew(py, || zeros(py, n));
+        self.intervened.renew(py, || zeros(py, n));
+        self.executed_action.renew(py, || zeros(py, [n, 2]));
+    }
+
+    /// Whether the bytes of `values` share memory with any array of the batch's own (the
+    /// learner passed one back as its actions): then they are copied before the step writes.
+    fn overlap<T>(&self, py: Python<'_>, values: &[T]) -> bool {
+        let start = values.as_ptr() as usize;
+        let span = (start, start + std::mem::size_of_val(values));
+        self.obs.overlaps(py, span)
+            || self.rewards.overlaps(py, span)
+            || self.terminated.overlaps(py, span)
+            || self.truncated.overlaps(py, span)
+            || self.executed.overlaps(py, span)
+            || self.u_cbf.overlaps(py, span)
+            || self.barrier.overlaps(py, span)
+            || self.slack.overlaps(py, span)
+            || self.intervened.overlaps(py, span)
+            || self.executed_action.overlaps(py, span)
     }
 
     /// Buffers of `n` environments with `dim` values per observation, all zero.
     fn zeros(py: Python<'_>, n: usize, dim: usize) -> Buffers {
         Buffers {
-            obs: Twin::new(zeros2(py, n, dim)),
-            rewards: Twin::new(zeros1(py, n)),
-            terminated: Twin::new(falses(py, n)),
-            truncated: Twin::new(falses(py, n)),
-            executed: Twin::new(zeros2(py, n, 2)),
-            u_cbf: Twin::new(zeros2(py, n, 2)),
-            barrier: Twin::new(zeros1(py, n)),
-            slack: Twin::new(zeros1(py, n)),
-            intervened: Twin::new(falses(py, n)),
-            executed_action: Twin::new(PyArray2::zeros(py, [n, 2], false).unbind()),
+            obs: Twin::new(zeros(py, [n, dim])),
+            rewards: Twin::new(zeros(py, n)),
+            terminated: Twin::new(zeros(py, n)),
+            truncated: Twin::new(zeros(py, n)),
+            executed: Twin::new(zeros(py, [n, 2])),
+            u_cbf: Twin::new(zeros(py, [n, 2])),
+            barrier: Twin::new(zeros(py, n)),
+            slack: Twin::new(zeros(py, n)),
+            intervened: Twin::new(zeros(py, n)),
+            executed_action: Twin::new(zeros(py, [n, 2])),
         }
     }
 }
@@ -277,7 +314,7 @@ impl BatchCore {
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>, fresh: bool) -> PyResult<()> {
         if fresh {
             let (n, dim) = (self.inner.len(), self.inner.obs_dim());
-            self.buffers.obs.renew(py, || zeros2(py, n, dim));
+            self.buffers.obs.renew(py, || zeros(py, [n, dim]));
         }
         let result = {
             let mut lock = write_lock(py, &self.buffers.obs.now, "obs")?;
@@ -286,7 +323,7 @@ impl BatchCore {
             py.detach(|| batch.reset(seed, obs))
         };
         if result.is_err() && fresh {
-            self.buffers.obs = Twin::new(zeros2(py, self.inner.len(), self.inner.obs_dim()));
+            self.buffers.obs = Twin::new(zeros(py, [self.inner.len(), self.inner.obs_dim()]));
         }
         result.map_err(Failure::Batch)?;
         Ok(())
@@ -342,27 +379,33 @@ impl BatchCore {
         let ended = ended_arrays(py, self.inner.len(), &finished)?;
         let b = &self.buffers;
         let info = PyDict::new(py);
-        let entries: [(&Bound<'py, PyString>, Bound<'py, PyAny>); 6] = [
-            (intern!(py, "u"), b.executed.now.bind(py).clone().into_any()),
-            (intern!(py, "u_cbf"), b.u_cbf.now.bind(py).clone().into_any()),
-            (intern!(py, "executed_action"), b.executed_action.now.bind(py).clone().into_any()),
-            (intern!(py, "barrier"), b.barrier.now.bind(py).clone().into_any()),
-            (intern!(py, "slack"), b.slack.now.bind(py).clone().into_any()),
-            (intern!(py, "intervened"), b.intervened.now.bind(py).clone().into_any()),
+        // Each entry over every environment, then their masks, as Gymnasium lays them out.
+        let entries = [
+            (intern!(py, "u"), intern!(py, "_u"), b.executed.now.bind(py).clone().into_any()),
+            (intern!(py, "u_cbf"), intern!(py, "_u_cbf"), b.u_cbf.now.bind(py).clone().into_any()),
+            (
+                intern!(py, "executed_action"),
+                intern!(py, "_executed_action"),
+                b.executed_action.now.bind(py).clone().into_any(),
+            ),
+            (
+                intern!(py, "barrier"),
+                intern!(py, "_barrier"),
+                b.barrier.now.bind(py).clone().into_any(),
+            ),
+            (intern!(py, "slack"), intern!(py, "_slack"), b.slack.now.bind(py).clone().into_any()),
+            (
+                intern!(py, "intervened"),
+                intern!(py, "_intervened"),
+                b.intervened.now.bind(py).clone().into_any(),
+            ),
         ];
-        for (key, value) in &entries {
-            info.set_item(key, value)?;
+        for (key, _, value) in &entries {
+            info.set_item(*key, value)?;
         }
         let all = self.all.bind(py);
-        for mask in [
-            intern!(py, "_u"),
-            intern!(py, "_u_cbf"),
-            intern!(py, "_executed_action"),
-            intern!(py, "_barrier"),
-            intern!(py, "_slack"),
-            intern!(py, "_intervened"),
-        ] {
-            info.set_item(mask, all)?;
+        for (_, mask, _) in &entries {
+            info.set_item(*mask, all)?;
         }
         if let Some((mask, stats)) = ended {
             info.set_item(intern!(py, "episode_stats"), &stats)?;
@@ -433,13 +476,7 @@ impl BatchCore {
         }
         let mut batches = Vec::with_capacity(pool.len());
         for (k, actions) in pool.iter().enumerate() {
-            let what = format!("pool[{k}]");
-            let a = f64_array(actions, &what)?;
-            expect_shape(&a, &[Some(n), Some(2)], &what)?;
-            let ro = a.readonly();
-            let src = ro.as_slice().map_err(|e| Failure::Input(format!("{what}: {e}")))?;
-            finite(src, 2, &what)?;
-            batches.push(src.iter().map(|s| s * self.scale).collect::<Vec<f64>>());
+            batches.push(scaled_copy(actions, n, self.scale, &format!("pool[{k}]"))?);
         }
         let out = self.bench_out.get_or_insert_with(|| sim::batch::Outputs {
             action_scale: self.scale,
@@ -463,15 +500,38 @@ fn in_place<'py, T: Element>(
     n: usize,
 ) -> Option<numpy::PyReadonlyArray2<'py, T>> {
     let array = actions.cast::<PyArray2<T>>().ok()?;
-    if array.shape() != [n, 2] {
+    // Row by row in memory: a Fortran-ordered array is contiguous too, column by column.
+    if array.shape() != [n, 2] || !array.is_c_contiguous() {
         return None;
     }
     array.try_readonly().ok()
 }
 
-/// Whether every value is finite, in blocks the compiler can vectorise.
-fn all_finite<T: Copy + Into<f64>>(values: &[T]) -> bool {
-    values.chunks(64).all(|c| c.iter().fold(true, |ok, &v| ok & v.into().is_finite()))
+/// Whether every value times `scale` is finite (so the value itself is), in blocks the
+/// compiler can vectorise.
+fn finite_scaled<T: Copy + Into<f64>>(values: &[T], scale: f64) -> bool {
+    values.chunks(64).all(|c| c.iter().fold(true, |ok, &v| ok & (v.into() * scale).is_finite()))
+}
+
+/// `actions` converted by numpy to a C-ordered `(n, 2)` float64 array, each value times
+/// `scale`, as an owned copy; an input error that names the first value that is not finite,
+/// or not once scaled (`what` names the input).
+fn scaled_copy(actions: &Bound<'_, PyAny>, n: usize, scale: f64, what: &str) -> Result<Vec<f64>> {
+    let a = f64_array(actions, what)?;
+    expect_shape(&a, &[Some(n), Some(2)], what)?;
+    let ro = a.try_readonly().map_err(|e| Failure::State(format!("{what}: {e}")))?;
+    let values = ro.as_slice().map_err(|e| Failure::Input(format!("{what}: {e}")))?;
+    finite(values, 2, what)?;
+    if let Some(i) = values.iter().position(|v| !(v * scale).is_finite()) {
+        return Err(Failure::Input(format!(
+            "{what}: value {} at row {}, column {} is too large: times action_scale {scale} it \
+             is not a finite number",
+            values[i],
+            i / 2,
+            i % 2
+        )));
+    }
+    Ok(values.iter().map(|v| v * scale).collect())
 }
 
 /// The statistics of the episodes that ended (`finished`, by environment index) laid out
@@ -526,27 +586,26 @@ impl BatchCore {
         fresh: bool,
     ) -> PyResult<Vec<(usize, sim::EpisodeStats)>> {
         let (n, scale) = (self.inner.len(), self.scale);
-        // The learner's usual array (float32 or float64, C-contiguous, finite) is read in
-        // place by the environments' own work; anything else through numpy, which also names
-        // what is wrong.
+        // The learner's usual array (float32 or float64, C-ordered, finite once scaled) is read
+        // in place by the environments' own work; anything else, and an array that shares
+        // memory with the batch's own (which the step writes), as a copy made through numpy,
+        // which also names what is wrong.
         if let Some(ro) = in_place::<f32>(actions, n)
             && let Ok(values) = ro.as_slice()
-            && all_finite(values)
+            && finite_scaled(values, scale)
+            && !self.buffers.overlap(py, values)
         {
             return self.step_from(py, &Scaled { values, scale }, fresh);
         }
         if let Some(ro) = in_place::<f64>(actions, n)
             && let Ok(values) = ro.as_slice()
-            && all_finite(values)
+            && finite_scaled(values, scale)
+            && !self.buffers.overlap(py, values)
         {
             return self.step_from(py, &Scaled { values, scale }, fresh);
         }
-        let a = f64_array(actions, "actions")?;
-        expect_shape(&a, &[Some(n), Some(2)], "actions")?;
-        let ro = a.readonly();
-        let values = ro.as_slice().map_err(|e| Failure::Input(format!("actions: {e}")))?;
-        finite(values, 2, "actions")?;
-        self.step_from(py, &Scaled { values, scale }, fresh)
+        let copy = scaled_copy(actions, n, scale, "actions")?;
+        self.step_from(py, &copy[..], fresh)
     }
 
     /// [`BatchCore::advance`] once the actions are known to be good.
