@@ -381,6 +381,16 @@ def test_vector_actions_of_every_layout_step_alike() -> None:
         cores[0].step_vector(bad)
     with pytest.raises(pyshield.InputError, match=r"shape \(3, 2\)"):
         cores[0].step_vector(np.zeros((2, 2), dtype=np.float32))
+    # A contiguous float64 array at an odd byte offset (not aligned) steps as its copy does.
+    raw = np.zeros(3 * 2 * 8 + 1, dtype=np.uint8)
+    odd = raw[1:].view(np.float64).reshape(3, 2)
+    odd[...] = 0.5
+    twins = [pyshield._pyshield.BatchCore(sc, 3, seed=5, action_scale=sc.u_max) for _ in range(2)]
+    for c in twins:
+        c.reset(5)
+    twins[0].step_vector(odd)
+    twins[1].step_vector(odd.copy())
+    np.testing.assert_array_equal(twins[0].obs, twins[1].obs)
     # Finite, but not once scaled: refused before any environment moves.
     wide_scale = pyshield._pyshield.BatchCore(sc, 3, seed=5, action_scale=1e300)
     wide_scale.reset(5)

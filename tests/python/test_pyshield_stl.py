@@ -184,3 +184,28 @@ def test_a_formula_reused_with_other_signals_and_from_threads_gives_the_same_val
     np.testing.assert_array_equal(
         f.robustness({"x": wide[:, 0], "y": wide[:, 1]}, truncate=True), xy
     )
+
+
+def misaligned(values: np.ndarray) -> np.ndarray:
+    """A float64 copy of `values` at an odd byte offset: contiguous, but not aligned."""
+    raw = np.zeros(values.size * 8 + 1, dtype=np.uint8)
+    out = raw[1:].view(np.float64).reshape(values.shape)
+    out[...] = values
+    assert not out.flags.aligned and out.flags.c_contiguous
+    return out
+
+
+def test_misaligned_arrays_are_read_as_aligned_ones_are() -> None:
+    """numpy hands a contiguous float64 array back as it is even when it is not aligned, and
+    Rust reads no slice from it: such signals are copied, and give the aligned values."""
+    f = pyshield.Formula("G[0,2] (x >= 0.5) | F[0,3] (y <= 0.2)")
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(size=20), rng.uniform(size=20)
+    expected = f.robustness({"x": x, "y": y})
+    np.testing.assert_array_equal(f.robustness({"x": misaligned(x), "y": misaligned(y)}), expected)
+    np.testing.assert_array_equal(
+        f.robustness(misaligned(np.stack([x, y], axis=1)), names=["x", "y"]), expected
+    )
+    np.testing.assert_array_equal(
+        f.satisfied({"x": misaligned(x), "y": y}), f.satisfied({"x": x, "y": y})
+    )

@@ -7,7 +7,7 @@ use pyo3::types::{PyMapping, PyString};
 
 use crate::errors::{Failure, Result};
 
-/// `obj` as a C-contiguous float64 array: no copy when it already is one.
+/// `obj` as a C-contiguous, aligned float64 array: no copy when it already is one.
 pub(crate) fn f64_array<'py>(
     obj: &Bound<'py, PyAny>,
     what: &str,
@@ -17,9 +17,19 @@ pub(crate) fn f64_array<'py>(
         .import("numpy")
         .and_then(|np| np.call_method1("ascontiguousarray", (obj, "float64")))
         .map_err(|e| Failure::Input(format!("{what}: cannot be read as float64 numbers ({e})")))?;
-    converted.cast_into::<PyArrayDyn<f64>>().map_err(|_| {
+    let array = converted.cast_into::<PyArrayDyn<f64>>().map_err(|_| {
         Failure::Input(format!("{what}: numpy.ascontiguousarray did not give a float64 array"))
-    })
+    })?;
+    if array.is_aligned() {
+        return Ok(array);
+    }
+    // numpy returns a contiguous float64 input as it is even when its data are not aligned
+    // (a view at an odd byte offset), and Rust reads no slice from those: a copy is aligned.
+    array
+        .call_method0("copy")
+        .map_err(|e| Failure::Input(format!("{what}: cannot be copied ({e})")))?
+        .cast_into::<PyArrayDyn<f64>>()
+        .map_err(|_| Failure::Input(format!("{what}: numpy's copy did not give a float64 array")))
 }
 
 /// A shape for messages: `(4096, 2)`, with `N` for a free dimension.
@@ -50,9 +60,11 @@ pub(crate) fn expect_shape(
     }
 }
 
-/// The values of a checked array (C-contiguous by construction).
-pub(crate) fn values(array: &Bound<'_, PyArrayDyn<f64>>) -> Vec<f64> {
-    array.readonly().as_array().iter().copied().collect()
+/// The values of a checked array (C-contiguous by construction); a state error, not a panic,
+/// while Rust code in another thread writes it (a batch's own buffer during its step).
+pub(crate) fn values(array: &Bound<'_, PyArrayDyn<f64>>, what: &str) -> Result<Vec<f64>> {
+    let ro = array.try_readonly().map_err(|e| Failure::State(format!("{what}: {e}")))?;
+    Ok(ro.as_array().iter().copied().collect())
 }
 
 /// Checks that every value is finite, naming the first offender's row.
@@ -75,7 +87,7 @@ pub(crate) fn finite(values: &[f64], per_row: usize, what: &str) -> Result<()> {
 pub(crate) fn point(obj: &Bound<'_, PyAny>, what: &str) -> Result<shield::Vec2> {
     let a = f64_array(obj, what)?;
     expect_shape(&a, &[Some(2)], what)?;
-    let v = values(&a);
+    let v = values(&a, what)?;
     finite(&v, 1, what)?;
     Ok(shield::Vec2::new(v[0], v[1]))
 }
@@ -84,7 +96,7 @@ pub(crate) fn point(obj: &Bound<'_, PyAny>, what: &str) -> Result<shield::Vec2> 
 pub(crate) fn points(obj: &Bound<'_, PyAny>, k: usize, what: &str) -> Result<Vec<shield::Vec2>> {
     let a = f64_array(obj, what)?;
     expect_shape(&a, &[Some(k), Some(2)], what)?;
-    let v = values(&a);
+    let v = values(&a, what)?;
     finite(&v, 2, what)?;
     Ok(v.chunks_exact(2).map(|p| shield::Vec2::new(p[0], p[1])).collect())
 }

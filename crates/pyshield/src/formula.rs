@@ -105,7 +105,7 @@ fn read_signals<'py>(
             let a = f64_array(&value, &what)?;
             expect_shape(&a, &[None], &what)?;
             names.push(name);
-            views.push(a.readonly());
+            views.push(a.try_readonly().map_err(|e| Failure::State(format!("{what}: {e}")))?);
         }
         return Ok((names, Columns::Views(views)));
     }
@@ -118,7 +118,7 @@ fn read_signals<'py>(
     let a = f64_array(signals, "signals")?;
     expect_shape(&a, &[None, Some(names.len())], "signals (samples x names)")?;
     let n = a.shape()[0];
-    let flat = values(&a);
+    let flat = values(&a, "signals")?;
     let k = names.len();
     let columns = (0..k).map(|j| (0..n).map(|i| flat[i * k + j]).collect()).collect();
     Ok((names, Columns::Owned(columns)))
@@ -407,7 +407,7 @@ impl OnlineMonitor {
     fn push(&mut self, sample: &Bound<'_, PyAny>) -> Result<Vec<Verdict>> {
         let a = f64_array(sample, "sample")?;
         expect_shape(&a, &[Some(self.width)], "sample")?;
-        let v = values(&a);
+        let v = values(&a, "sample")?;
         finite(&v, 1, "sample")?;
         Ok(verdicts(self.inner.push(&v)?))
     }

@@ -29,7 +29,7 @@ pub(crate) struct Actor {
 fn floats(obj: &Bound<'_, PyAny>, what: &str) -> Result<(Vec<f32>, Vec<usize>)> {
     let a = f64_array(obj, what)?;
     let shape = a.shape().to_vec();
-    let v = values(&a);
+    let v = values(&a, what)?;
     finite(&v, shape.get(1).copied().unwrap_or(1), what)?;
     Ok((v.into_iter().map(|x| x as f32).collect(), shape))
 }
