@@ -286,7 +286,7 @@ def test_vector_info_is_laid_out_as_gymnasium_does() -> None:
         obs, rew, term, trunc, info = venv.step(actions)
         dicts = twin.step(actions)  # one dict per ended episode: the values to compare with
         ended = step == 300
-        expected = [*per_step, *("_" + k for k in per_step)]
+        expected = [k for key in per_step for k in (key, "_" + key)]  # each beside its mask
         if ended:
             expected += ["episode_stats", "_episode_stats", "satisfied", "_satisfied"]
             expected += ["robustness", "_robustness"]
@@ -396,8 +396,14 @@ def test_vector_actions_of_every_layout_step_alike() -> None:
     wide_scale.reset(5)
     huge = np.zeros((3, 2))
     huge[1, 0] = 1e10
-    with pytest.raises(pyshield.InputError, match=r"row 1, column 0 is too large"):
+    with pytest.raises(pyshield.InputError, match=r"row 1, column 0 is not a finite number once"):
         wide_scale.step_vector(huge)
+    # ... and nothing moved: the next good step equals a twin's that never saw the bad one.
+    twin = pyshield._pyshield.BatchCore(sc, 3, seed=5, action_scale=1e300)
+    twin.reset(5)
+    wide_scale.step_vector(np.zeros((3, 2)))
+    twin.step_vector(np.zeros((3, 2)))
+    np.testing.assert_array_equal(wide_scale.obs, twin.obs)
 
 
 def test_the_benchmarks_rust_loop_steps_the_batch_as_step_does() -> None:
@@ -538,6 +544,22 @@ def test_vector_env_never_writes_an_array_someone_can_still_see_or_cannot_write(
     del new_obs, new_rew
     again = venv.step(act)[1]
     assert id(again) == kept_id
+    # An array let go of while a step starts is freed after the step: its weak reference's
+    # callback, which writes into the actions, cannot change them between check and step.
+    fired = []
+    acts = np.full((n, 2), 0.3, dtype=np.float32)
+
+    def spoil(_: object) -> None:
+        acts[2, 0] = np.inf
+        fired.append(True)
+
+    first = venv.step(acts)
+    hook = weakref.ref(first[1], spoil)  # the rewards: held only weakly once `first` goes
+    del first
+    second = venv.step(acts)  # the hooked rewards become the spare
+    venv.step(acts)  # the spare is let go of here, and freed after the step
+    assert fired and hook() is None
+    del second
     # copy=False: the batch's executed actions (in action units) fed back as the actions.
     shared = pyshield.VectorEnv("case1", num_envs=n, seed=8, copy=False)
     twin = pyshield.VectorEnv("case1", num_envs=n, seed=8, copy=False)
@@ -562,6 +584,11 @@ def test_a_buffer_rust_cannot_write_is_a_state_error() -> None:
     venv.core.obs.setflags(write=False)
     with pytest.raises(pyshield.StateError, match="obs"):
         venv.reset()
+    venv.core.obs.setflags(write=True)
+    # numpy lets Python reinterpret an array's data in place; the batch then refuses to write it.
+    venv.core.executed.dtype = np.float32
+    with pytest.raises(pyshield.StateError, match="executed: its dtype was changed"):
+        venv.step(np.zeros((2, 2)))
 
 
 def test_vector_env_rejects_bad_actions_with_the_expected_shape() -> None:

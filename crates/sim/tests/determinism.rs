@@ -303,3 +303,44 @@ fn each_environment_reads_its_own_action_in_every_chunk() {
         assert_eq!(out.executed, scaled, "step {step}");
     }
 }
+
+/// Actions that panic when environment `at` asks for its action.
+struct PanicAt {
+    values: Vec<f64>,
+    at: usize,
+}
+
+impl sim::batch::Actions for PanicAt {
+    fn values(&self) -> usize {
+        self.values.len()
+    }
+
+    fn action(&self, k: usize) -> shield::Vec2 {
+        assert_ne!(k, self.at, "a panic inside the step");
+        shield::Vec2::new(self.values[2 * k], self.values[2 * k + 1])
+    }
+}
+
+/// A step that panics part-way (one thread, so the chunks before the panicking one ran)
+/// still hands over the statistics of the episodes it ended.
+#[test]
+fn episodes_ended_by_a_step_that_panicked_are_still_taken() {
+    let sc = Arc::new(Scenario::preset("case1").unwrap());
+    let horizon = sc.horizon as usize;
+    let n = 130;
+    let mut b = Batch::new(sc, n, Mode::None, 2, 1).unwrap();
+    let mut out = Outputs::for_batch(&b);
+    b.reset(Some(2), &mut out.obs).unwrap();
+    let zeros = vec![0.0; 2 * n];
+    for _ in 1..horizon {
+        b.step(&zeros, out.buffers(false)).unwrap();
+    }
+    assert!(b.take_finished().is_empty());
+    let last = PanicAt { values: zeros.clone(), at: 100 };
+    let panicked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        b.step_with(&last, out.buffers(false))
+    }));
+    assert!(panicked.is_err());
+    let ended = b.take_finished();
+    assert!(ended.len() >= 64, "the first chunk's {} episodes", ended.len());
+}

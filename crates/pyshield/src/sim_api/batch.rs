@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use numpy::ndarray::{Dimension, IntoDimension, Ix1, Ix2};
 use numpy::{
-    Element, PyArray, PyArray1, PyArray2, PyArrayMethods, PyReadwriteArray, PyUntypedArrayMethods,
-    npyffi,
+    Element, PyArray, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyReadwriteArray,
+    PyUntypedArrayMethods, npyffi,
 };
 use pyo3::intern;
 use pyo3::prelude::*;
@@ -49,7 +49,9 @@ struct Twin<T, D> {
 fn reusable<T: Element, D: Dimension>(py: Python<'_>, array: &Py<PyArray<T, D>>) -> bool {
     let bound = array.bind(py);
     // SAFETY: the pointers are the live array object this `Py` holds a reference to, and the
-    // caller holds the GIL (the `Python` token), as reading its count and fields requires.
+    // caller holds the GIL (the `Python` token), as reading its count and fields requires; the
+    // build has a GIL (abi3, no free-threaded Python), so no other thread changes the count
+    // while it is read.
     unsafe {
         let fields = &(*bound.as_array_ptr()).fields;
         pyo3::ffi::Py_REFCNT(array.as_ptr()) == 1
@@ -73,16 +75,24 @@ impl<T: Element, D: Dimension> Twin<T, D> {
     /// Makes `now` an array no earlier return can see any more. The warmest that qualifies is
     /// taken: `now` itself when Python has dropped it (a loop that does not keep a step's
     /// result), else the spare when Python has dropped that (the usual loop, which keeps the
-    /// last step's result until the next returns), else a new array from `make`.
-    fn renew(&mut self, py: Python<'_>, make: impl FnOnce() -> Py<PyArray<T, D>>) {
+    /// last step's result until the next returns), else a new array from `make`. Returns the
+    /// spare it lets go of, for the caller to drop once the step is over: freeing an array
+    /// runs Python code (its weak references' callbacks), which could change the actions
+    /// between their checks and the step.
+    fn renew(
+        &mut self,
+        py: Python<'_>,
+        make: impl FnOnce() -> Py<PyArray<T, D>>,
+    ) -> Option<Py<PyAny>> {
         if reusable(py, &self.now) {
-            return;
+            return None;
         }
-        let next = match self.spare.take() {
-            Some(spare) if reusable(py, &spare) => spare,
-            _ => make(),
+        let (next, dropped) = match self.spare.take() {
+            Some(spare) if reusable(py, &spare) => (spare, None),
+            other => (make(), other.map(Py::into_any)),
         };
         self.spare = Some(std::mem::replace(&mut self.now, next));
+        dropped
     }
 
     /// Whether `[start, end)` shares a byte with either array.
@@ -128,13 +138,22 @@ pub(crate) struct BatchCore {
 }
 
 /// Locks one of the batch's own buffers for writing: an error, not a panic, while Python holds
-/// a view of it that numpy's borrow checker sees.
+/// a view of it that numpy's borrow checker sees, or has changed its dtype (`a.dtype = ...`
+/// reinterprets the data in place, and a slice of the old type would then be wrong).
 fn write_lock<'py, T: Element, D: Dimension>(
     py: Python<'py>,
     buffer: &Py<PyArray<T, D>>,
     what: &str,
 ) -> Result<PyReadwriteArray<'py, T, D>> {
-    buffer.bind(py).clone().try_readwrite().map_err(|e| Failure::State(format!("{what}: {e}")))
+    let array = buffer.bind(py);
+    if !array.dtype().is_equiv_to(&numpy::dtype::<T>(py)) {
+        return Err(Failure::State(format!(
+            "{what}: its dtype was changed to {}; the batch writes only its own {}",
+            array.dtype(),
+            numpy::dtype::<T>(py)
+        )));
+    }
+    array.clone().try_readwrite().map_err(|e| Failure::State(format!("{what}: {e}")))
 }
 
 /// The locked buffer as a flat slice (the batch's buffers are contiguous).
@@ -155,18 +174,24 @@ fn zeros<T: Element, D: Dimension>(
 
 impl Buffers {
     /// Each array replaced by one no earlier return can see (see [`Twin::renew`]): a
-    /// `fresh` step's arrays, Gymnasium's `copy=True` without copying.
-    fn renew(&mut self, py: Python<'_>, n: usize, dim: usize) {
-        self.obs.renew(py, || zeros(py, [n, dim]));
-        self.rewards.renew(py, || zeros(py, n));
-        self.terminated.renew(py, || zeros(py, n));
-        self.truncated.renew(py, || zeros(py, n));
-        self.executed.renew(py, || zeros(py, [n, 2]));
-        self.u_cbf.renew(py, || zeros(py, [n, 2]));
-        self.barrier.renew(py, || zeros(py, n));
-        self.slack.renew(py, || zeros(py, n));
-        self.intervened.renew(py, || zeros(py, n));
-        self.executed_action.renew(py, || zeros(py, [n, 2]));
+    /// `fresh` step's arrays, Gymnasium's `copy=True` without copying. Returns the arrays let
+    /// go of, to be dropped after the step.
+    fn renew(&mut self, py: Python<'_>, n: usize, dim: usize) -> Vec<Py<PyAny>> {
+        [
+            self.obs.renew(py, || zeros(py, [n, dim])),
+            self.rewards.renew(py, || zeros(py, n)),
+            self.terminated.renew(py, || zeros(py, n)),
+            self.truncated.renew(py, || zeros(py, n)),
+            self.executed.renew(py, || zeros(py, [n, 2])),
+            self.u_cbf.renew(py, || zeros(py, [n, 2])),
+            self.barrier.renew(py, || zeros(py, n)),
+            self.slack.renew(py, || zeros(py, n)),
+            self.intervened.renew(py, || zeros(py, n)),
+            self.executed_action.renew(py, || zeros(py, [n, 2])),
+        ]
+        .into_iter()
+        .flatten()
+        .collect()
     }
 
     /// Whether the bytes of `values` share memory with any array of the batch's own (the
@@ -314,7 +339,7 @@ impl BatchCore {
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>, fresh: bool) -> PyResult<()> {
         if fresh {
             let (n, dim) = (self.inner.len(), self.inner.obs_dim());
-            self.buffers.obs.renew(py, || zeros(py, [n, dim]));
+            drop(self.buffers.obs.renew(py, || zeros(py, [n, dim])));
         }
         let result = {
             let mut lock = write_lock(py, &self.buffers.obs.now, "obs")?;
@@ -379,7 +404,8 @@ impl BatchCore {
         let ended = ended_arrays(py, self.inner.len(), &finished)?;
         let b = &self.buffers;
         let info = PyDict::new(py);
-        // Each entry over every environment, then their masks, as Gymnasium lays them out.
+        // Each entry over every environment beside its mask, as Gymnasium's `_add_info` lays
+        // them out.
         let entries = [
             (intern!(py, "u"), intern!(py, "_u"), b.executed.now.bind(py).clone().into_any()),
             (intern!(py, "u_cbf"), intern!(py, "_u_cbf"), b.u_cbf.now.bind(py).clone().into_any()),
@@ -400,11 +426,9 @@ impl BatchCore {
                 b.intervened.now.bind(py).clone().into_any(),
             ),
         ];
-        for (key, _, value) in &entries {
-            info.set_item(*key, value)?;
-        }
         let all = self.all.bind(py);
-        for (_, mask, _) in &entries {
+        for (key, mask, value) in &entries {
+            info.set_item(*key, value)?;
             info.set_item(*mask, all)?;
         }
         if let Some((mask, stats)) = ended {
@@ -494,17 +518,18 @@ impl BatchCore {
     }
 }
 
-/// `actions` as the `(n, 2)` array of `T` it is, if it is one and numpy lets it be read.
+/// `actions` as the C-ordered `(n, 2)` array of `T` it is, if it is one; a state error while
+/// Rust code elsewhere writes it (another batch's own buffer, stepping in another thread).
 fn in_place<'py, T: Element>(
     actions: &Bound<'py, PyAny>,
     n: usize,
-) -> Option<numpy::PyReadonlyArray2<'py, T>> {
-    let array = actions.cast::<PyArray2<T>>().ok()?;
+) -> Result<Option<numpy::PyReadonlyArray2<'py, T>>> {
+    let Ok(array) = actions.cast::<PyArray2<T>>() else { return Ok(None) };
     // Row by row in memory: a Fortran-ordered array is contiguous too, column by column.
     if array.shape() != [n, 2] || !array.is_c_contiguous() {
-        return None;
+        return Ok(None);
     }
-    array.try_readonly().ok()
+    array.try_readonly().map(Some).map_err(|e| Failure::State(format!("actions: {e}")))
 }
 
 /// Whether every value times `scale` is finite (so the value itself is), in blocks the
@@ -524,8 +549,8 @@ fn scaled_copy(actions: &Bound<'_, PyAny>, n: usize, scale: f64, what: &str) -> 
     finite(values, 2, what)?;
     if let Some(i) = values.iter().position(|v| !(v * scale).is_finite()) {
         return Err(Failure::Input(format!(
-            "{what}: value {} at row {}, column {} is too large: times action_scale {scale} it \
-             is not a finite number",
+            "{what}: value {:?} at row {}, column {} is not a finite number once multiplied by \
+             action_scale {scale:?}",
             values[i],
             i / 2,
             i % 2
@@ -590,14 +615,14 @@ impl BatchCore {
         // in place by the environments' own work; anything else, and an array that shares
         // memory with the batch's own (which the step writes), as a copy made through numpy,
         // which also names what is wrong.
-        if let Some(ro) = in_place::<f32>(actions, n)
+        if let Some(ro) = in_place::<f32>(actions, n)?
             && let Ok(values) = ro.as_slice()
             && finite_scaled(values, scale)
             && !self.buffers.overlap(py, values)
         {
             return self.step_from(py, &Scaled { values, scale }, fresh);
         }
-        if let Some(ro) = in_place::<f64>(actions, n)
+        if let Some(ro) = in_place::<f64>(actions, n)?
             && let Ok(values) = ro.as_slice()
             && finite_scaled(values, scale)
             && !self.buffers.overlap(py, values)
@@ -616,10 +641,10 @@ impl BatchCore {
         fresh: bool,
     ) -> PyResult<Vec<(usize, sim::EpisodeStats)>> {
         let n = self.inner.len();
-        if fresh {
-            self.buffers.renew(py, n, self.inner.obs_dim());
-        }
+        let let_go =
+            if fresh { self.buffers.renew(py, n, self.inner.obs_dim()) } else { Vec::new() };
         let result = self.write_step(py, actions);
+        drop(let_go);
         if result.is_err() && fresh {
             self.buffers = Buffers::zeros(py, n, self.inner.obs_dim());
         }
