@@ -147,7 +147,9 @@ def pyshield_rate(n: int, shield: str, threads: int, seconds: float, min_steps: 
     return n * steps / wall
 
 
-def in_process(n: int, shield: str, threads: int, steps: int, keep_obs: bool = False) -> dict[str, float]:
+def in_process(
+    n: int, shield: str, threads: int, steps: int, keep_obs: bool = False
+) -> dict[str, float]:
     """The Rust loop and `VectorEnv.step` in this one process on two identical batches (same
     scenario, seed and actions, so the same trajectories, episode ends and resets at the same
     steps), one step of each in turn for `steps` turns: the Rust loop through

@@ -239,8 +239,8 @@ pub(crate) struct LeanEvent {
 
 /// The plan in the form the common step reads, rebuilt wherever the plan changes
 /// (`Shield::set_plan`: a reset, a re-plan, a plan restored); the common step and
-/// `choose_alternative` change only the first event's choice, which this form leaves out. Builds with debug assertions check on every common step that
-/// it matches the plan.
+/// `choose_alternative` change only the first event's choice, which this form leaves out.
+/// Builds with debug assertions check on every common step that it matches the plan.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct LeanPlan {
     events: Vec<LeanEvent>,

@@ -298,8 +298,8 @@ struct Sequence {
     events: Vec<Event>,
 }
 
-/// Every sequence [`search`] chooses among at a time `t`, in its order, with its chain. The agent's position enters a sequence's barrier only through
-/// the first leg's distance, so [`best`](Self::best) chooses for any position what `search`
+/// Every sequence [`search`] chooses among at a time `t`, in its order, with its chain. The
+/// agent's position enters a sequence's barrier only through the first leg's distance, so [`best`](Self::best) chooses for any position what `search`
 /// would, without searching again: `search` keeps the first sequence of the largest barrier,
 /// and what it prunes has a bound, hence a barrier, no larger than the best it has (adding
 /// events to a prefix only lowers its chain's two numbers).

@@ -288,9 +288,7 @@ impl<'a> InfoBuffers<'a> {
             None => (Vec2::zeros(), Vec2::zeros(), 0.0, false),
         };
         self.executed[2 * k..2 * k + 2].copy_from_slice(&[u.x, u.y]);
-        let scale = self.action_scale;
-        // Dividing by one changes no value; skipping it spares a division per value.
-        let learner = |v: f64| (if scale == 1.0 { v } else { v / scale }).clamp(-1.0, 1.0) as f32;
+        let learner = |v: f64| (v / self.action_scale).clamp(-1.0, 1.0) as f32;
         self.executed_action[2 * k..2 * k + 2].copy_from_slice(&[learner(u.x), learner(u.y)]);
         self.u_cbf[2 * k..2 * k + 2].copy_from_slice(&[cbf.x, cbf.y]);
         self.barrier[k] = env.barrier();

@@ -406,25 +406,22 @@ impl BatchCore {
         let info = PyDict::new(py);
         // Each entry over every environment beside its mask, as Gymnasium's `_add_info` lays
         // them out.
+        macro_rules! entry {
+            ($key:literal, $buffer:ident) => {
+                (
+                    intern!(py, $key),
+                    intern!(py, concat!("_", $key)),
+                    b.$buffer.now.bind(py).clone().into_any(),
+                )
+            };
+        }
         let entries = [
-            (intern!(py, "u"), intern!(py, "_u"), b.executed.now.bind(py).clone().into_any()),
-            (intern!(py, "u_cbf"), intern!(py, "_u_cbf"), b.u_cbf.now.bind(py).clone().into_any()),
-            (
-                intern!(py, "executed_action"),
-                intern!(py, "_executed_action"),
-                b.executed_action.now.bind(py).clone().into_any(),
-            ),
-            (
-                intern!(py, "barrier"),
-                intern!(py, "_barrier"),
-                b.barrier.now.bind(py).clone().into_any(),
-            ),
-            (intern!(py, "slack"), intern!(py, "_slack"), b.slack.now.bind(py).clone().into_any()),
-            (
-                intern!(py, "intervened"),
-                intern!(py, "_intervened"),
-                b.intervened.now.bind(py).clone().into_any(),
-            ),
+            entry!("u", executed),
+            entry!("u_cbf", u_cbf),
+            entry!("executed_action", executed_action),
+            entry!("barrier", barrier),
+            entry!("slack", slack),
+            entry!("intervened", intervened),
         ];
         let all = self.all.bind(py);
         for (key, mask, value) in &entries {
@@ -610,27 +607,36 @@ impl BatchCore {
         actions: &Bound<'_, PyAny>,
         fresh: bool,
     ) -> PyResult<Vec<(usize, sim::EpisodeStats)>> {
-        let (n, scale) = (self.inner.len(), self.scale);
         // The learner's usual array (float32 or float64, C-ordered, finite once scaled) is read
         // in place by the environments' own work; anything else, and an array that shares
         // memory with the batch's own (which the step writes), as a copy made through numpy,
         // which also names what is wrong.
-        if let Some(ro) = in_place::<f32>(actions, n)?
-            && let Ok(values) = ro.as_slice()
-            && finite_scaled(values, scale)
-            && !self.buffers.overlap(py, values)
-        {
-            return self.step_from(py, &Scaled { values, scale }, fresh);
+        if let Some(finished) = self.step_in_place::<f32>(py, actions, fresh)? {
+            return Ok(finished);
         }
-        if let Some(ro) = in_place::<f64>(actions, n)?
-            && let Ok(values) = ro.as_slice()
-            && finite_scaled(values, scale)
-            && !self.buffers.overlap(py, values)
-        {
-            return self.step_from(py, &Scaled { values, scale }, fresh);
+        if let Some(finished) = self.step_in_place::<f64>(py, actions, fresh)? {
+            return Ok(finished);
         }
-        let copy = scaled_copy(actions, n, scale, "actions")?;
+        let copy = scaled_copy(actions, self.inner.len(), self.scale, "actions")?;
         self.step_from(py, &copy[..], fresh)
+    }
+
+    /// [`BatchCore::advance`] reading `actions` in place as the array of `T` they are; `None`
+    /// (nothing done) when they are not such an array, are not finite once scaled, or share
+    /// memory with the batch's own arrays.
+    fn step_in_place<T: Element + Copy + Into<f64> + Sync>(
+        &mut self,
+        py: Python<'_>,
+        actions: &Bound<'_, PyAny>,
+        fresh: bool,
+    ) -> PyResult<Option<Vec<(usize, sim::EpisodeStats)>>> {
+        let scale = self.scale;
+        let Some(ro) = in_place::<T>(actions, self.inner.len())? else { return Ok(None) };
+        let Ok(values) = ro.as_slice() else { return Ok(None) };
+        if !finite_scaled(values, scale) || self.buffers.overlap(py, values) {
+            return Ok(None);
+        }
+        self.step_from(py, &Scaled { values, scale }, fresh).map(Some)
     }
 
     /// [`BatchCore::advance`] once the actions are known to be good.
