@@ -20,6 +20,10 @@ cd "$(dirname "$0")/.."
 export CARGO_PROFILE_RELEASE_DEBUG_ASSERTIONS=true
 export CARGO_PROFILE_RELEASE_OVERFLOW_CHECKS=true
 export CARGO_PROFILE_RELEASE_DEBUG=false
+# The release profile's single codegen unit and whole-program LTO (Cargo.toml) buy about 3 % of
+# the shielded step's instructions at several minutes of linking every test binary: off here.
+export CARGO_PROFILE_RELEASE_LTO=false
+export CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16
 
 started=$SECONDS
 

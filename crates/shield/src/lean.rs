@@ -15,7 +15,8 @@
 //! - the plan is empty while waiting or holding (an empty plan while approaching it takes: no
 //!   barrier, and only the input disc);
 //! - the agent is inside an alternative of the first event (a visit to register, a wait or a
-//!   hold going on);
+//!   hold going on; a wait inside the plan's choice that registers nothing new has a common
+//!   step of its own, [`Shield::lean_wait`]);
 //! - the first event's entry shape is not a disc, or no action meets both discs.
 //!
 //! Only specifications without untils and (for the exact shield) without regions to keep or
@@ -26,8 +27,9 @@
 use crate::exact::{Disc, project_two};
 use crate::geometry::{Shape, Vec2, sup_inf_value};
 use crate::plan::{Engagement, Event};
-use crate::shield::{Mode, Shield, tame};
-use crate::task::Region;
+use crate::search::visits_needed;
+use crate::shield::{Hit, Mode, Shield, tame};
+use crate::task::{Region, TaskKind};
 
 /// What the common step decided.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -118,21 +120,7 @@ impl Shield {
         let (cfg, v) = (&self.config, chosen.v_max);
         let stay = radius - cfg.d_max - v - cfg.margin;
         let enter = if self.t + 1 >= first.release { stay } else { f64::NEG_INFINITY };
-        let reach_level = if floor >= 1.0 {
-            let reach = reach - 1.0 + v / closing;
-            radius + reach * closing - v - cfg.d_max - cfg.margin
-        } else if floor < 0.0 {
-            f64::NEG_INFINITY
-        } else {
-            // Within a step of the floor: the chain one step on, every distance grown by a
-            // step of both targets' motion, says whether the reach branch still holds.
-            let (floor, reach) = self.lean_chain_at(chosen, self.t + 1, true);
-            if floor >= 0.0 {
-                radius + reach * closing - v - cfg.d_max - cfg.margin
-            } else {
-                f64::NEG_INFINITY
-            }
-        };
+        let reach_level = self.lean_reach_level(chosen, radius, floor, reach);
         let level = reach_level.max(enter);
         let (level, feasible) =
             if level > f64::NEG_INFINITY { (level, true) } else { (radius, false) };
@@ -142,18 +130,117 @@ impl Shield {
         Some(LeanStep { action, barrier, feasible, choice })
     }
 
+    /// The level of the reach branch at `t + 1` for the first event's alternative `chosen`
+    /// (an entry disc of `radius`), from its approaching chain's `floor` and `reach` now
+    /// (`first_event_levels`' `reach`): `-inf` where the branch does not hold.
+    #[inline]
+    fn lean_reach_level(&self, chosen: &LeanRegion, radius: f64, floor: f64, reach: f64) -> f64 {
+        let (cfg, v, closing) = (&self.config, chosen.v_max, self.closing);
+        if floor >= 1.0 {
+            let reach = reach - 1.0 + v / closing;
+            radius + reach * closing - v - cfg.d_max - cfg.margin
+        } else if floor < 0.0 {
+            f64::NEG_INFINITY
+        } else {
+            // Within a step of the floor: the chain one step on, every distance grown by a
+            // step of both targets' motion, says whether the reach branch still holds.
+            let (floor, reach) = self.lean_chain_at::<false>(chosen, self.t + 1, true);
+            if floor >= 0.0 {
+                radius + reach * closing - v - cfg.d_max - cfg.margin
+            } else {
+                f64::NEG_INFINITY
+            }
+        }
+    }
+
+    /// The common step while the agent waits inside the plan's choice for its first event,
+    /// at `(x, self.t)` with the learner's action `u_rl`: before the release, or after it when
+    /// counting the periodic visit there cannot plan fewer visits (so `register` only notes
+    /// the hit, and the wait goes on). The same arithmetic as the general path (`register`,
+    /// `choose_alternative` while engaged, `exact` with `first_event_levels`' waiting case);
+    /// `None` (having changed nothing) wherever that path would do something else: the agent
+    /// outside the plan's choice, a visit that completes the event, holds or may re-plan, an
+    /// entry shape that is not a disc, or no action that meets both discs. Returns the step
+    /// and the visit to report, if any; the engagement stays waiting.
+    #[inline(never)]
+    pub(crate) fn lean_wait(&self, x: Vec2, u_rl: Vec2) -> Option<(LeanStep, Option<Hit>)> {
+        let first = self.plan.first()?;
+        if self.engagement != Engagement::Waiting || self.config.mode == Mode::CbfQp {
+            return None;
+        }
+        let choice = first.choice;
+        let chosen = self.lean_plan.first.get(choice)?;
+        let centre = self.centres[chosen.region];
+        if !chosen.shape.contains(centre, x) {
+            return None;
+        }
+        let t = self.t;
+        let hit = if t >= first.release {
+            // `register`: a periodic visit that `count_visit` declines without a search.
+            let TaskKind::Periodic { to, period, .. } = self.tasks[first.task].kind else {
+                return None;
+            };
+            if first.hold > 0 || !first.periodic {
+                return None;
+            }
+            let planned = self.plan.iter().filter(|e| e.task == first.task).count() as i64;
+            let after = if t >= to { 0 } else { visits_needed(t, to, period) };
+            if after < planned {
+                return None;
+            }
+            let region = first.regions[choice];
+            let lateness = (t - first.deadline).max(0);
+            Some(Hit { task: first.task, region, t, lateness, completed: false })
+        } else {
+            None
+        };
+        // `choose_alternative` keeps the choice while engaged: the waiting chain's barrier.
+        let (floor, reach) = self.lean_chain_at::<true>(chosen, t, false);
+        let d = chosen.entry.signed_distance(centre, x);
+        let barrier = floor.min(reach - d / self.closing);
+        let action = match self.config.mode {
+            Mode::None => {
+                return Some((LeanStep { action: u_rl, barrier, feasible: true, choice }, hit));
+            }
+            Mode::Exact => tame(u_rl, self.config.u_max),
+            Mode::CbfQp => return None,
+        };
+        let Shape::Disc { radius } = chosen.entry else { return None };
+        let (cfg, v) = (&self.config, chosen.v_max);
+        let stay = radius - cfg.d_max - v - cfg.margin;
+        let none = f64::NEG_INFINITY;
+        let enter = if t + 1 >= first.release { stay } else { none };
+        let (floor_a, reach_a) = self.lean_chain(chosen);
+        let reach_level = self.lean_reach_level(chosen, radius, floor_a, reach_a);
+        let wait =
+            if self.lean_chain_at::<true>(chosen, t + 1, true).0 >= 0.0 { stay } else { none };
+        let level = reach_level.max(wait.max(enter));
+        let (level, feasible) = if level > none { (level, true) } else { (stay, false) };
+        let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
+        let disc = Disc { centre: centre - x, radius: level };
+        let action = project_two(action, &input, &disc)?;
+        Some((LeanStep { action, barrier, feasible, choice }, hit))
+    }
+
     /// The chain's `floor` and `reach` while approaching the plan's first event in its
     /// alternative `first`, at `self.t`: the arithmetic of [`crate::plan::chain`] with the
     /// default lookahead, without the time derivatives and event indices only gradients read.
     #[inline]
     fn lean_chain(&self, first: &LeanRegion) -> (f64, f64) {
-        self.lean_chain_at(first, self.t, false)
+        self.lean_chain_at::<false>(first, self.t, false)
     }
 
     /// [`lean_chain`](Self::lean_chain) at time `t`, with every pairwise distance grown by
-    /// its two targets' speeds when `inflate` (`Lookahead::inflate`).
+    /// its two targets' speeds when `inflate` (`Lookahead::inflate`); with `WAITING`, the chain
+    /// of an agent waiting inside `first` (`Engagement::Waiting`: it enters at the release, no
+    /// reach branch, and it leaves no earlier than it departs).
     #[inline]
-    fn lean_chain_at(&self, first: &LeanRegion, t: i64, inflate: bool) -> (f64, f64) {
+    fn lean_chain_at<const WAITING: bool>(
+        &self,
+        first: &LeanRegion,
+        t: i64,
+        inflate: bool,
+    ) -> (f64, f64) {
         let [e1, rest @ ..] = &self.lean_plan.events[..] else {
             return (f64::INFINITY, f64::INFINITY);
         };
@@ -170,12 +257,14 @@ impl Shield {
         let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
         let alpha = if r1 > 0.0 { r1 } else { 0.0 };
         let tau_1 = tau(e1);
-        let beta = s * first.v_max * tau_1;
+        let beta = if WAITING { f64::NEG_INFINITY } else { s * first.v_max * tau_1 };
         let (mut floor, mut reach) = (d1 - alpha, d1 - beta);
         let h = e1.hold;
-        let mut dep_alpha = if wait1 > alpha + 1.0 { wait1 + h } else { alpha + 1.0 + h };
-        let mut dep_beta = beta + 1.0 + h;
-        let mut t_dep = drift(tau_1.max(wait1), h);
+        // An agent already waiting inside enters exactly at the release, else by a step later.
+        let late = if WAITING { 0.0 } else { 1.0 };
+        let mut dep_alpha = if wait1 > alpha + late { wait1 + h } else { alpha + late + h };
+        let mut dep_beta = beta + late + h;
+        let mut t_dep = if WAITING { dep_alpha } else { drift(tau_1.max(wait1), h) };
         let (mut shape_p, mut cp, mut vp) = (&first.shape, self.centres[first.region], first.v_max);
         for e in rest {
             let tau_j = tau(e);
@@ -347,8 +436,8 @@ mod tests {
             ),
         ];
         let mut rng = 0x9E37_79B9_7F4A_7C15u64;
-        // Common steps that break off a wait or a hold the agent has left.
-        let mut broken = 0;
+        // Common steps that break off a wait or a hold the agent has left, and waits inside.
+        let (mut broken, mut waits) = (0, 0);
         for (spec, regions) in cases {
             let spec = stl::parse(spec).unwrap();
             for mode in [Mode::Exact, Mode::None] {
@@ -383,6 +472,7 @@ mod tests {
                         shield.centres.copy_from_slice(&centres);
                         let taken = shield.lean_step(x, u).is_some();
                         lean += usize::from(taken);
+                        waits += usize::from(!taken && shield.lean_wait(x, u).is_some());
                         broken += usize::from(taken && shield.engagement != Engagement::Approach);
                         shield.filter_into(x, u, &targets, t, &mut report).unwrap();
                         assert_eq!(bits(&report), bits(&expected), "episode {episode}, t = {t}");
@@ -401,5 +491,6 @@ mod tests {
             }
         }
         assert!(broken > 0, "no common step broke off a wait or a hold");
+        assert!(waits > 0, "no common step waited inside a region");
     }
 }
