@@ -133,7 +133,7 @@ impl Shield {
     /// The level of the reach branch at `t + 1` for the first event's alternative `chosen`
     /// (an entry disc of `radius`), from its approaching chain's `floor` and `reach` now
     /// (`first_event_levels`' `reach`): `-inf` where the branch does not hold.
-    #[inline]
+    #[inline(always)]
     fn lean_reach_level(&self, chosen: &LeanRegion, radius: f64, floor: f64, reach: f64) -> f64 {
         let (cfg, v, closing) = (&self.config, chosen.v_max, self.closing);
         if floor >= 1.0 {
