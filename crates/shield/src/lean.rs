@@ -15,8 +15,8 @@
 //! - the plan is empty while waiting or holding (an empty plan while approaching it takes: no
 //!   barrier, and only the input disc);
 //! - the agent is inside an alternative of the first event (a visit to register, a wait or a
-//!   hold going on; a wait inside the plan's choice that registers nothing new has a common
-//!   step of its own, [`Shield::lean_wait`]);
+//!   hold going on; a wait or a hold inside the plan's choice that registers nothing new has
+//!   a common step of its own, [`Shield::lean_engaged`]);
 //! - the first event's entry shape is not a disc, or no action meets both discs.
 //!
 //! Only specifications without untils and (for the exact shield) without regions to keep or
@@ -30,6 +30,14 @@ use crate::plan::{Engagement, Event};
 use crate::search::visits_needed;
 use crate::shield::{Hit, Mode, Shield, tame};
 use crate::task::{Region, TaskKind};
+
+/// The engagements [`Shield::lean_chain_at`] evaluates the chain for (`Engagement`'s cases,
+/// as a constant so that each has its own code).
+const APPROACH: u8 = 0;
+/// See [`APPROACH`].
+const WAITING: u8 = 1;
+/// See [`APPROACH`].
+const HOLDING: u8 = 2;
 
 /// What the common step decided.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -144,7 +152,7 @@ impl Shield {
         } else {
             // Within a step of the floor: the chain one step on, every distance grown by a
             // step of both targets' motion, says whether the reach branch still holds.
-            let (floor, reach) = self.lean_chain_at::<false>(chosen, self.t + 1, true);
+            let (floor, reach) = self.lean_chain_at::<APPROACH>(chosen, self.t + 1, true, 0);
             if floor >= 0.0 {
                 radius + reach * closing - v - cfg.d_max - cfg.margin
             } else {
@@ -153,19 +161,20 @@ impl Shield {
         }
     }
 
-    /// The common step while the agent waits inside the plan's choice for its first event,
-    /// at `(x, self.t)` with the learner's action `u_rl`: before the release, or after it when
-    /// counting the periodic visit there cannot plan fewer visits (so `register` only notes
-    /// the hit, and the wait goes on). The same arithmetic as the general path (`register`,
-    /// `choose_alternative` while engaged, `exact` with `first_event_levels`' waiting case);
-    /// `None` (having changed nothing) wherever that path would do something else: the agent
-    /// outside the plan's choice, a visit that completes the event, holds or may re-plan, an
-    /// entry shape that is not a disc, or no action that meets both discs. Returns the step
-    /// and the visit to report, if any; the engagement stays waiting.
+    /// The common step while the agent is engaged inside the plan's choice for its first
+    /// event, at `(x, self.t)` with the learner's action `u_rl`: a hold before its end, or a
+    /// wait, before the release or after it when counting the periodic visit there cannot plan
+    /// fewer visits (so `register` only notes the hit, and the wait goes on). The same
+    /// arithmetic as the general path (`register`, `choose_alternative` while engaged, `exact`
+    /// with `first_event_levels`' holding and waiting cases); `None` (having changed nothing)
+    /// wherever that path would do something else: the agent outside the plan's choice, a
+    /// hold that ends, a visit that completes the event, starts a hold or may re-plan, an entry
+    /// shape that is not a disc, or no action that meets both discs. Returns the step and the
+    /// visit to report, if any; the engagement stays as it is.
     #[inline(never)]
-    pub(crate) fn lean_wait(&self, x: Vec2, u_rl: Vec2) -> Option<(LeanStep, Option<Hit>)> {
+    pub(crate) fn lean_engaged(&self, x: Vec2, u_rl: Vec2) -> Option<(LeanStep, Option<Hit>)> {
         let first = self.plan.first()?;
-        if self.engagement != Engagement::Waiting || self.config.mode == Mode::CbfQp {
+        if self.config.mode == Mode::CbfQp {
             return None;
         }
         let choice = first.choice;
@@ -175,27 +184,38 @@ impl Shield {
             return None;
         }
         let t = self.t;
-        let hit = if t >= first.release {
-            // `register`: a periodic visit that `count_visit` declines without a search.
-            let TaskKind::Periodic { to, period, .. } = self.tasks[first.task].kind else {
-                return None;
-            };
-            if first.hold > 0 || !first.periodic {
-                return None;
+        let (hit, until) = match self.engagement {
+            Engagement::Approach => return None,
+            // `register`: a hold goes on until its last step.
+            Engagement::Holding { until } if t < until => (None, Some(until)),
+            Engagement::Holding { .. } => return None,
+            Engagement::Waiting if t >= first.release => {
+                // `register`: a periodic visit that `count_visit` declines without a search.
+                let TaskKind::Periodic { to, period, .. } = self.tasks[first.task].kind else {
+                    return None;
+                };
+                if first.hold > 0 || !first.periodic {
+                    return None;
+                }
+                let planned = self.plan.iter().filter(|e| e.task == first.task).count() as i64;
+                let after = if t >= to { 0 } else { visits_needed(t, to, period) };
+                if after < planned {
+                    return None;
+                }
+                let region = first.regions[choice];
+                let lateness = (t - first.deadline).max(0);
+                (Some(Hit { task: first.task, region, t, lateness, completed: false }), None)
             }
-            let planned = self.plan.iter().filter(|e| e.task == first.task).count() as i64;
-            let after = if t >= to { 0 } else { visits_needed(t, to, period) };
-            if after < planned {
-                return None;
-            }
-            let region = first.regions[choice];
-            let lateness = (t - first.deadline).max(0);
-            Some(Hit { task: first.task, region, t, lateness, completed: false })
-        } else {
-            None
+            Engagement::Waiting => (None, None),
         };
-        // `choose_alternative` keeps the choice while engaged: the waiting chain's barrier.
-        let (floor, reach) = self.lean_chain_at::<true>(chosen, t, false);
+        // The engaged chain, at `t` or a step on with every distance grown by a step of both
+        // targets' motion.
+        let engaged = |t: i64, inflate: bool| match until {
+            Some(until) => self.lean_chain_at::<HOLDING>(chosen, t, inflate, until),
+            None => self.lean_chain_at::<WAITING>(chosen, t, inflate, 0),
+        };
+        // `choose_alternative` keeps the choice while engaged: the engaged chain's barrier.
+        let (floor, reach) = engaged(t, false);
         let d = chosen.entry.signed_distance(centre, x);
         let barrier = floor.min(reach - d / self.closing);
         let action = match self.config.mode {
@@ -209,12 +229,15 @@ impl Shield {
         let (cfg, v) = (&self.config, chosen.v_max);
         let stay = radius - cfg.d_max - v - cfg.margin;
         let none = f64::NEG_INFINITY;
-        let enter = if t + 1 >= first.release { stay } else { none };
-        let (floor_a, reach_a) = self.lean_chain(chosen);
-        let reach_level = self.lean_reach_level(chosen, radius, floor_a, reach_a);
-        let wait =
-            if self.lean_chain_at::<true>(chosen, t + 1, true).0 >= 0.0 { stay } else { none };
-        let level = reach_level.max(wait.max(enter));
+        let kept = if engaged(t + 1, true).0 >= 0.0 { stay } else { none };
+        let level = if until.is_some() {
+            // Holding: only staying inside counts, no reach branch.
+            none.max(kept)
+        } else {
+            let enter = if t + 1 >= first.release { stay } else { none };
+            let (floor_a, reach_a) = self.lean_chain(chosen);
+            self.lean_reach_level(chosen, radius, floor_a, reach_a).max(kept.max(enter))
+        };
         let (level, feasible) = if level > none { (level, true) } else { (stay, false) };
         let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
         let disc = Disc { centre: centre - x, radius: level };
@@ -227,19 +250,20 @@ impl Shield {
     /// default lookahead, without the time derivatives and event indices only gradients read.
     #[inline]
     fn lean_chain(&self, first: &LeanRegion) -> (f64, f64) {
-        self.lean_chain_at::<false>(first, self.t, false)
+        self.lean_chain_at::<APPROACH>(first, self.t, false, 0)
     }
 
     /// [`lean_chain`](Self::lean_chain) at time `t`, with every pairwise distance grown by
-    /// its two targets' speeds when `inflate` (`Lookahead::inflate`); with `WAITING`, the chain
-    /// of an agent waiting inside `first` (`Engagement::Waiting`: it enters at the release, no
-    /// reach branch, and it leaves no earlier than it departs).
+    /// its two targets' speeds when `inflate` (`Lookahead::inflate`), for the engagement
+    /// `ENGAGED` ([`APPROACH`], [`WAITING`]: it entered at the release and has no reach branch;
+    /// [`HOLDING`] until `until`: the event has no slack of its own, only the rest of its hold).
     #[inline]
-    fn lean_chain_at<const WAITING: bool>(
+    fn lean_chain_at<const ENGAGED: u8>(
         &self,
         first: &LeanRegion,
         t: i64,
         inflate: bool,
+        until: i64,
     ) -> (f64, f64) {
         let [e1, rest @ ..] = &self.lean_plan.events[..] else {
             return (f64::INFINITY, f64::INFINITY);
@@ -252,19 +276,28 @@ impl Shield {
             let m = e.due - tf;
             if m > 0.0 { m } else { 0.0 }
         };
-        let d1 = e1.deadline - tf;
-        let r1 = e1.release - tf;
-        let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
-        let alpha = if r1 > 0.0 { r1 } else { 0.0 };
-        let tau_1 = tau(e1);
-        let beta = if WAITING { f64::NEG_INFINITY } else { s * first.v_max * tau_1 };
-        let (mut floor, mut reach) = (d1 - alpha, d1 - beta);
-        let h = e1.hold;
-        // An agent already waiting inside enters exactly at the release, else by a step later.
-        let late = if WAITING { 0.0 } else { 1.0 };
-        let mut dep_alpha = if wait1 > alpha + late { wait1 + h } else { alpha + late + h };
-        let mut dep_beta = beta + late + h;
-        let mut t_dep = if WAITING { dep_alpha } else { drift(tau_1.max(wait1), h) };
+        let (mut floor, mut reach, mut dep_alpha, mut dep_beta, mut t_dep);
+        if ENGAGED == HOLDING {
+            let rest = until as f64 - tf;
+            (floor, reach) = (f64::INFINITY, f64::INFINITY);
+            (dep_alpha, dep_beta, t_dep) = (rest, f64::NEG_INFINITY, rest);
+        } else {
+            let waiting = ENGAGED == WAITING;
+            let d1 = e1.deadline - tf;
+            let r1 = e1.release - tf;
+            let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
+            let alpha = if r1 > 0.0 { r1 } else { 0.0 };
+            let tau_1 = tau(e1);
+            let beta = if waiting { f64::NEG_INFINITY } else { s * first.v_max * tau_1 };
+            (floor, reach) = (d1 - alpha, d1 - beta);
+            let h = e1.hold;
+            // An agent already waiting inside enters exactly at the release, else by a step
+            // later.
+            let late = if waiting { 0.0 } else { 1.0 };
+            dep_alpha = if wait1 > alpha + late { wait1 + h } else { alpha + late + h };
+            dep_beta = beta + late + h;
+            t_dep = if waiting { dep_alpha } else { drift(tau_1.max(wait1), h) };
+        }
         let (mut shape_p, mut cp, mut vp) = (&first.shape, self.centres[first.region], first.v_max);
         for e in rest {
             let tau_j = tau(e);
@@ -437,7 +470,7 @@ mod tests {
         ];
         let mut rng = 0x9E37_79B9_7F4A_7C15u64;
         // Common steps that break off a wait or a hold the agent has left, and waits inside.
-        let (mut broken, mut waits) = (0, 0);
+        let (mut broken, mut waits, mut holds) = (0, 0, 0);
         for (spec, regions) in cases {
             let spec = stl::parse(spec).unwrap();
             for mode in [Mode::Exact, Mode::None] {
@@ -472,7 +505,12 @@ mod tests {
                         shield.centres.copy_from_slice(&centres);
                         let taken = shield.lean_step(x, u).is_some();
                         lean += usize::from(taken);
-                        waits += usize::from(!taken && shield.lean_wait(x, u).is_some());
+                        if !taken && shield.lean_engaged(x, u).is_some() {
+                            match shield.engagement {
+                                Engagement::Waiting => waits += 1,
+                                _ => holds += 1,
+                            }
+                        }
                         broken += usize::from(taken && shield.engagement != Engagement::Approach);
                         shield.filter_into(x, u, &targets, t, &mut report).unwrap();
                         assert_eq!(bits(&report), bits(&expected), "episode {episode}, t = {t}");
@@ -492,5 +530,6 @@ mod tests {
         }
         assert!(broken > 0, "no common step broke off a wait or a hold");
         assert!(waits > 0, "no common step waited inside a region");
+        assert!(holds > 0, "no common step held inside a region");
     }
 }
