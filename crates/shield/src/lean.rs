@@ -173,10 +173,9 @@ impl Shield {
     /// visit to report, if any; the engagement stays as it is.
     #[inline(never)]
     pub(crate) fn lean_engaged(&self, x: Vec2, u_rl: Vec2) -> Option<(LeanStep, Option<Hit>)> {
+        #[cfg(debug_assertions)]
+        assert_eq!(self.lean_plan, LeanPlan::of(&self.plan, &self.regions, &self.entry));
         let first = self.plan.first()?;
-        if self.config.mode == Mode::CbfQp {
-            return None;
-        }
         let choice = first.choice;
         let chosen = self.lean_plan.first.get(choice)?;
         let centre = self.centres[chosen.region];
@@ -278,9 +277,9 @@ impl Shield {
         };
         let (mut floor, mut reach, mut dep_alpha, mut dep_beta, mut t_dep);
         if ENGAGED == HOLDING {
-            let rest = until as f64 - tf;
+            let left = until as f64 - tf;
             (floor, reach) = (f64::INFINITY, f64::INFINITY);
-            (dep_alpha, dep_beta, t_dep) = (rest, f64::NEG_INFINITY, rest);
+            (dep_alpha, dep_beta, t_dep) = (left, f64::NEG_INFINITY, left);
         } else {
             let waiting = ENGAGED == WAITING;
             let d1 = e1.deadline - tf;
@@ -450,10 +449,17 @@ mod tests {
     /// is taken on most steps (else the speed it is there for would be lost unnoticed).
     #[test]
     fn the_common_step_equals_the_general_one() {
-        let cases: Vec<(&str, Vec<Region>)> = vec![
+        let both = [Mode::Exact, Mode::None];
+        let boxed = |name: &str, hx: f64, hy: f64, v: f64| Region {
+            name: name.into(),
+            shape: Shape::Box { half: Vec2::new(hx, hy) },
+            v_max: v,
+        };
+        let cases: Vec<(&str, Vec<Region>, &[Mode])> = vec![
             (
                 "G[0,210] F[0,90] (charger1 | charger2)",
                 vec![disc("charger1", 0.5, 0.03), disc("charger2", 0.5, 0.03)],
+                &both,
             ),
             (
                 "F[0,60] G[0,10] target1 & F[150,180] G[0,10] target2 & G[0,190] F[0,110] charger",
@@ -462,18 +468,31 @@ mod tests {
                     disc("target2", 0.6, 0.01),
                     disc("charger", 0.5, 0.015),
                 ],
+                &both,
             ),
             (
                 "F[20,120] (a | b | c) & G[0,200] F[0,70] c",
                 vec![disc("a", 0.4, 0.0), disc("b", 0.7, 0.02), disc("c", 0.5, 0.01)],
+                &both,
+            ),
+            // Without a shield: a region to avoid and a box to visit, which the exact shield
+            // leaves to its general path.
+            (
+                "G[0,240] !wall & G[0,200] F[0,60] (a | b) & F[100,140] G[0,5] b",
+                vec![
+                    disc("a", 0.5, 0.02),
+                    boxed("b", 0.6, 0.4, 0.01),
+                    boxed("wall", 0.3, 1.0, 0.0),
+                ],
+                &[Mode::None],
             ),
         ];
         let mut rng = 0x9E37_79B9_7F4A_7C15u64;
         // Common steps that break off a wait or a hold the agent has left, and waits inside.
         let (mut broken, mut waits, mut holds) = (0, 0, 0);
-        for (spec, regions) in cases {
+        for (spec, regions, modes) in cases {
             let spec = stl::parse(spec).unwrap();
-            for mode in [Mode::Exact, Mode::None] {
+            for &mode in modes {
                 let config = Config::new(0.2, 0.04).with_mode(mode);
                 let mut shield = Shield::new(&spec, regions.clone(), config).unwrap();
                 assert!(shield.lean, "{spec} takes the common step");

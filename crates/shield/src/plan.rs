@@ -74,7 +74,8 @@ pub enum Engagement {
     /// Travelling towards it.
     #[default]
     Approach,
-    /// Inside it before its release, keeping inside until then.
+    /// Inside it, keeping inside: before its release, or after it while a periodic visit
+    /// there is not counted yet.
     Waiting,
     /// Inside it after a hit, holding until the given time.
     Holding {
