@@ -15,8 +15,9 @@
 //! - the plan is empty while waiting or holding (an empty plan while approaching it takes: no
 //!   barrier, and only the input disc);
 //! - the agent is inside an alternative of the first event (a visit to register, a wait or a
-//!   hold going on; a wait or a hold inside the plan's choice that registers nothing new has
-//!   a common step of its own, [`Shield::lean_engaged`]);
+//!   hold going on; a wait or a hold inside the plan's choice that registers nothing new,
+//!   and the start of such a wait, have a common step of their own,
+//!   [`Shield::lean_engaged`]);
 //! - the first event's entry shape is not a disc, or no action meets both discs.
 //!
 //! Only specifications without untils and (for the exact shield) without regions to keep or
@@ -163,14 +164,16 @@ impl Shield {
 
     /// The common step while the agent is engaged inside the plan's choice for its first
     /// event, at `(x, self.t)` with the learner's action `u_rl`: a hold before its end, or a
-    /// wait, before the release or after it when counting the periodic visit there cannot plan
-    /// fewer visits (so `register` only notes the hit, and the wait goes on). The same
+    /// wait (going on, or starting as the agent arrives), before the release or after it when
+    /// counting the periodic visit there cannot plan fewer visits (so `register` only notes
+    /// the hit, and the agent waits). The same
     /// arithmetic as the general path (`register`, `choose_alternative` while engaged, `exact`
     /// with `first_event_levels`' holding and waiting cases); `None` (having changed nothing)
     /// wherever that path would do something else: the agent outside the plan's choice, a
     /// hold that ends, a visit that completes the event, starts a hold or may re-plan, an entry
     /// shape that is not a disc, or no action that meets both discs. Returns the step and the
-    /// visit to report, if any; the engagement stays as it is.
+    /// visit to report, if any; the engagement is then waiting if it was approaching, and
+    /// stays as it is otherwise.
     #[inline(never)]
     pub(crate) fn lean_engaged(&self, x: Vec2, u_rl: Vec2) -> Option<(LeanStep, Option<Hit>)> {
         #[cfg(debug_assertions)]
@@ -183,12 +186,13 @@ impl Shield {
             return None;
         }
         let t = self.t;
+        // An agent approaching that is now inside the plan's choice starts waiting there, as
+        // `register` has it; from then on the step is the wait's.
         let (hit, until) = match self.engagement {
-            Engagement::Approach => return None,
             // `register`: a hold goes on until its last step.
             Engagement::Holding { until } if t < until => (None, Some(until)),
             Engagement::Holding { .. } => return None,
-            Engagement::Waiting if t >= first.release => {
+            Engagement::Waiting | Engagement::Approach if t >= first.release => {
                 // `register`: a periodic visit that `count_visit` declines without a search.
                 let TaskKind::Periodic { to, period, .. } = self.tasks[first.task].kind else {
                     return None;
@@ -205,7 +209,7 @@ impl Shield {
                 let lateness = (t - first.deadline).max(0);
                 (Some(Hit { task: first.task, region, t, lateness, completed: false }), None)
             }
-            Engagement::Waiting => (None, None),
+            Engagement::Waiting | Engagement::Approach => (None, None),
         };
         // The engaged chain, at `t` or a step on with every distance grown by a step of both
         // targets' motion.
@@ -488,8 +492,9 @@ mod tests {
             ),
         ];
         let mut rng = 0x9E37_79B9_7F4A_7C15u64;
-        // Common steps that break off a wait or a hold the agent has left, and waits inside.
-        let (mut broken, mut waits, mut holds) = (0, 0, 0);
+        // Common steps that break off a wait or a hold the agent has left, that start a wait,
+        // and that wait or hold inside.
+        let (mut broken, mut arrivals, mut waits, mut holds) = (0, 0, 0, 0);
         for (spec, regions, modes) in cases {
             let spec = stl::parse(spec).unwrap();
             for &mode in modes {
@@ -526,8 +531,9 @@ mod tests {
                         lean += usize::from(taken);
                         if !taken && shield.lean_engaged(x, u).is_some() {
                             match shield.engagement {
+                                Engagement::Approach => arrivals += 1,
                                 Engagement::Waiting => waits += 1,
-                                _ => holds += 1,
+                                Engagement::Holding { .. } => holds += 1,
                             }
                         }
                         broken += usize::from(taken && shield.engagement != Engagement::Approach);
@@ -548,6 +554,7 @@ mod tests {
             }
         }
         assert!(broken > 0, "no common step broke off a wait or a hold");
+        assert!(arrivals > 0, "no common step started a wait");
         assert!(waits > 0, "no common step waited inside a region");
         assert!(holds > 0, "no common step held inside a region");
     }

@@ -1097,17 +1097,17 @@ impl Shield {
                 general.check_lean((agent, u_rl, targets, t), out, self);
                 return Ok(());
             }
-            // Approaching inside an alternative is a visit to register: the general path's.
-            if self.engagement != Engagement::Approach {
-                if let Some((step, hit)) = self.lean_engaged(agent, u_rl) {
-                    #[cfg(debug_assertions)]
-                    let general = self.clone();
-                    out.hits.extend(hit);
-                    self.write_report(out, u_rl, step.action, step.barrier, 0.0, step.feasible);
-                    #[cfg(debug_assertions)]
-                    general.check_lean((agent, u_rl, targets, t), out, self);
-                    return Ok(());
+            if let Some((step, hit)) = self.lean_engaged(agent, u_rl) {
+                #[cfg(debug_assertions)]
+                let general = self.clone();
+                if self.engagement == Engagement::Approach {
+                    self.engagement = Engagement::Waiting;
                 }
+                out.hits.extend(hit);
+                self.write_report(out, u_rl, step.action, step.barrier, 0.0, step.feasible);
+                #[cfg(debug_assertions)]
+                general.check_lean((agent, u_rl, targets, t), out, self);
+                return Ok(());
             }
         }
         self.general_step(agent, u_rl, targets, t, out)
