@@ -166,14 +166,13 @@ impl Shield {
     /// event, at `(x, self.t)` with the learner's action `u_rl`: a hold before its end, or a
     /// wait (going on, or starting as the agent arrives), before the release or after it when
     /// counting the periodic visit there cannot plan fewer visits (so `register` only notes
-    /// the hit, and the agent waits). The same
-    /// arithmetic as the general path (`register`, `choose_alternative` while engaged, `exact`
-    /// with `first_event_levels`' holding and waiting cases); `None` (having changed nothing)
-    /// wherever that path would do something else: the agent outside the plan's choice, a
-    /// hold that ends, a visit that completes the event, starts a hold or may re-plan, an entry
-    /// shape that is not a disc, or no action that meets both discs. Returns the step and the
-    /// visit to report, if any; the engagement is then waiting if it was approaching, and
-    /// stays as it is otherwise.
+    /// the hit, and the agent waits). The same arithmetic as the general path (`register`,
+    /// `choose_alternative` while engaged, `exact` with `first_event_levels`' holding and
+    /// waiting cases); `None` (having changed nothing) wherever that path would do something
+    /// else: the agent outside the plan's choice, a hold that ends, a visit that completes the
+    /// event, starts a hold or may re-plan, an entry shape that is not a disc, or no action
+    /// that meets both discs. Returns the step and the visit to report, if any; the engagement
+    /// is then waiting if it was approaching, and stays as it is otherwise.
     #[inline(never)]
     pub(crate) fn lean_engaged(&self, x: Vec2, u_rl: Vec2) -> Option<(LeanStep, Option<Hit>)> {
         #[cfg(debug_assertions)]
