@@ -28,9 +28,8 @@
 use crate::exact::{Disc, project_two};
 use crate::geometry::{Shape, Vec2, sup_inf_value};
 use crate::plan::{Engagement, Event};
-use crate::search::visits_needed;
 use crate::shield::{Hit, Mode, Shield, tame};
-use crate::task::{Region, TaskKind};
+use crate::task::Region;
 
 /// The engagements [`Shield::lean_chain_at`] evaluates the chain for (`Engagement`'s cases,
 /// as a constant so that each has its own code).
@@ -130,6 +129,8 @@ impl Shield {
         let stay = radius - cfg.d_max - v - cfg.margin;
         let enter = if self.t + 1 >= first.release { stay } else { f64::NEG_INFINITY };
         let reach_level = self.lean_reach_level(chosen, radius, floor, reach);
+        // `exact`'s closed form: the input disc cut by the first event's disc (written out
+        // here and in `lean_engaged`: as one helper it cost this step 7 instructions more).
         let level = reach_level.max(enter);
         let (level, feasible) =
             if level > f64::NEG_INFINITY { (level, true) } else { (radius, false) };
@@ -193,20 +194,10 @@ impl Shield {
             Engagement::Holding { .. } => return None,
             Engagement::Waiting | Engagement::Approach if t >= first.release => {
                 // `register`: a periodic visit that `count_visit` declines without a search.
-                let TaskKind::Periodic { to, period, .. } = self.tasks[first.task].kind else {
-                    return None;
-                };
-                if first.hold > 0 || !first.periodic {
+                if first.hold > 0 || !first.periodic || !self.count_plans_no_fewer(t) {
                     return None;
                 }
-                let planned = self.plan.iter().filter(|e| e.task == first.task).count() as i64;
-                let after = if t >= to { 0 } else { visits_needed(t, to, period) };
-                if after < planned {
-                    return None;
-                }
-                let region = first.regions[choice];
-                let lateness = (t - first.deadline).max(0);
-                (Some(Hit { task: first.task, region, t, lateness, completed: false }), None)
+                (Some(first.hit(choice, t)), None)
             }
             Engagement::Waiting | Engagement::Approach => (None, None),
         };
@@ -240,6 +231,7 @@ impl Shield {
             let (floor_a, reach_a) = self.lean_chain(chosen);
             self.lean_reach_level(chosen, radius, floor_a, reach_a).max(kept.max(enter))
         };
+        // As in `lean_step`, with `first_event_level`'s fallback for an engaged agent.
         let (level, feasible) = if level > none { (level, true) } else { (stay, false) };
         let input = Disc { centre: Vec2::zeros(), radius: cfg.u_max };
         let disc = Disc { centre: centre - x, radius: level };

@@ -66,6 +66,18 @@ impl Event {
     pub fn region(&self) -> usize {
         self.regions[self.choice]
     }
+
+    /// An entry at `t` into its alternative `k`, not yet completing it (a hold or a wait
+    /// follows, or the caller marks it completed).
+    pub(crate) fn hit(&self, k: usize, t: i64) -> crate::shield::Hit {
+        crate::shield::Hit {
+            task: self.task,
+            region: self.regions[k],
+            t,
+            lateness: (t - self.deadline).max(0),
+            completed: false,
+        }
+    }
 }
 
 /// What the agent is doing about the first event of the plan.

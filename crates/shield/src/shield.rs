@@ -818,13 +818,7 @@ impl Shield {
                     self.plan[0].choice = k;
                     let e = &self.plan[0];
                     let (hold, periodic) = (e.hold, e.periodic);
-                    let hit = Hit {
-                        task: e.task,
-                        region: e.regions[k],
-                        t,
-                        lateness: (t - e.deadline).max(0),
-                        completed: false,
-                    };
+                    let hit = e.hit(k, t);
                     let mut stop = false;
                     if hold > 0 {
                         self.engagement = Engagement::Holding { until: t + hold };
@@ -898,18 +892,25 @@ impl Shield {
                 .all(|w| guarantee::inside_keep(&self.world(), region, w, t))
     }
 
+    /// Whether counting a visit at `t` to the first event's task, a periodic one, could plan
+    /// no fewer visits than the plan has: counting only ranks above keeping when it plans fewer
+    /// visits or a larger barrier, so such a count is not worth a search (keeping is valid),
+    /// and [`count_visit`](Self::count_visit) declines it at once. False for any other task.
+    #[inline]
+    pub(crate) fn count_plans_no_fewer(&self, t: i64) -> bool {
+        let Some(task) = self.plan.first().map(|e| e.task) else { return false };
+        let TaskKind::Periodic { to, period, .. } = self.tasks[task].kind else { return false };
+        let planned = self.plan.iter().filter(|e| e.task == task).count() as i64;
+        let after = if t >= to { 0 } else { visits_needed(t, to, period) };
+        after >= planned
+    }
+
     /// A periodic visit at `(x, t)`: counts it (re-planning from it) if the plan that counts it
     /// ranks above the current one, which stays valid whatever is decided.
     fn count_visit(&mut self, x: Vec2, t: i64) -> bool {
         let task = self.plan[0].task;
-        // Counting only ranks above keeping when it plans fewer visits or a larger barrier; a
-        // count that cannot lower the number of visits is not worth a search (keeping is valid).
-        if let TaskKind::Periodic { to, period, .. } = self.tasks[task].kind {
-            let planned = self.plan.iter().filter(|e| e.task == task).count() as i64;
-            let after = if t >= to { 0 } else { visits_needed(t, to, period) };
-            if after >= planned {
-                return false;
-            }
+        if self.count_plans_no_fewer(t) {
+            return false;
         }
         let mut progress = self.progress.clone();
         progress[task] = Progress::Periodic { last: Some(t) };
