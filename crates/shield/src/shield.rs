@@ -1056,14 +1056,14 @@ impl Shield {
             return Err(Error::TimeWentBack { t, last: self.t });
         }
         // Every input finite is the rule: one branch-free pass decides it, and only otherwise
-        // do the checks below look for the first bad value, to name it. `v * 0.0` is a zero
-        // for every finite `v` and NaN for an infinity or a NaN, so a sum of such products is
-        // zero exactly when every input is finite (two lanes at a time).
-        let zeros = targets
-            .iter()
-            .fold(agent * 0.0 + u_rl * 0.0, |z, s| z + s.position * 0.0 + s.velocity * 0.0);
-        let finite = zeros.x == 0.0 && zeros.y == 0.0;
-        if finite {
+        // do the checks below look for the first bad value, to name it. The sum of all inputs
+        // is an infinity or a NaN when one of them is, so it is finite only when every input
+        // is; a sum of finite inputs that overflows sends the step down the checks too, which
+        // find nothing and go on as here.
+        let sum = targets.iter().fold(agent.x + agent.y + u_rl.x + u_rl.y, |z, s| {
+            z + s.position.x + s.position.y + s.velocity.x + s.velocity.y
+        });
+        if sum.is_finite() {
             self.check_count(targets.len())?;
             for (c, s) in self.centres.iter_mut().zip(targets) {
                 *c = s.position;

@@ -89,6 +89,16 @@ fn bad_inputs_are_errors_not_panics() {
         sh.reset(Vec2::new(2.0, 2.0), &case.starts[..1], 0),
         Err(Error::TargetCount { .. })
     ));
+    // Infinities of both signs, which cancel in no sum.
+    bad[1].velocity = Vec2::new(f64::INFINITY, f64::NEG_INFINITY);
+    assert!(matches!(
+        sh.filter(Vec2::new(2.0, 2.0), Vec2::zeros(), &bad, 0),
+        Err(Error::NonFinite { what: "target velocity", .. })
+    ));
+    // Finite inputs whose sum overflows are still finite inputs: the action is bounded.
+    let huge = Vec2::new(f64::MAX, f64::MAX);
+    let report = sh.filter(Vec2::new(2.0, 2.0), huge, &targets, 0).unwrap();
+    assert!(report.action.norm() <= 0.2 * (1.0 + 1e-9), "{:?}", report.action);
     // The shield still works after refusing bad input.
     assert!(sh.filter(Vec2::new(2.0, 2.0), Vec2::new(0.1, 0.0), &targets, 0).is_ok());
 
