@@ -102,13 +102,22 @@ impl Polygon {
 
     /// The same polygon moved by `by`.
     pub fn translated(&self, by: Vec2) -> Polygon {
-        Polygon {
-            vertices: self.vertices.iter().map(|v| v + by).collect(),
-            normals: self.normals,
-            offsets: std::array::from_fn(|k| self.offsets[k] + self.normals[k].dot(&by)),
-            centre: self.centre + by,
-            radius: self.radius,
+        let mut moved = self.clone();
+        moved.translate_from(self, by);
+        moved
+    }
+
+    /// Becomes `origin` moved by `by` (the same arithmetic as [`translated`](Self::translated),
+    /// in place: `origin` must have as many vertices).
+    pub fn translate_from(&mut self, origin: &Polygon, by: Vec2) {
+        debug_assert_eq!(self.vertices.len(), origin.vertices.len());
+        for (v, o) in self.vertices.iter_mut().zip(&origin.vertices) {
+            *v = o + by;
         }
+        self.normals = origin.normals;
+        self.offsets = std::array::from_fn(|k| origin.offsets[k] + origin.normals[k].dot(&by));
+        self.centre = origin.centre + by;
+        self.radius = origin.radius;
     }
 
     /// Moves the polygon by `by`, in place.
@@ -414,13 +423,16 @@ struct Memo {
 }
 
 /// Every vertex's distance to one goal along the graph (`inf` where none), and the next vertex
-/// on the way (`usize::MAX`: straight to the goal).
-#[derive(Debug, Clone)]
+/// on the way (`usize::MAX`: straight to the goal). Its storage is kept from one placement of
+/// the polygons to the next.
+#[derive(Debug, Clone, Default)]
 struct ToGoal {
-    centre: Vec2,
-    shape: Shape,
+    /// The goal's centre and shape; `None` while nothing is computed for this placement.
+    key: Option<(Vec2, Shape)>,
     dist: Vec<f64>,
     next: Vec<usize>,
+    /// Dijkstra's settled vertices (scratch).
+    done: Vec<bool>,
 }
 
 /// The regions to avoid at one time, as octagons.
@@ -438,7 +450,7 @@ pub struct Zones {
     memo: std::sync::Mutex<Memo>,
     /// Every vertex's distance to the last goal asked for, kept while neither moves (a route
     /// is then the best tangent from the start plus that distance).
-    to_goal: std::sync::Mutex<Option<ToGoal>>,
+    to_goal: std::sync::Mutex<ToGoal>,
     /// The push radius `r = d_max + w_max` of the measure `M`.
     pub ball: f64,
     /// Where the last step's action aimed, carried along by the region to avoid next to it:
@@ -471,31 +483,52 @@ impl Zones {
     fn build(&mut self) {
         self.nodes.clear();
         for (i, poly) in self.polygons.iter().enumerate() {
-            for k in 0..poly.vertices.len() {
-                self.nodes.push((poly.vertices[k], i, k));
-            }
+            self.nodes.extend(poly.vertices.iter().enumerate().map(|(k, &p)| (p, i, k)));
         }
         let n = self.nodes.len();
-        self.graph = vec![Vec::new(); n];
-        for u in 0..n {
-            let (pu, ui, uk) = self.nodes[u];
-            for v in u + 1..n {
-                let (pv, vi, vk) = self.nodes[v];
-                let ok = if ui == vi {
-                    let m = self.polygons[ui].vertices.len();
-                    (uk + 1) % m == vk || (vk + 1) % m == uk
-                } else {
-                    self.polygons[vi].tangent_at(vk, pu)
+        // Each vertex's edge list keeps its storage from the last placement (the polygons
+        // move at every step when a region to avoid does).
+        self.graph.truncate(n);
+        for edges in &mut self.graph {
+            edges.clear();
+        }
+        self.graph.resize_with(n, Vec::new);
+        // Each pair once, `u < v`, in order, so that every vertex's edge list is sorted by the
+        // other end (Dijkstra's ties depend on that order). A polygon's vertices are
+        // consecutive nodes: `u` (its `uk`-th of `m`) meets the later ones of its own polygon
+        // only along an edge, at `uk + 1` and, for the first vertex, at the last one.
+        let mut first = 0;
+        for (ui, poly) in self.polygons.iter().enumerate() {
+            let m = poly.vertices.len();
+            for uk in 0..m {
+                let u = first + uk;
+                let pu = poly.vertices[uk];
+                if uk + 1 < m {
+                    Self::link(&mut self.graph, u, u + 1, pu, poly.vertices[uk + 1]);
+                }
+                if uk == 0 && m > 2 {
+                    Self::link(&mut self.graph, u, first + m - 1, pu, poly.vertices[m - 1]);
+                }
+                for v in first + m..n {
+                    let (pv, vi, vk) = self.nodes[v];
+                    if self.polygons[vi].tangent_at(vk, pu)
                         && self.polygons[ui].tangent_at(uk, pv)
                         && self.clear(pu, pv)
-                };
-                if ok {
-                    let cost = (pv - pu).norm();
-                    self.graph[u].push((v, cost));
-                    self.graph[v].push((u, cost));
+                    {
+                        Self::link(&mut self.graph, u, v, pu, pv);
+                    }
                 }
             }
+            first += m;
         }
+    }
+
+    /// Adds the edge between vertices `u < v` (at `pu` and `pv`) to both their lists.
+    #[inline]
+    fn link(graph: &mut [Vec<(usize, f64)>], u: usize, v: usize, pu: Vec2, pv: Vec2) {
+        let cost = (pv - pu).norm();
+        graph[u].push((v, cost));
+        graph[v].push((u, cost));
     }
 
     /// The point the first leg is measured from and its route: the base point, or the point
@@ -529,16 +562,21 @@ impl Zones {
         self.build();
         let memo = self.memo.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner);
         memo.key = None;
-        *self.to_goal.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner) = None;
+        self.to_goal.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner).key = None;
     }
 
     /// Every vertex's distance to `goal` along the graph: a Dijkstra from the goal, the
     /// vertices that see their nearest point of it first.
-    fn distances_to(&self, goal: &Goal) -> ToGoal {
+    fn distances_to(&self, goal: &Goal, out: &mut ToGoal) {
         let n = self.nodes.len();
-        let mut dist = vec![f64::INFINITY; n];
-        let mut next = vec![usize::MAX; n];
-        let mut done = vec![false; n];
+        let ToGoal { key, dist, next, done } = out;
+        *key = Some((goal.centre, goal.shape));
+        dist.clear();
+        dist.resize(n, f64::INFINITY);
+        next.clear();
+        next.resize(n, usize::MAX);
+        done.clear();
+        done.resize(n, false);
         for (k, &(p, _, _)) in self.nodes.iter().enumerate() {
             let (q, sd) = goal.nearest(p);
             if self.clear(p, q) {
@@ -557,7 +595,6 @@ impl Zones {
                 }
             }
         }
-        ToGoal { centre: goal.centre, shape: goal.shape, dist, next }
     }
 
     /// Whether `[a, b]` stays out of every polygon's interior.
@@ -605,10 +642,10 @@ impl Zones {
         // The best tangent from the start to a vertex it sees, plus that vertex's distance to
         // the goal along the graph (computed once per goal and polygon placement).
         let mut cache = self.to_goal.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        if cache.as_ref().is_none_or(|c| c.centre != goal.centre || c.shape != goal.shape) {
-            *cache = Some(self.distances_to(goal));
+        if cache.key != Some((goal.centre, goal.shape)) {
+            self.distances_to(goal, &mut cache);
         }
-        let Some(to_goal) = cache.as_ref() else { return false };
+        let to_goal = &*cache;
         let mut best: Option<(f64, usize)> = None;
         for (k, &(pv, vi, vk)) in self.nodes.iter().enumerate() {
             let total = (pv - from).norm() + to_goal.dist[k];
@@ -740,6 +777,78 @@ mod tests {
         let rounded = Polygon::around(&Shape::Box { half: v(1.0, 0.5) }, Vec2::zeros(), 0.2);
         assert_eq!(rounded.vertices.len(), 8);
         assert!(rounded.signed_distance(v(1.2, 0.0)).abs() < 1e-12);
+    }
+
+    /// The graph as the plain definition has it: every pair `u < v` in order, along an edge of
+    /// one polygon, or a bitangent between two that no polygon blocks.
+    fn graph_by_definition(zones: &Zones) -> Vec<Vec<(usize, f64)>> {
+        let n = zones.nodes.len();
+        let mut graph = vec![Vec::new(); n];
+        for u in 0..n {
+            let (pu, ui, uk) = zones.nodes[u];
+            for v in u + 1..n {
+                let (pv, vi, vk) = zones.nodes[v];
+                let ok = if ui == vi {
+                    let m = zones.polygons[ui].vertices.len();
+                    (uk + 1) % m == vk || (vk + 1) % m == uk
+                } else {
+                    zones.polygons[vi].tangent_at(vk, pu)
+                        && zones.polygons[ui].tangent_at(uk, pv)
+                        && zones.clear(pu, pv)
+                };
+                if ok {
+                    let cost = (pv - pu).norm();
+                    graph[u].push((v, cost));
+                    graph[v].push((u, cost));
+                }
+            }
+        }
+        graph
+    }
+
+    /// Octagons and boxes of four corners, moved again and again in place with their graph
+    /// rebuilt over the last one's storage: the graph is the definition's to the bit, and the
+    /// polygons and the routes are those of zones built afresh at the same places.
+    #[test]
+    fn the_graph_rebuilt_in_place_is_the_definitions() {
+        let shapes = [
+            (Shape::Disc { radius: 0.6 }, 0.1),
+            (Shape::Box { half: v(0.8, 0.3) }, 0.0),
+            (Shape::Box { half: v(0.4, 0.5) }, 0.15),
+            (Shape::Disc { radius: 0.3 }, 0.0),
+        ];
+        let origin: Vec<Polygon> = shapes
+            .iter()
+            .map(|(shape, grow)| Polygon::around(shape, Vec2::zeros(), *grow))
+            .collect();
+        let mut zones = Zones::new(origin.clone());
+        let goal = Goal { shape: Shape::Disc { radius: 0.5 }, centre: v(9.0, 1.0) };
+        let mut seed = 0x2545_F491_4F6C_DD1Du64;
+        let mut draw = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut edges = 0;
+        for _ in 0..200 {
+            let places: Vec<Vec2> =
+                (0..origin.len()).map(|_| v(8.0 * draw(), 6.0 * draw())).collect();
+            for ((poly, o), &c) in zones.polygons.iter_mut().zip(&origin).zip(&places) {
+                poly.translate_from(o, c);
+            }
+            zones.moved();
+            let fresh =
+                Zones::new(origin.iter().zip(&places).map(|(o, &c)| o.translated(c)).collect());
+            assert_eq!(zones.polygons, fresh.polygons);
+            assert_eq!(zones.graph, graph_by_definition(&zones));
+            assert_eq!(zones.graph, fresh.graph);
+            edges += zones.graph.iter().map(Vec::len).sum::<usize>();
+            let from = v(-1.0, 3.0 + draw());
+            assert_eq!(zones.route(from, &goal), fresh.route(from, &goal));
+        }
+        // Bitangents as well as the polygons' own edges (8 + 4 + 8 + 8 of them, two ends each).
+        assert!(edges > 200 * 56, "{edges} edge ends");
     }
 
     #[test]

@@ -414,7 +414,7 @@ impl Avoidance {
         let mut moved = false;
         for (k, &r) in self.regions.iter().enumerate() {
             if self.placed[k] != centres[r] {
-                self.zones.polygons[k] = self.origin[k].translated(centres[r]);
+                self.zones.polygons[k].translate_from(&self.origin[k], centres[r]);
                 self.placed[k] = centres[r];
                 moved = true;
             }
