@@ -42,6 +42,15 @@ pub struct Polygon {
     radius: f64,
 }
 
+/// The larger of `|v.x|` and `|v.y|`: `v.abs().max()` for a `v` without NaN, as one select
+/// (`f64::max`'s care for NaN costs the routes' hot tests, whose tolerances read it, a few
+/// instructions each time).
+#[inline(always)]
+fn max_abs(v: Vec2) -> f64 {
+    let (x, y) = (v.x.abs(), v.y.abs());
+    if x >= y { x } else { y }
+}
+
 /// How far `shape` (centred at the origin) reaches in the unit direction `n`.
 fn support(shape: &Shape, n: Vec2) -> f64 {
     match *shape {
@@ -223,7 +232,7 @@ impl Polygon {
             return false;
         }
         let d = b - a;
-        let scale = 1.0 + a.abs().max() + b.abs().max();
+        let scale = 1.0 + max_abs(a) + max_abs(b);
         let tol = TOL * scale;
         let flat = f64::EPSILON * d.norm();
         let (mut lo, mut hi) = (0.0f64, 1.0f64);
@@ -302,7 +311,7 @@ impl Polygon {
     /// A clipping of the segment against the moved half-planes, without square roots.
     fn meets_grown(&self, a: Vec2, b: Vec2, within: f64) -> bool {
         let d = b - a;
-        let slack = within + 1e-9 * (1.0 + a.abs().max() + b.abs().max() + within.abs());
+        let slack = within + 1e-9 * (1.0 + max_abs(a) + max_abs(b) + within.abs());
         let (mut lo, mut hi) = (0.0f64, 1.0f64);
         for (n, o) in self.planes() {
             // g(t) = n . (a + t d) - o - slack <= 0 in the moved half-plane.
@@ -331,7 +340,7 @@ impl Polygon {
     /// polygon's interior (a separating line: one of the polygon's edges or the segment's own
     /// line); `None` when the segment enters the polygon.
     pub fn separating(&self, a: Vec2, b: Vec2) -> Option<(Vec2, f64)> {
-        let tol = TOL * (1.0 + a.abs().max() + b.abs().max());
+        let tol = TOL * (1.0 + max_abs(a) + max_abs(b));
         let m = self.vertices.len();
         let mut best: Option<(f64, Vec2, f64)> = None;
         let mut offer = |gap: f64, n: Vec2, o: f64| {
@@ -363,12 +372,20 @@ impl Polygon {
     /// neighbours of `k` lie on one side of it): a tangent, the only way a shortest path meets
     /// a vertex.
     fn tangent_at(&self, k: usize, from: Vec2) -> bool {
-        let n = self.vertices.len();
-        let v = self.vertices[k];
+        // (The routes' graph asks this of every pair of vertices of two polygons at every
+        // placement, so it is written for speed: one look at the vertices, neighbours
+        // without a division, and the second neighbour only where the first leaves it open.)
+        let vs = &self.vertices[..];
+        let n = vs.len();
+        let v = vs[k];
         let d = v - from;
         let side = |p: Vec2| d.x * (p.y - v.y) - d.y * (p.x - v.x);
-        let (a, b) = (side(self.vertices[(k + n - 1) % n]), side(self.vertices[(k + 1) % n]));
-        let tol = TOL * (1.0 + d.abs().max()) * (1.0 + v.abs().max());
+        let tol = TOL * (1.0 + max_abs(d)) * (1.0 + max_abs(v));
+        let a = side(vs[if k == 0 { n - 1 } else { k - 1 }]);
+        if a >= -tol && a <= tol {
+            return true;
+        }
+        let b = side(vs[if k + 1 == n { 0 } else { k + 1 }]);
         !(a < -tol && b > tol || a > tol && b < -tol)
     }
 }
@@ -509,13 +526,14 @@ impl Zones {
                 if uk == 0 && m > 2 {
                     Self::link(&mut self.graph, u, first + m - 1, pu, poly.vertices[m - 1]);
                 }
-                for v in first + m..n {
-                    let (pv, vi, vk) = self.nodes[v];
-                    if self.polygons[vi].tangent_at(vk, pu)
-                        && self.polygons[ui].tangent_at(uk, pv)
-                        && self.clear(pu, pv)
-                    {
-                        Self::link(&mut self.graph, u, v, pu, pv);
+                let mut v = first + m;
+                for other in &self.polygons[ui + 1..] {
+                    for (vk, &pv) in other.vertices.iter().enumerate() {
+                        if other.tangent_at(vk, pu) && poly.tangent_at(uk, pv) && self.clear(pu, pv)
+                        {
+                            Self::link(&mut self.graph, u, v, pu, pv);
+                        }
+                        v += 1;
                     }
                 }
             }
@@ -678,7 +696,7 @@ impl Zones {
     /// segment from `x` to the goal's nearest point leaves a polygon), so the result is an
     /// upper bound on it.
     pub fn measure(&self, x: Vec2, r: f64, goal: &Goal) -> Option<(f64, Vec2, Route)> {
-        let tol = TOL * (1.0 + x.abs().max());
+        let tol = TOL * (1.0 + max_abs(x));
         let near: SmallVec<[&Polygon; 4]> =
             self.polygons.iter().filter(|p| p.signed_distance(x) < r + tol).collect();
         if near.is_empty() {
