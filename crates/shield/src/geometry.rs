@@ -13,6 +13,16 @@ pub fn robust_norm(v: Vec2) -> f64 {
     if n.is_finite() { n } else { scaled_norm(v) }
 }
 
+/// The larger of `|v.x|` and `|v.y|`: `v.abs().max()` for a `v` without NaN, as one select.
+/// `f64::max`'s care for NaN costs a few instructions each time, and the tolerances of the
+/// step's tests (routes, projections, the carried aim) read this at every step from inputs
+/// the shield has checked to be finite.
+#[inline(always)]
+pub(crate) fn max_abs(v: Vec2) -> f64 {
+    let (x, y) = (v.x.abs(), v.y.abs());
+    if x >= y { x } else { y }
+}
+
 #[cold]
 #[inline(never)]
 fn scaled_norm(v: Vec2) -> f64 {

@@ -21,7 +21,7 @@
 
 use smallvec::SmallVec;
 
-use crate::geometry::{Shape, Vec2};
+use crate::geometry::{Shape, Vec2, max_abs};
 
 /// Relative tolerance of the visibility tests (touching a polygon is not entering it).
 const TOL: f64 = 1e-12;
@@ -40,15 +40,6 @@ pub struct Polygon {
     /// The centre and radius of a disc that holds it.
     centre: Vec2,
     radius: f64,
-}
-
-/// The larger of `|v.x|` and `|v.y|`: `v.abs().max()` for a `v` without NaN, as one select
-/// (`f64::max`'s care for NaN costs the routes' hot tests, whose tolerances read it, a few
-/// instructions each time).
-#[inline(always)]
-fn max_abs(v: Vec2) -> f64 {
-    let (x, y) = (v.x.abs(), v.y.abs());
-    if x >= y { x } else { y }
 }
 
 /// How far `shape` (centred at the origin) reaches in the unit direction `n`.
@@ -127,17 +118,6 @@ impl Polygon {
         self.offsets = std::array::from_fn(|k| origin.offsets[k] + origin.normals[k].dot(&by));
         self.centre = origin.centre + by;
         self.radius = origin.radius;
-    }
-
-    /// Moves the polygon by `by`, in place.
-    pub fn translate(&mut self, by: Vec2) {
-        for v in &mut self.vertices {
-            *v += by;
-        }
-        for (n, o) in self.normals.iter().zip(&mut self.offsets) {
-            *o += n.dot(&by);
-        }
-        self.centre += by;
     }
 
     /// The squared distance from the segment `[a, b]` to the holding disc's centre.

@@ -4,7 +4,7 @@
 use smallvec::SmallVec;
 
 use crate::error::{Error, Parameter, Result, finite};
-use crate::geometry::{Shape, Vec2, robust_norm};
+use crate::geometry::{Shape, Vec2, max_abs, robust_norm};
 use crate::guarantee::{self, Guarantee, Limitation};
 use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain};
 use crate::search::{Candidate, KeepWindow, Progress, search, task_events, visits_needed};
@@ -391,7 +391,7 @@ impl Avoidance {
                 }
             }
         }
-        let tol = 1e-9 * (1.0 + x.abs().max());
+        let tol = 1e-9 * (1.0 + max_abs(x));
         ((y - x).norm() <= self.ball + tol && self.zones.outside(y, 0.0)).then_some(y)
     }
 

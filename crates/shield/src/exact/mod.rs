@@ -21,7 +21,7 @@ use smallvec::SmallVec;
 
 pub use sets::{Constraint, Disc, Rounded, project, project_two};
 
-use crate::geometry::{Shape, Vec2};
+use crate::geometry::{Shape, Vec2, max_abs};
 use crate::plan::{Chain, Engagement, Lookahead, chain};
 use crate::shield::Shield;
 
@@ -222,7 +222,7 @@ impl Shield {
         let cfg = &self.config;
         let Some(avoid) = self.avoid.as_ref() else { return (u_rl, 0.0, false) };
         let zones = &avoid.zones;
-        let tol = 1e-12 * (1.0 + x.abs().max());
+        let tol = 1e-12 * (1.0 + max_abs(x));
         // The sets to be inside: the input disc and the regions kept (the octagons keep the
         // agent out of the regions to avoid).
         let mut within: SmallVec<[Rounded; 4]> = SmallVec::new();

@@ -20,7 +20,7 @@
 
 use smallvec::SmallVec;
 
-use crate::geometry::{Shape, Vec2};
+use crate::geometry::{Shape, Vec2, max_abs};
 
 /// Relative tolerance of membership tests: the candidates lie on boundaries, and rounding must
 /// not turn a boundary point into a miss.
@@ -84,7 +84,7 @@ impl Rounded {
     }
 
     fn scale(&self) -> f64 {
-        self.centre.abs().max() + self.half.max() + self.radius
+        max_abs(self.centre) + self.half.max() + self.radius
     }
 
     /// The pieces of the boundary, with the constraint index `of`.
@@ -153,9 +153,7 @@ impl Constraint {
         match self {
             Constraint::Within(s) | Constraint::Outside(s) => s.scale(),
             Constraint::Below { normal, offset } => offset.abs() / normal.norm(),
-            Constraint::OutsidePolygon(p) => {
-                p.vertices.iter().fold(0.0, |m, v| m.max(v.abs().max()))
-            }
+            Constraint::OutsidePolygon(p) => p.vertices.iter().fold(0.0, |m, v| m.max(max_abs(*v))),
         }
     }
 
@@ -364,7 +362,7 @@ pub fn project(p: Vec2, constraints: &[Constraint]) -> Option<Vec2> {
         let disc = |s: &Rounded| Disc { centre: s.centre, radius: s.radius };
         return project_two(p, &disc(a), &disc(b));
     }
-    let scale = constraints.iter().fold(1.0 + p.abs().max(), |m, c| m.max(c.scale()));
+    let scale = constraints.iter().fold(1.0 + max_abs(p), |m, c| m.max(c.scale()));
     let tol = TOL * scale;
     let allowed = |u: Vec2| constraints.iter().all(|c| c.violation(u) <= tol);
     if allowed(p) {
