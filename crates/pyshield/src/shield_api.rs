@@ -132,7 +132,8 @@ impl Shield {
     #[new]
     #[pyo3(signature = (
         spec, regions, *, u_max, d_max, mode = "exact", gamma = 0.5, k_slack = 1e4,
-        solver = "closed-form", margin = 1e-9, qp_margin = 0.0, guarantee = "proven"
+        solver = "closed-form", margin = None, qp_margin = 0.0, guarantee = "proven",
+        origin = None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -144,9 +145,10 @@ impl Shield {
         gamma: f64,
         k_slack: f64,
         solver: &str,
-        margin: f64,
+        margin: Option<f64>,
         qp_margin: f64,
         guarantee: &str,
+        origin: Option<(f64, f64)>,
     ) -> Result<Shield> {
         let formula = match spec.cast::<Formula>() {
             Ok(f) => f.get().inner.clone(),
@@ -167,15 +169,17 @@ impl Shield {
                 )));
             }
         };
+        let defaults = Config::new(u_max, d_max);
         let config = Config {
             mode: parse_mode(mode)?,
             gamma,
             k_slack,
             solver,
-            margin,
+            margin: margin.unwrap_or(defaults.margin),
             qp_margin,
             guarantee: guarantee.parse().map_err(Failure::Parameter)?,
-            ..Config::new(u_max, d_max)
+            origin: origin.map(|(x, y)| shield::Vec2::new(x, y)),
+            ..defaults
         };
         let names = regions.iter().map(|r| r.name.clone()).collect();
         Ok(Shield { inner: shield::Shield::new(&formula, regions, config)?, names })

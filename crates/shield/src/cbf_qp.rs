@@ -7,7 +7,7 @@ use crate::exact::Disc;
 use crate::geometry::Vec2;
 use crate::plan::{Chain, Engagement, chain_piece_gradient};
 use crate::qp::{self, Constraint};
-use crate::shield::{QpSolver, Shield, TargetState};
+use crate::shield::{QpSolver, Shield};
 
 impl Shield {
     /// The paper's CBF-QP, with the worst-case disturbance in each constraint.
@@ -16,7 +16,7 @@ impl Shield {
         &self,
         x: Vec2,
         u_rl: Vec2,
-        targets: &[TargetState],
+        velocities: &[Vec2],
         chain_now: Option<&Chain>,
     ) -> Result<(Vec2, f64, bool)> {
         let cfg = &self.config;
@@ -45,14 +45,14 @@ impl Shield {
                     true,
                 );
                 let drift: f64 =
-                    g.dc.iter().zip(targets).map(|(d, s)| d.dot(&s.velocity)).sum::<f64>() + g.dt;
+                    g.dc.iter().zip(velocities).map(|(d, v)| d.dot(v)).sum::<f64>() + g.dt;
                 add(g.dx, drift, g.value);
             } else {
                 let r = first.region();
                 let shape = &self.regions[r].shape;
                 let n = shape.signed_distance_gradient(self.centres[r], x);
                 let h = shape.membership(self.centres[r], x);
-                add(-n, n.dot(&targets[r].velocity), h - cfg.qp_margin);
+                add(-n, n.dot(&velocities[r]), h - cfg.qp_margin);
             }
         }
         for (region, inside) in self.keep_constraints(self.t + 1) {
@@ -60,7 +60,7 @@ impl Shield {
             let n = shape.signed_distance_gradient(self.centres[region], x);
             let sd = shape.signed_distance(self.centres[region], x);
             let sign = if inside { -1.0 } else { 1.0 };
-            add(sign * n, -sign * n.dot(&targets[region].velocity), sign * sd - cfg.qp_margin);
+            add(sign * n, -sign * n.dot(&velocities[region]), sign * sd - cfg.qp_margin);
         }
         // A constraint with no gradient in x cannot be met by any action (a keep at a region's
         // very centre): dropped, not folded into the shared slack, where it would relax the

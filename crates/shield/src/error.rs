@@ -17,6 +17,10 @@ pub enum Parameter {
     Margin,
     /// `Config::qp_margin`.
     QpMargin,
+    /// `Config::origin`.
+    Origin,
+    /// The name of region `i` of the table.
+    Name(usize),
     /// The shape of region `i` of the table.
     Shape(usize),
     /// The speed bound `v_max` of region `i` of the table.
@@ -33,7 +37,8 @@ impl Parameter {
             Parameter::KSlack => "k_slack",
             Parameter::Margin => "margin",
             Parameter::QpMargin => "qp_margin",
-            Parameter::Shape(_) | Parameter::Speed(_) => return None,
+            Parameter::Origin => "origin",
+            Parameter::Name(_) | Parameter::Shape(_) | Parameter::Speed(_) => return None,
         })
     }
 }

@@ -268,3 +268,49 @@ mod tests {
         assert!((ga + gb).norm() < 1e-15);
     }
 }
+
+/// A number as messages print it: four significant digits, in scientific form outside
+/// `[1e-3, 1e6)` (a barrier of `-1e300` prints as `-1.000e300`, not with 300 digits).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Short(pub f64);
+
+impl std::fmt::Display for Short {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        let a = x.abs();
+        if x == 0.0 || !x.is_finite() {
+            write!(f, "{x}")
+        } else if (1e-3..1e6).contains(&a) {
+            // Digits after the point for four significant ones, trailing zeros dropped.
+            let digits = (3 - a.log10().floor() as i32).max(0) as usize;
+            let s = format!("{x:.digits$}");
+            let s =
+                if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.') } else { &s };
+            f.write_str(s)
+        } else {
+            write!(f, "{x:.3e}")
+        }
+    }
+}
+
+#[cfg(test)]
+mod short_tests {
+    use super::Short;
+
+    #[test]
+    fn short_numbers_keep_four_digits() {
+        let cases = [
+            (-1e300, "-1.000e300"),
+            (0.0, "0"),
+            (-34.7, "-34.7"),
+            (0.123456, "0.1235"),
+            (1234.5678, "1235"),
+            (2.5e-7, "2.500e-7"),
+            (f64::NEG_INFINITY, "-inf"),
+            (1.0, "1"),
+        ];
+        for (x, want) in cases {
+            assert_eq!(Short(x).to_string(), want, "{x}");
+        }
+    }
+}

@@ -12,7 +12,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::geometry::{Shape, Vec2, sup_signed_distance};
+use crate::geometry::{Shape, Short, Vec2, sup_signed_distance};
 use crate::plan::World;
 use crate::search::KeepWindow;
 use crate::shield::Config;
@@ -101,7 +101,9 @@ pub fn entry_shape(config: &Config, region: &Region) -> Shape {
     }
 }
 
-/// The worst-case closing speed `kappa` of the exact shield's chain: `u_max - d_max`, less
+/// The worst-case closing speed `kappa` of the exact shield's chain: `u_max - d_max - 2 margin`
+/// (the margin twice: every step of the proof's witness then has `margin` to spare against
+/// rounding, `docs/exact-shield.md`, "Numerics"), less
 /// `d_max + v_K + 2 margin` for the fastest region an until keeps (the agent may have to undo
 /// the disturbance's push out of it before it closes in), and less `2 w_max + 2 W` for the
 /// regions to avoid in a specification with visits (`w_max` the fastest of them, `W` the sum of
@@ -117,7 +119,7 @@ pub fn closing_speed(tasks: &[Task], regions: &[Region], config: &Config) -> f64
             _ => None,
         })
         .fold(0.0, f64::max);
-    config.u_max - config.d_max - keep - avoid_slack(tasks, regions)
+    config.u_max - config.d_max - 2.0 * config.margin - keep - avoid_slack(tasks, regions)
 }
 
 /// What reduces the closing speed below `u_max - d_max`, for a refusal's message.
@@ -128,7 +130,8 @@ fn closing_cause(tasks: &[Task], regions: &[Region]) -> &'static str {
             "while keeping a region for an until and going around moving regions to avoid"
         }
         (true, false) => "while keeping a region for an until",
-        _ => "while going around moving regions to avoid",
+        (false, true) => "while going around moving regions to avoid",
+        (false, false) => "with twice the margin against rounding taken off",
     }
 }
 
@@ -177,7 +180,9 @@ pub(crate) fn avoidance(
             crate::route::Polygon::around(&regions[r].shape, Vec2::zeros(), g)
         })
         .collect();
-    let ball = config.d_max + w_max;
+    // The agent may be off the aimed point by the disturbance, the octagon's move and the
+    // rounding of the world's step, which the margin covers.
+    let ball = config.d_max + w_max + config.margin;
     let zones = crate::route::Zones::with_ball(origin.clone(), ball);
     Some(crate::shield::Avoidance {
         regions: avoided,
@@ -257,8 +262,9 @@ pub fn static_limitations(tasks: &[Task], regions: &[Region], config: &Config) -
                 reason: format!(
                     "region '{}' is too small to be entered and held against the disturbance \
                      and its own motion: its inner radius {inner} m must exceed \
-                     d_max + v_max = {rho:.6} m",
-                    region.name
+                     d_max + v_max = {} m",
+                    region.name,
+                    Short(rho)
                 ),
             });
         } else if let Shape::Box { .. } = region.shape
@@ -268,10 +274,10 @@ pub fn static_limitations(tasks: &[Task], regions: &[Region], config: &Config) -
                 regions: vec![region.name.clone()],
                 reason: format!(
                     "box '{}' can be entered at a corner, from where getting back to the part \
-                     of it that can be held takes sqrt(2) (d_max + v_max) = {:.6} m, more than \
+                     of it that can be held takes sqrt(2) (d_max + v_max) = {} m, more than \
                      u_max = {} m in one step",
                     region.name,
-                    std::f64::consts::SQRT_2 * rho,
+                    Short(std::f64::consts::SQRT_2 * rho),
                     config.u_max
                 ),
             });
@@ -286,10 +292,11 @@ pub fn static_limitations(tasks: &[Task], regions: &[Region], config: &Config) -
                     regions: vec![region.name.clone()],
                     reason: format!(
                         "region '{}' moves at up to {} m/step, but {} the agent closes in at \
-                         only {closing:.6} m/step",
+                         only {short_closing} m/step",
                         region.name,
                         region.v_max,
-                        closing_cause(tasks, regions)
+                        closing_cause(tasks, regions),
+                        short_closing = Short(closing)
                     ),
                 });
             }
@@ -360,13 +367,14 @@ pub fn motion_limitations(
                 targets.iter().filter(|&&p| !inside(p)).map(|&p| regions[p].name.clone()).collect();
             out.push(Limitation {
                 reason: format!(
-                    "until: {} may not lie inside '{}' shrunk by d_max + v_max = {rho:.6} m at \
+                    "until: {} may not lie inside '{}' shrunk by d_max + v_max = {short_rho} m at \
                      every step up to t = {deadline} (worst case of both motions from their \
                      starts), so a visit there could need leaving '{}' (every alternative of an \
                      until's target must stay inside what it keeps)",
                     names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(" and "),
                     k.name,
-                    k.name
+                    k.name,
+                    short_rho = Short(rho)
                 ),
                 regions: std::iter::once(k.name.clone()).chain(names).collect(),
             });
@@ -417,13 +425,14 @@ pub fn motion_limitations(
                 out.push(Limitation {
                     regions: vec![p.name.clone(), q.name.clone()],
                     reason: format!(
-                        "regions to avoid '{}' and '{}' may come within {:.3} m of each other \
-                         (worst case of their motions up to t = {}), less than the {need:.3} m \
+                        "regions to avoid '{}' and '{}' may come within {} m of each other \
+                         (worst case of their motions up to t = {}), less than the {short_need} m \
                          that keeps the agent from being caught between them",
                         p.name,
                         q.name,
-                        g.max(0.0),
-                        b1.min(b2)
+                        Short(g.max(0.0)),
+                        b1.min(b2),
+                        short_need = Short(need)
                     ),
                 });
             }
@@ -484,13 +493,14 @@ fn route_limitations(
             out.push(Limitation {
                 regions: vec![p.name.clone(), q.name.clone()],
                 reason: format!(
-                    "region to avoid '{}' may come within {:.3} m of {what} '{}' (worst case of \
+                    "region to avoid '{}' may come within {} m of {what} '{}' (worst case of \
                      their motions up to t = {}), and the shield's routes around regions to \
-                     avoid need {room:.3} m",
+                     avoid need {short_room} m",
                     p.name,
-                    g.max(0.0),
+                    Short(g.max(0.0)),
                     q.name,
-                    t + span as i64
+                    t + span as i64,
+                    short_room = Short(room)
                 ),
             });
         }

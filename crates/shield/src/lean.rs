@@ -127,8 +127,17 @@ impl Shield {
         let Shape::Disc { radius } = chosen.entry else { return None };
         let (cfg, v) = (&self.config, chosen.v_max);
         let stay = radius - cfg.d_max - v - cfg.margin;
-        let enter = if self.t + 1 >= first.release { stay } else { f64::NEG_INFINITY };
         let reach_level = self.lean_reach_level(chosen, radius, floor, reach);
+        // A sure entry: once released, or before it a wait whose chain a step on keeps its
+        // floor (`first_event_levels`).
+        let enter = if self.t + 1 >= first.release
+            || reach_level < stay
+                && self.lean_chain_at::<WAITING>(chosen, self.t + 1, true, 0).0 >= 0.0
+        {
+            stay
+        } else {
+            f64::NEG_INFINITY
+        };
         // `exact`'s closed form: the input disc cut by the first event's disc (written out
         // here and in `lean_engaged`: as one helper it cost this step 7 instructions more).
         let level = reach_level.max(enter);
@@ -516,11 +525,16 @@ mod tests {
                         general.lean = false;
                         let mut expected = Report::default();
                         general.filter_into(x, u, &targets, t, &mut expected).unwrap();
+                        // The common step's inputs, in the shield's frame.
                         shield.t = t;
-                        shield.centres.copy_from_slice(&centres);
-                        let taken = shield.lean_step(x, u).is_some();
+                        let f = shield.frame;
+                        for (c, &w) in shield.centres.iter_mut().zip(&centres) {
+                            *c = f.point(w);
+                        }
+                        let (xf, uf) = (f.point(x), f.vector(tame(u, shield.given.0.u_max)));
+                        let taken = shield.lean_step(xf, uf).is_some();
                         lean += usize::from(taken);
-                        if !taken && shield.lean_engaged(x, u).is_some() {
+                        if !taken && shield.lean_engaged(xf, uf).is_some() {
                             match shield.engagement {
                                 Engagement::Approach => arrivals += 1,
                                 Engagement::Waiting => waits += 1,

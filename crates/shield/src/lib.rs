@@ -4,6 +4,7 @@
 mod cbf_qp;
 mod error;
 pub mod exact;
+mod frame;
 pub mod geometry;
 pub mod guarantee;
 mod lean;
@@ -15,7 +16,8 @@ mod shield;
 mod task;
 
 pub use error::{Error, Parameter, Result};
-pub use geometry::{Shape, Vec2, robust_norm};
+pub use frame::{default_margin, margin_floor, ulp};
+pub use geometry::{Shape, Short, Vec2, robust_norm};
 pub use guarantee::{Guarantee, Limitation};
 pub use plan::{Engagement, Event};
 pub use shield::{Config, EventInfo, Hit, Mode, QpSolver, Report, Shield, TargetState};

@@ -45,7 +45,9 @@ fn solution(u: Vec2, c: &Constraint, k: f64) -> Solution {
 /// the minimiser.
 pub fn closed_form(u_rl: Vec2, u_max: f64, k: f64, c: &Constraint) -> Solution {
     let disc = Disc { centre: -u_rl, radius: u_max };
-    let tol = 1e-12 * (1.0 + u_max);
+    // Relative to the numbers involved: the candidates are sums with `u_rl` (up to
+    // `1e6 u_max`, the shield's `TAME`), rounded to their ulp.
+    let tol = 1e-12 * (u_max + u_rl.norm());
     let mut best: Option<Solution> = None;
     let mut consider = |u: Vec2| {
         if disc.contains(u, tol) {

@@ -196,70 +196,106 @@ impl<'a> Dfs<'a> {
         })
     }
 
-    /// Visits the complete sequences below the current prefix, in order. Searching (`out`
-    /// `None`), it keeps the best in `best`, prunes what cannot beat it, and settles after
-    /// `MAX_NODES` prefixes. Collecting, it pushes every sequence with its chain into `out`,
-    /// and gives up (`false`, `out` incomplete) past [`MAX_SEQUENCES`] sequences or
-    /// `MAX_NODES / 16` prefixes, few enough that the search, which visits no more, stays
-    /// within its own limit.
+    /// Visits the complete sequences of the groups, in order, from the empty prefix (and leaves
+    /// the prefix empty again). Searching (`out` `None`), it keeps the best in `best`, prunes
+    /// what cannot beat it, and settles after `MAX_NODES` prefixes. Collecting, it pushes every
+    /// sequence with its chain into `out`, and gives up (`false`, `out` incomplete) past
+    /// [`MAX_SEQUENCES`] sequences or `MAX_NODES / 16` prefixes, few enough that the search,
+    /// which visits no more, stays within its own limit.
+    ///
+    /// The walk keeps its own stack (a cursor per depth: the next group and alternative to
+    /// try there) rather than recursing, so that a plan of a million events needs no deeper
+    /// call stack than one of two.
     fn walk(&mut self, mut out: Option<&mut Vec<Sequence>>) -> bool {
         let total: usize = self.groups.iter().map(Vec::len).sum();
-        if self.current.len() == total {
-            match out {
-                None => {
-                    let b = self.value(None);
-                    if self.best.as_ref().is_none_or(|(best, _)| b > *best) {
-                        self.best = Some((b, self.current.clone()));
-                    }
-                }
-                Some(out) => {
-                    if out.len() == MAX_SEQUENCES {
-                        return false;
-                    }
-                    let chain = self.chain(None);
-                    let first = self.current[0].region();
-                    out.push(Sequence { chain, first, events: self.current.clone() });
-                }
-            }
-            return true;
-        }
         let limit = if out.is_some() { MAX_NODES / 16 } else { MAX_NODES };
-        for g in 0..self.groups.len() {
-            let h = self.heads[g];
-            if h == self.groups[g].len() {
+        // cursor[d]: where the search of event d of the sequence resumes; placed[d]: the group
+        // event d came from.
+        let mut cursor: Vec<(usize, usize)> = vec![(0, 0)];
+        let mut placed: Vec<usize> = Vec::new();
+        let result = 'walk: loop {
+            if self.current.len() == total {
+                match out.as_deref_mut() {
+                    None => {
+                        let b = self.value(None);
+                        if self.best.as_ref().is_none_or(|(best, _)| b > *best) {
+                            self.best = Some((b, self.current.clone()));
+                        }
+                    }
+                    Some(out) => {
+                        if out.len() == MAX_SEQUENCES {
+                            break 'walk false;
+                        }
+                        let chain = self.chain(None);
+                        let first = self.current[0].region();
+                        out.push(Sequence { chain, first, events: self.current.clone() });
+                    }
+                }
+                cursor.pop();
+                self.retreat(&mut placed);
                 continue;
             }
-            let event = &self.groups[g][h];
-            for choice in 0..event.regions.len() {
+            let Some(&(mut g, mut choice)) = cursor.last() else { break true };
+            let mut descend = false;
+            while g < self.groups.len() {
+                let h = self.heads[g];
+                if h == self.groups[g].len() || choice == self.groups[g][h].regions.len() {
+                    (g, choice) = (g + 1, 0);
+                    continue;
+                }
                 if self.nodes >= limit {
-                    return out.is_none();
+                    break 'walk out.is_none();
                 }
                 self.nodes += 1;
-                let mut e = event.clone();
+                let mut e = self.groups[g][h].clone();
                 e.choice = choice;
+                choice += 1;
                 if !self.allowed(&e) {
                     continue;
                 }
                 self.current.push(e);
                 self.heads[g] += 1;
-                let go_on = match out.as_deref_mut() {
+                placed.push(g);
+                descend = match out {
+                    Some(_) => true,
                     None => {
                         let later = self.later_deadline();
                         let bound = self.value(later);
                         // Adding events only lowers the barrier: prune what cannot beat the
                         // best.
-                        !self.best.as_ref().is_none_or(|(best, _)| bound > *best) || self.walk(None)
+                        self.best.as_ref().is_none_or(|(best, _)| bound > *best)
                     }
-                    Some(out) => self.walk(Some(out)),
                 };
-                self.heads[g] -= 1;
-                self.current.pop();
-                if !go_on {
-                    return false;
+                if descend {
+                    break;
                 }
+                self.retreat(&mut placed);
             }
+            if let Some(c) = cursor.last_mut() {
+                *c = (g, choice);
+            }
+            if descend {
+                cursor.push((0, 0));
+            } else {
+                // Every way on from this prefix is tried: back to the one before it.
+                cursor.pop();
+                if cursor.is_empty() {
+                    break true;
+                }
+                self.retreat(&mut placed);
+            }
+        };
+        self.current.clear();
+        self.heads.fill(0);
+        result
+    }
+
+    /// Takes the last event off the prefix (it came from the last group of `placed`).
+    fn retreat(&mut self, placed: &mut Vec<usize>) {
+        if let Some(g) = placed.pop() {
+            self.heads[g] -= 1;
+            self.current.pop();
         }
-        true
     }
 
     /// The chain of the current prefix, approaching, no later than `later`.

@@ -4,7 +4,8 @@
 use smallvec::SmallVec;
 
 use crate::error::{Error, Parameter, Result, finite};
-use crate::geometry::{Shape, Vec2, max_abs, robust_norm};
+use crate::frame::{Frame, margin_floor};
+use crate::geometry::{Shape, Short, Vec2, max_abs, robust_norm};
 use crate::guarantee::{self, Guarantee, Limitation};
 use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain};
 use crate::search::{Candidate, KeepWindow, Progress, search, task_events, visits_needed};
@@ -81,8 +82,11 @@ pub struct Config {
     pub k_slack: f64,
     /// QP solver (default [`QpSolver::ClosedForm`]).
     pub solver: QpSolver,
-    /// Safety margin (m) taken off every disc of the exact shield, against rounding
-    /// (default 1e-9).
+    /// Safety margin (m) of the exact shield against rounding: taken off every set it asks
+    /// the next state to be in, and off the closing speed of its chain (default
+    /// [`default_margin`](crate::default_margin), `5e-9 u_max`). It must be at least the
+    /// rounding floor of the scene ([`margin_floor`](crate::margin_floor)), which every
+    /// reset checks for the positions it is given (`docs/exact-shield.md`, "Numerics").
     pub margin: f64,
     /// Margin (m) the CBF-QP keeps from region boundaries (default 0): its barrier asks for
     /// entries this far inside the first region, holds stay this far inside, and invariants
@@ -94,6 +98,10 @@ pub struct Config {
     /// the proof is refused, or with [`Guarantee::BestEffort`] run with its limitations
     /// reported.
     pub guarantee: Guarantee,
+    /// Where the shield's own frame has its origin, in the caller's coordinates (default
+    /// `None`: the agent's position at the first reset). Place it near the scene, for
+    /// instance at the world's centre: the shield computes with positions relative to it.
+    pub origin: Option<Vec2>,
 }
 
 impl Config {
@@ -106,9 +114,10 @@ impl Config {
             gamma: 0.5,
             k_slack: 1e4,
             solver: QpSolver::ClosedForm,
-            margin: 1e-9,
+            margin: crate::frame::default_margin(u_max),
             qp_margin: 0.0,
             guarantee: Guarantee::Proven,
+            origin: None,
         }
     }
 
@@ -160,8 +169,20 @@ impl Config {
         if !(self.k_slack.is_finite() && self.k_slack > 0.0) {
             return bad(Parameter::KSlack, format!("{} must be positive", self.k_slack));
         }
-        if !(self.margin.is_finite() && self.margin >= 0.0) {
-            return bad(Parameter::Margin, format!("{} must be non-negative", self.margin));
+        if !(self.margin.is_finite() && self.margin > 0.0) {
+            return bad(
+                Parameter::Margin,
+                format!(
+                    "{} must be positive: the exact shield needs room for the rounding of every \
+                     step",
+                    self.margin
+                ),
+            );
+        }
+        if let Some(o) = self.origin
+            && !(o.x.is_finite() && o.y.is_finite())
+        {
+            return bad(Parameter::Origin, format!("({}, {}) must be finite", o.x, o.y));
         }
         if !(self.qp_margin.is_finite() && self.qp_margin >= 0.0) {
             return bad(Parameter::QpMargin, format!("{} must be non-negative", self.qp_margin));
@@ -182,6 +203,15 @@ impl Config {
                     reason,
                 })
             };
+            if !stl::is_signal_name(&r.name) {
+                return bad(
+                    Parameter::Name(i),
+                    "a specification could not name it: a region's name must start with an \
+                     ASCII letter or '_', go on with letters, digits and '_', and not be an STL \
+                     keyword (G, F, U, and, not, true, ...)"
+                        .into(),
+                );
+            }
             if !r.shape.is_valid() {
                 return bad(Parameter::Shape(i), "shape sizes must be positive and finite".into());
             }
@@ -327,6 +357,18 @@ pub struct Shield {
     start_plans: Option<StartPlans>,
     /// The extra length of a leg between events around regions to avoid (0 without).
     pub(crate) detour: f64,
+    /// The configuration and the regions as the caller gave them, in the caller's units
+    /// (`config` and `regions` are in the frame's).
+    pub(crate) given: (Config, Vec<Region>),
+    /// The shield's own frame ([`crate::frame`]); its origin is fixed at the first reset
+    /// when the configuration gives none.
+    pub(crate) frame: Frame,
+    /// Whether `frame` has its origin.
+    placed: bool,
+    /// The last step any task looks at.
+    horizon: i64,
+    /// The targets' measured velocities in the frame, for the CBF-QP.
+    velocities: Vec<Vec2>,
 }
 
 /// What the resets at time `t` with the region centres at `centres` know of their plans.
@@ -361,7 +403,8 @@ pub(crate) struct Avoidance {
     pub(crate) zones: crate::route::Zones,
     /// The extra length of a leg between two events ([`guarantee::detour`]).
     pub(crate) detour: f64,
-    /// The push radius `d_max + w_max` of the measure `M`.
+    /// The push radius `d_max + w_max + margin` of the measure `M` (the margin for the
+    /// rounding of the world's step).
     pub(crate) ball: f64,
     /// How much further the route's distance may grow in one step than without them:
     /// `2 w_max + 2 W` (`W` the sum of their speeds).
@@ -457,7 +500,12 @@ impl Shield {
     pub fn new(spec: &stl::Formula, regions: Vec<Region>, config: Config) -> Result<Shield> {
         config.validate_for(&regions)?;
         let tasks = compile(spec, &regions)?;
+        // The proof's conditions, in the caller's units (their messages print lengths).
         let limitations = guarantee::static_limitations(&tasks, &regions, &config);
+        let frame = Frame::new(config.u_max, config.origin.unwrap_or_else(Vec2::zeros));
+        let given = (config, regions);
+        let config = frame.config(&given.0);
+        let regions: Vec<Region> = given.1.iter().map(|r| frame.region(r)).collect();
         if config.mode == Mode::Exact
             && config.guarantee == Guarantee::Proven
             && !limitations.is_empty()
@@ -481,6 +529,8 @@ impl Shield {
         };
         let detour = avoid.as_ref().map_or(0.0, |a| a.detour);
         let has_untils = tasks.iter().any(|t| matches!(t.kind, TaskKind::Until { .. }));
+        let horizon = i64::try_from(spec.horizon()).unwrap_or(i64::MAX);
+        let velocities = vec![Vec2::zeros(); regions.len()];
         let has_keeps = has_untils
             || tasks.iter().any(|t| matches!(t.kind, TaskKind::Invariant { inside: false, .. }));
         let mut shield = Shield {
@@ -504,6 +554,11 @@ impl Shield {
             lean: false,
             lean_plan: crate::lean::LeanPlan::default(),
             start_plans: None,
+            placed: given.0.origin.is_some(),
+            given,
+            frame,
+            horizon,
+            velocities,
         };
         shield.lean = shield.lean_applies();
         Ok(shield)
@@ -519,14 +574,9 @@ impl Shield {
     /// `centres` at time `t` (where they start): the static ones and those of their motions.
     pub fn assess(&self, centres: &[Vec2], t: i64) -> Result<Vec<Limitation>> {
         self.check_count(centres.len())?;
-        let mut out = guarantee::static_limitations(&self.tasks, &self.regions, &self.config);
-        out.extend(guarantee::motion_limitations(
-            &self.tasks,
-            &self.regions,
-            &self.config,
-            centres,
-            t,
-        ));
+        let (config, regions) = &self.given;
+        let mut out = guarantee::static_limitations(&self.tasks, regions, config);
+        out.extend(guarantee::motion_limitations(&self.tasks, regions, config, centres, t));
         Ok(out)
     }
 
@@ -534,6 +584,11 @@ impl Shield {
     /// cannot: it is inside a region to avoid, or outside (or too near the edge of) a region
     /// an until keeps from the start. The barrier says whether the visits can be made.
     pub fn start_problem(&self, x: Vec2) -> Option<String> {
+        self.start_problem_at(self.frame.point(x))
+    }
+
+    /// [`start_problem`](Self::start_problem) for a point of the frame.
+    fn start_problem_at(&self, x: Vec2) -> Option<String> {
         for (region, inside) in self.keep_constraints(self.t) {
             let reg = &self.regions[region];
             let c = self.centres[region];
@@ -570,14 +625,14 @@ impl Shield {
         self.ready
     }
 
-    /// The region table.
+    /// The region table, as given.
     pub fn regions(&self) -> &[Region] {
-        &self.regions
+        &self.given.1
     }
 
-    /// The configuration.
+    /// The configuration, as given.
     pub fn config(&self) -> &Config {
-        &self.config
+        &self.given.0
     }
 
     /// The current plan.
@@ -641,23 +696,29 @@ impl Shield {
     /// condition of the proof ([`assess`](Self::assess)).
     pub fn reset(&mut self, agent: Vec2, targets: &[Vec2], t: i64) -> Result<f64> {
         check_vec("agent position", agent)?;
-        self.set_centres(targets.iter().copied())?;
+        self.check_count(targets.len())?;
+        for &p in targets {
+            check_vec("target position", p)?;
+        }
+        if !self.placed {
+            self.frame.origin = agent;
+            self.placed = true;
+        }
         self.progress = self.tasks.iter().map(Progress::start).collect();
         self.t = t;
         if self.config.mode == Mode::Exact {
-            let motion = guarantee::motion_limitations(
-                &self.tasks,
-                &self.regions,
-                &self.config,
-                &self.centres,
-                t,
-            );
+            let (config, regions) = &self.given;
+            let motion = guarantee::motion_limitations(&self.tasks, regions, config, targets, t);
             if self.config.guarantee == Guarantee::Proven && !motion.is_empty() {
                 return Err(Error::Unproven { limitations: motion });
             }
             self.limitations.truncate(self.static_limitations);
             self.limitations.extend(motion);
         }
+        let frame = self.frame;
+        self.set_centres(targets.iter().map(|&p| frame.point(p)))?;
+        let world_agent = agent;
+        let agent = frame.point(agent);
         if let Some(a) = &mut self.avoid {
             a.aimed = None;
             a.zones.base = None;
@@ -666,9 +727,45 @@ impl Shield {
         let plan = self.start_plan(agent, t).map(|c| c.events).unwrap_or_default();
         self.set_plan(plan);
         self.ready = true;
-        let refused = self.start_problem(agent).is_some();
+        let refused = self.start_problem_at(agent).is_some();
         self.register(agent, t, &mut Vec::new());
-        Ok(if refused { f64::NEG_INFINITY } else { self.barrier(agent) })
+        let b = if refused { f64::NEG_INFINITY } else { self.barrier_in_frame(agent) };
+        if self.config.mode == Mode::Exact && b >= 0.0 {
+            self.check_resolution(world_agent, targets)?;
+        }
+        Ok(b)
+    }
+
+    /// Whether the margin absorbs the rounding of a step among these positions, with
+    /// coordinates as far out as the agent may go before the specification's last step
+    /// ([`margin_floor`], `docs/exact-shield.md`, "Numerics"); an error naming the floor when
+    /// it does not. Asked of accepted starts only: from any other the barrier is negative,
+    /// and nothing is claimed.
+    fn check_resolution(&self, agent: Vec2, targets: &[Vec2]) -> Result<()> {
+        let (cfg, _) = &self.given;
+        let travel = (cfg.u_max + cfg.d_max) * self.horizon as f64;
+        let (lo, hi) = targets.iter().fold((agent, agent), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+        let coordinates = max_abs(lo).max(max_abs(hi)) + travel;
+        let extent = robust_norm(hi - lo);
+        let floor = margin_floor(cfg.u_max, coordinates, extent, self.horizon as f64);
+        if cfg.margin >= floor {
+            return Ok(());
+        }
+        Err(Error::InvalidParameter {
+            parameter: Parameter::Margin,
+            what: "margin".into(),
+            reason: format!(
+                "{} is below the rounding floor {} of this scene: its coordinates reach {}, where \
+                 floating point resolves {}, among points up to {} apart over {} steps; raise \
+                 the margin to at least the floor, or place the scene nearer the origin",
+                Short(cfg.margin),
+                Short(floor),
+                Short(coordinates),
+                Short(crate::frame::ulp(coordinates)),
+                Short(extent),
+                self.horizon
+            ),
+        })
     }
 
     /// Takes `plan` as the plan, and mirrors it for the common step (`LeanPlan`): every change
@@ -752,6 +849,11 @@ impl Shield {
     /// `b(x, t)` of the current plan at the last time the shield saw; `+inf` when nothing is
     /// left to plan.
     pub fn barrier(&self, x: Vec2) -> f64 {
+        self.barrier_in_frame(self.frame.point(x))
+    }
+
+    /// [`barrier`](Self::barrier) at a point of the frame.
+    fn barrier_in_frame(&self, x: Vec2) -> f64 {
         self.barrier_from(self.current_chain().as_ref(), x)
     }
 
@@ -759,6 +861,9 @@ impl Shield {
     /// without registering anything: what the barrier would be if the world were so.
     pub fn barrier_at(&self, x: Vec2, t: i64, centres: &[Vec2]) -> Result<f64> {
         self.check_count(centres.len())?;
+        let x = self.frame.point(x);
+        let centres: Vec<Vec2> = centres.iter().map(|&c| self.frame.point(c)).collect();
+        let centres = &centres[..];
         let Some(first) = self.plan.first() else { return Ok(f64::INFINITY) };
         let zones = self.avoid.as_ref().map(|a| a.zones_at(centres));
         let world = World { centres, zones: zones.as_ref(), ..self.world() };
@@ -813,7 +918,12 @@ impl Shield {
                         break;
                     }
                     let other = (k != first.choice).then(|| {
-                        (self.plan.clone(), self.progress.clone(), hits.len(), self.barrier(x))
+                        (
+                            self.plan.clone(),
+                            self.progress.clone(),
+                            hits.len(),
+                            self.barrier_in_frame(x),
+                        )
                     });
                     self.plan[0].choice = k;
                     let e = &self.plan[0];
@@ -835,7 +945,7 @@ impl Shield {
                         }
                     }
                     if let Some((plan, progress, n, before)) = other {
-                        let after = self.barrier(x);
+                        let after = self.barrier_in_frame(x);
                         if after < 0.0 && after < before {
                             // Not inside the plan's choice: approach it.
                             self.set_plan(plan);
@@ -859,7 +969,7 @@ impl Shield {
                         break;
                     }
                     if k != planned && self.engagement == Engagement::Approach {
-                        let before = self.barrier(x);
+                        let before = self.barrier_in_frame(x);
                         self.plan[0].choice = k;
                         let world = self.world();
                         let wait =
@@ -1063,10 +1173,12 @@ impl Shield {
         let sum = targets.iter().fold(agent.x + agent.y + u_rl.x + u_rl.y, |z, s| {
             z + s.position.x + s.position.y + s.velocity.x + s.velocity.y
         });
+        // Everything below is in the shield's frame (`crate::frame`).
+        let frame = self.frame;
         if sum.is_finite() {
             self.check_count(targets.len())?;
             for (c, s) in self.centres.iter_mut().zip(targets) {
-                *c = s.position;
+                *c = frame.point(s.position);
             }
             self.update_zones();
         } else {
@@ -1075,18 +1187,31 @@ impl Shield {
             for s in targets {
                 check_vec("target velocity", s.velocity)?;
             }
-            self.set_centres(targets.iter().map(|s| s.position))?;
+            self.set_centres(targets.iter().map(|s| frame.point(s.position)))?;
+        }
+        let x = frame.point(agent);
+        let u = frame.vector(tame(u_rl, self.given.0.u_max));
+        // Finite in the caller's units, but past what the frame holds (coordinates near the
+        // largest number, with the origin across zero from them).
+        let local = self.centres.iter().fold(x.x + x.y, |z, c| z + c.x + c.y);
+        if !local.is_finite() {
+            return Err(Error::NonFinite { what: "position in the shield's frame", value: local });
+        }
+        if self.config.mode == Mode::CbfQp {
+            for (v, s) in self.velocities.iter_mut().zip(targets) {
+                *v = frame.vector(s.velocity);
+            }
         }
         self.t = t;
         if let Some(a) = &self.avoid {
-            let base = a.base_from_aim(&self.centres, agent);
+            let base = a.base_from_aim(&self.centres, x);
             if let Some(a) = &mut self.avoid {
                 a.zones.base = base;
             }
         }
         out.hits.clear();
         if self.lean {
-            if let Some(step) = self.lean_step(agent, u_rl) {
+            if let Some(step) = self.lean_step(x, u) {
                 #[cfg(debug_assertions)]
                 let general = self.clone();
                 if let Some(e) = self.plan.first_mut() {
@@ -1095,10 +1220,10 @@ impl Shield {
                 self.engagement = Engagement::Approach;
                 self.write_report(out, u_rl, step.action, step.barrier, 0.0, step.feasible);
                 #[cfg(debug_assertions)]
-                general.check_lean((agent, u_rl, targets, t), out, self);
+                general.check_lean((x, u, u_rl, t), out, self);
                 return Ok(());
             }
-            if let Some((step, hit)) = self.lean_engaged(agent, u_rl) {
+            if let Some((step, hit)) = self.lean_engaged(x, u) {
                 #[cfg(debug_assertions)]
                 let general = self.clone();
                 if self.engagement == Engagement::Approach {
@@ -1107,11 +1232,11 @@ impl Shield {
                 out.hits.extend(hit);
                 self.write_report(out, u_rl, step.action, step.barrier, 0.0, step.feasible);
                 #[cfg(debug_assertions)]
-                general.check_lean((agent, u_rl, targets, t), out, self);
+                general.check_lean((x, u, u_rl, t), out, self);
                 return Ok(());
             }
         }
-        self.general_step(agent, u_rl, targets, t, out)
+        self.general_step(x, u, u_rl, t, out)
     }
 
     /// Builds with debug assertions: the general path from the state before the common step
@@ -1119,14 +1244,14 @@ impl Shield {
     #[cfg(debug_assertions)]
     fn check_lean(
         mut self,
-        (agent, u_rl, targets, t): (Vec2, Vec2, &[TargetState], i64),
+        (x, u, u_rl, t): (Vec2, Vec2, Vec2, i64),
         lean: &Report,
         after: &Shield,
     ) {
         // The common step leaves the route state alone: it requires that there is none.
         assert!(self.avoid.is_none() && after.avoid.is_none());
         let mut report = Report::default();
-        let done = self.general_step(agent, u_rl, targets, t, &mut report);
+        let done = self.general_step(x, u, u_rl, t, &mut report);
         assert!(done.is_ok(), "the general step failed where the common step did not: {done:?}");
         let bits = |r: &Report| {
             (
@@ -1145,23 +1270,24 @@ impl Shield {
     }
 
     /// The step's general path, after the inputs are checked and the centres set: registers
-    /// visits, chooses the alternative, and filters the action.
+    /// visits, chooses the alternative, and filters the action. `x` and `u` are the agent and
+    /// the learner's action in the frame, `u_rl` the action as given.
     #[inline(always)]
     fn general_step(
         &mut self,
-        agent: Vec2,
+        x: Vec2,
+        u: Vec2,
         u_rl: Vec2,
-        targets: &[TargetState],
         t: i64,
         out: &mut Report,
     ) -> Result<()> {
-        self.register(agent, t, &mut out.hits);
-        let (barrier, chain_now) = self.choose_alternative(agent);
+        self.register(x, t, &mut out.hits);
+        let (barrier, chain_now) = self.choose_alternative(x);
         let (action, slack, feasible) = match self.config.mode {
-            Mode::None => (u_rl, 0.0, true),
-            Mode::Exact => self.exact(agent, tame(u_rl, self.config.u_max), chain_now.as_ref()),
+            Mode::None => (u, 0.0, true),
+            Mode::Exact => self.exact(x, tame(u, self.config.u_max), chain_now.as_ref()),
             Mode::CbfQp => {
-                self.cbf_qp(agent, tame(u_rl, self.config.u_max), targets, chain_now.as_ref())?
+                self.cbf_qp(x, tame(u, self.config.u_max), &self.velocities, chain_now.as_ref())?
             }
         };
         if let Some(a) = &mut self.avoid {
@@ -1169,7 +1295,7 @@ impl Shield {
             let mut then = a.aimed.take().map(|(_, v)| v).unwrap_or_default();
             then.clear();
             then.extend(a.regions.iter().map(|&r| self.centres[r]));
-            a.aimed = Some((agent + action, then));
+            a.aimed = Some((x + action, then));
         }
         self.write_report(out, u_rl, action, barrier, slack, feasible);
         Ok(())
@@ -1187,6 +1313,9 @@ impl Shield {
         slack: f64,
         feasible: bool,
     ) {
+        // `action` is in the frame; without a shield the learner's action passes as given.
+        let action =
+            if self.config.mode == Mode::None { u_rl } else { self.frame.caller_vector(action) };
         let u_cbf = action - u_rl;
         out.event = self.plan.first().map(|e| EventInfo {
             task: e.task,
@@ -1199,7 +1328,7 @@ impl Shield {
         out.u_cbf = u_cbf;
         out.barrier = barrier;
         out.slack = slack;
-        out.intervened = u_cbf.norm() > 1e-12 * self.config.u_max;
+        out.intervened = u_cbf.norm() > 1e-12 * self.given.0.u_max;
         out.feasible = feasible;
     }
 

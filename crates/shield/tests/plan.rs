@@ -119,3 +119,27 @@ fn bad_inputs_are_errors_not_panics() {
     .unwrap_err();
     assert_eq!(err.to_string(), "unknown region 'chargr1' (did you mean 'charger1'?)");
 }
+
+/// A periodic task over 700,000 steps plans 7,000 visits: the search keeps its own stack, so
+/// planning them needs no call stack deeper than a short plan's (a recursion one level per
+/// event overflowed here).
+#[test]
+fn a_plan_of_thousands_of_visits_needs_no_deep_call_stack() {
+    let run = || {
+        let spec = stl::parse("G[0,699000] F[0,100] dock").unwrap();
+        let regions =
+            vec![Region { name: "dock".into(), shape: Shape::Disc { radius: 0.5 }, v_max: 0.0 }];
+        let mut sh = Shield::new(&spec, regions, Config::new(0.2, 0.04)).unwrap();
+        let centre = [Vec2::new(5.0, 5.0)];
+        let b = sh.reset(Vec2::new(5.0, 6.0), &centre, 0).unwrap();
+        assert!(b >= 0.0, "barrier {b}");
+        assert_eq!(sh.plan().len(), 6990);
+        let targets = [TargetState { position: centre[0], velocity: Vec2::zeros() }];
+        for t in 0..3 {
+            let r = sh.filter(Vec2::new(5.0, 6.0), Vec2::new(0.2, 0.0), &targets, t).unwrap();
+            assert!(r.feasible);
+        }
+    };
+    // 256 KiB of stack: a frame per event of the plan would need several times that.
+    std::thread::Builder::new().stack_size(256 << 10).spawn(run).unwrap().join().unwrap();
+}

@@ -56,8 +56,8 @@ fn region_errors_name_the_region_and_what_is_wrong() {
     assert!(e.contains("qp_margin") && e.contains("leaves nothing of region 'charger1'"), "{e}");
 }
 
-/// An action too large to square is corrected like any other far outside the input disc: to
-/// the boundary in its direction, not to zero.
+/// An action too large to square is corrected as the action of length `1e6 u_max` in its
+/// direction (the shield's `TAME`): to the boundary, not to zero.
 #[test]
 fn a_huge_action_is_corrected_along_its_direction() {
     let c = common::case1();
@@ -71,7 +71,8 @@ fn a_huge_action_is_corrected_along_its_direction() {
             .map(|&p| TargetState { position: p, velocity: Vec2::zeros() })
             .collect();
         let mut twin = s.clone();
-        let far = s.filter(x, Vec2::new(1e4, 1e4), &targets, 0).unwrap().action;
+        let limit = Vec2::new(1.0, 1.0).normalize() * (1e6 * 0.2);
+        let far = s.filter(x, limit, &targets, 0).unwrap().action;
         let huge = twin.filter(x, Vec2::new(1e154, 1e154), &targets, 0).unwrap().action;
         assert!((far - huge).norm() < 1e-5, "{mode:?}: {far} vs {huge}");
         assert!(huge.norm() > 0.1, "{mode:?}: {huge}");

@@ -256,9 +256,9 @@ impl Env {
                     draws,
                     hint: format!(
                         "none of them lets the shield enforce the task of scenario '{}' in the \
-                         worst case; raise agent.start.max_draws, sample nearer the first \
-                         region, or loosen the deadlines",
-                        sc.name
+                         worst case ({}: agent.start); raise agent.start.max_draws, sample \
+                         nearer the first region, or loosen the deadlines",
+                        sc.name, sc.start_at
                     ),
                 })?
             }
@@ -307,6 +307,11 @@ impl Env {
                 Vec2::new(sc.d_max * a.cos(), sc.d_max * a.sin())
             }
             Disturbance::None => Vec2::zeros(),
+            Disturbance::Adversarial => {
+                let centres: Vec<Vec2> = self.targets.iter().map(|s| s.position).collect();
+                let t = i64::from(self.t);
+                crate::adversary::disturbance(&self.shield, self.x, u, &centres, t, sc.d_max)
+            }
         };
         if let Some(r) = &mut self.record {
             r.push(StepRecord {
@@ -319,17 +324,34 @@ impl Env {
         }
         self.x += u + d;
         let next = self.t as usize + 1;
+        // Regions that fight back move first, in table order, each after the ones before it.
+        let mut adversarial: Option<Vec<Vec2>> = None;
+        for (k, target) in sc.targets.iter().enumerate() {
+            if let crate::scenario::Motion::Adversarial { .. } = target.motion {
+                let centres = adversarial
+                    .get_or_insert_with(|| self.targets.iter().map(|s| s.position).collect());
+                let bounds = (sc.world_min, sc.world_max);
+                let t = i64::from(self.t);
+                crate::adversary::region_move(&self.shield, k, self.x, centres, t, bounds);
+            }
+        }
         // Each target moves, and the agent's membership in it joins its signal.
-        for (((target, state), (ts, track)), column) in sc
+        for (k, (((target, state), (ts, track)), column)) in sc
             .targets
             .iter()
             .zip(&mut self.motion)
             .zip(self.targets.iter_mut().zip(&*self.tracks))
             .zip(&mut self.signals)
+            .enumerate()
         {
             let before = state.position;
             match track.as_deref().and_then(|tr| tr.get(next)) {
                 Some(&p) => state.position = p,
+                None if matches!(target.motion, crate::scenario::Motion::Adversarial { .. }) => {
+                    if let Some(moved) = &adversarial {
+                        state.position = moved[k];
+                    }
+                }
                 None => target.motion.step(
                     state,
                     self.t,

@@ -433,3 +433,87 @@ pub fn scenario(seed: u64) -> Generated {
     features.dedup();
     Generated { toml, kinds, features }
 }
+
+/// The scenario `text` in other units and at another place: every length multiplied by
+/// `scale` (speeds too, since a step is the unit of time), every position then moved by
+/// `offset`, and `reward.distance_weight` (per metre) divided by `scale`. Defaults that are
+/// lengths (a sampled start's radius, the reward's weight) are written out scaled. Used to
+/// check that the shield decides the same in any unit and anywhere (`docs/exact-shield.md`,
+/// "Numerics").
+pub fn transform(text: &str, offset: [f64; 2], scale: f64) -> Result<String, String> {
+    use toml::Value;
+    let mut doc: toml::Table = text.parse().map_err(|e| format!("{e}"))?;
+    let point = |v: &mut Value| {
+        if let Some(a) = v.as_array_mut() {
+            for (k, x) in a.iter_mut().enumerate() {
+                if let Some(f) = x.as_float().or_else(|| x.as_integer().map(|i| i as f64)) {
+                    *x = Value::Float(f * scale + offset[k.min(1)]);
+                }
+            }
+        }
+    };
+    let length = |v: &mut Value| {
+        if let Some(f) = v.as_float().or_else(|| v.as_integer().map(|i| i as f64)) {
+            *v = Value::Float(f * scale);
+        } else if let Some(a) = v.as_array_mut() {
+            for x in a {
+                if let Some(f) = x.as_float().or_else(|| x.as_integer().map(|i| i as f64)) {
+                    *x = Value::Float(f * scale);
+                }
+            }
+        }
+    };
+    let table = |doc: &mut toml::Table, key: &str| -> Option<toml::Table> {
+        doc.get(key).and_then(Value::as_table).cloned()
+    };
+    let apply = |t: &mut toml::Table, points: &[&str], lengths: &[&str]| {
+        for (k, v) in t.iter_mut() {
+            if points.contains(&k.as_str()) {
+                point(v);
+            } else if lengths.contains(&k.as_str()) {
+                length(v);
+            }
+        }
+    };
+    if let Some(mut w) = table(&mut doc, "world") {
+        apply(&mut w, &["min", "max"], &[]);
+        doc.insert("world".into(), Value::Table(w));
+    }
+    if let Some(mut a) = table(&mut doc, "agent") {
+        apply(&mut a, &[], &["u_max", "d_max"]);
+        if let Some(Value::Table(start)) = a.get_mut("start") {
+            if start.get("type").and_then(Value::as_str) == Some("sample")
+                && !start.contains_key("radius")
+            {
+                start.insert("radius".into(), Value::Float(3.0));
+            }
+            apply(start, &["position"], &["radius"]);
+        }
+        doc.insert("agent".into(), Value::Table(a));
+    }
+    if let Some(mut r) = table(&mut doc, "reward") {
+        if let Some(Value::Table(goal)) = r.get_mut("goal") {
+            apply(goal, &["centre"], &["radius"]);
+        }
+        let w = r.get("distance_weight").and_then(Value::as_float).unwrap_or(0.01);
+        r.insert("distance_weight".into(), Value::Float(w / scale));
+        doc.insert("reward".into(), Value::Table(r));
+    }
+    if let Some(mut s) = table(&mut doc, "shield") {
+        apply(&mut s, &[], &["margin", "qp_margin"]);
+        doc.insert("shield".into(), Value::Table(s));
+    }
+    if let Some(Value::Array(targets)) = doc.get_mut("targets") {
+        for t in targets.iter_mut() {
+            let Some(t) = t.as_table_mut() else { continue };
+            apply(t, &[], &["v_max"]);
+            if let Some(Value::Table(shape)) = t.get_mut("shape") {
+                apply(shape, &[], &["radius", "half"]);
+            }
+            if let Some(Value::Table(motion)) = t.get_mut("motion") {
+                apply(motion, &["position", "from", "to", "centre", "start"], &["speed", "radius"]);
+            }
+        }
+    }
+    toml::to_string(&doc).map_err(|e| format!("{e}"))
+}

@@ -2,6 +2,7 @@
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod actor;
+mod adversary;
 pub mod batch;
 pub mod env;
 pub mod exact_sum;

@@ -224,7 +224,7 @@ fn check_scenario_prints_tasks_and_plan() {
     let o = shieldsim(&["check", "--scenario", "case1"]);
     let text = stdout(&o);
     assert!(text.contains("agent:    u_max 0.2 d_max 0.04 (uniform_disc disturbance)"), "{text}");
-    assert!(text.contains("margin 1e-9 qp_margin 0.05"), "{text}");
+    assert!(text.contains("margin 1.000e-9 qp_margin 0.05"), "{text}");
     assert!(
         text.contains(
             "target:   charger1 disc of radius 0.5, v_max 0.03, shuttle (1, 1.5) <-> (9, 1.5) at 0.03 m/step"

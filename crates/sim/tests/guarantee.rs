@@ -3,7 +3,10 @@
 //! every start the shield accepts, no episode is violated (the STL monitor judges the real
 //! trajectory) and no step is infeasible, with the random, greedy and adversarial learners,
 //! every disturbance model and every motion model, the adversarial `flee` and `pursue` among
-//! them.
+//! them, and in the world that fights back (`Scenario::adversarial`: the disturbance and the
+//! regions' moves chosen after the shield's action). Three in four scenarios are also moved
+//! and rescaled (lengths from 1e-3 to 1e3 times, offsets up to 1e9 m) or lose their
+//! disturbance (`d_max = 0`), or both.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -12,10 +15,36 @@ use shield::Mode;
 use sim::generate::{self, Kind};
 use sim::{Env, Policy, Scenario};
 
-/// Generated scenarios to try.
-const SCENARIOS: u64 = 2_000;
+/// Generated scenarios to try; `GUARANTEE_SCENARIOS` sets another count (the full local run
+/// of `docs/BENCHMARKS.md` takes 20,000).
+fn scenarios() -> u64 {
+    std::env::var("GUARANTEE_SCENARIOS").ok().and_then(|s| s.parse().ok()).unwrap_or(2_000)
+}
 /// Episodes per scenario and policy.
 const EPISODES: u64 = 2;
+/// Episodes per scenario and policy in the adversarial world.
+const ADVERSARIAL: u64 = 1;
+
+/// Scenario `seed`'s text as the test runs it: as generated (one in four), moved and
+/// rescaled, without its disturbance, or both, chosen by the seed.
+fn variant(seed: u64, toml: &str) -> (String, &'static str) {
+    let scales = [1e-3, 1e-2, 0.1, 10.0, 1e2, 1e3];
+    let offsets = [[0.0, 0.0], [1e4, -3e3], [-2e7, 5e6], [1e9, 1e9]];
+    let (scale, offset) = (scales[(seed / 4 % 6) as usize], offsets[(seed / 24 % 4) as usize]);
+    let calm = |t: &str| {
+        t.lines()
+            .map(|l| if l.starts_with("d_max = ") { "d_max = 0.0" } else { l })
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let moved = |t: &str| generate::transform(t, offset, scale).expect("transform");
+    match seed % 4 {
+        0 => (toml.to_owned(), "as generated"),
+        1 => (moved(toml), "moved and rescaled"),
+        2 => (calm(toml), "d_max = 0"),
+        _ => (moved(&calm(toml)), "moved, rescaled, d_max = 0"),
+    }
+}
 
 #[test]
 fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
@@ -26,15 +55,20 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
     let mut accepted_by_feature: BTreeMap<&str, usize> = BTreeMap::new();
     let mut generated_by_feature: BTreeMap<&str, usize> = BTreeMap::new();
     let mut refusals: BTreeMap<String, usize> = BTreeMap::new();
-    for seed in 0..SCENARIOS {
+    let mut variants: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut adversarial_episodes = 0;
+    let count = scenarios();
+    for seed in 0..count {
         let g = generate::scenario(seed);
+        let (toml, variant) = variant(seed, &g.toml);
+        *variants.entry(variant).or_default() += 1;
         for k in &g.kinds {
             *generated_by_kind.entry(*k).or_default() += 1;
         }
         for f in &g.features {
             *generated_by_feature.entry(f).or_default() += 1;
         }
-        let sc = match Scenario::from_toml(&g.toml, &format!("<generated {seed}>"), "generated") {
+        let sc = match Scenario::from_toml(&toml, &format!("<generated {seed}>"), "generated") {
             Ok(sc) => Arc::new(sc),
             Err(e) => {
                 refused += 1;
@@ -57,37 +91,43 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
             }
         };
         assert!(sc.limitations.is_empty(), "seed {seed}: a proven scenario with limitations");
-        let mut env = Env::new(Arc::clone(&sc), Mode::Exact).expect("env");
         let mut started = false;
-        for (p, policy) in
-            [Policy::Random, Policy::Goal, Policy::Adversarial].into_iter().enumerate()
-        {
-            for e in 0..EPISODES {
-                let k = p as u64 * EPISODES + e;
-                match env.reset(seed, 0, k) {
-                    Ok(()) => {}
-                    Err(sim::EnvError::Shield(shield::Error::InfeasibleStart { .. })) => continue,
-                    Err(other) => panic!("seed {seed}: reset: {other}\n{}", g.toml),
-                }
-                started = true;
-                loop {
-                    let u = policy.act(&mut env);
-                    let (_, done) = env.step(u).expect("step");
-                    if done {
-                        break;
+        let worlds = [(Arc::clone(&sc), EPISODES), (Arc::new(sc.adversarial()), ADVERSARIAL)];
+        for (world, (sc, count)) in worlds.into_iter().enumerate() {
+            let mut env = Env::new(sc, Mode::Exact).expect("env");
+            for (p, policy) in
+                [Policy::Random, Policy::Goal, Policy::Adversarial].into_iter().enumerate()
+            {
+                for e in 0..count {
+                    let k = p as u64 * count + e;
+                    match env.reset(seed, world as u64, k) {
+                        Ok(()) => {}
+                        Err(sim::EnvError::Shield(shield::Error::InfeasibleStart { .. })) => {
+                            continue;
+                        }
+                        Err(other) => panic!("seed {seed}: reset: {other}\n{toml}"),
                     }
+                    started = true;
+                    loop {
+                        let u = policy.act(&mut env);
+                        let (_, done) = env.step(u).expect("step");
+                        if done {
+                            break;
+                        }
+                    }
+                    let stats = env.finish().expect("finish");
+                    episodes += 1;
+                    adversarial_episodes += world;
+                    assert!(
+                        stats.satisfied && stats.infeasible_steps == 0,
+                        "seed {seed} ({variant}, {} world), {policy} episode {k}: satisfied \
+                         {}, robustness {}, {} infeasible steps\n{toml}",
+                        ["the scenario's", "the adversarial"][world],
+                        stats.satisfied,
+                        stats.robustness,
+                        stats.infeasible_steps,
+                    );
                 }
-                let stats = env.finish().expect("finish");
-                episodes += 1;
-                assert!(
-                    stats.satisfied && stats.infeasible_steps == 0,
-                    "seed {seed}, {policy} episode {k}: satisfied {}, robustness {}, {} \
-                     infeasible steps\n{}",
-                    stats.satisfied,
-                    stats.robustness,
-                    stats.infeasible_steps,
-                    g.toml
-                );
             }
         }
         if started {
@@ -107,9 +147,13 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
         }
     }
     eprintln!(
-        "{SCENARIOS} scenarios: {accepted} accepted ({episodes} episodes, all satisfied, no \
-         infeasible step), {refused} refused at load, {no_start} without a feasible start"
+        "{count} scenarios: {accepted} accepted ({episodes} episodes, {adversarial_episodes} \
+         of them in the adversarial world, all satisfied, no infeasible step), {refused} \
+         refused at load, {no_start} without a feasible start"
     );
+    for (v, n) in &variants {
+        eprintln!("  {v}: {n} generated");
+    }
     eprintln!("  avoid regions together with visits: {avoid_and_visit} accepted");
     for k in Kind::ALL {
         eprintln!(
@@ -128,7 +172,7 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
     for (why, n) in &refusals {
         eprintln!("  refused {n}: {why}...");
     }
-    assert!(accepted * 10 >= SCENARIOS as usize * 3, "only {accepted} of {SCENARIOS} accepted");
+    assert!(accepted * 10 >= count as usize * 3, "only {accepted} of {count} accepted");
     assert!(avoid_and_visit >= 50, "only {avoid_and_visit} accepted with avoid regions and visits");
     for k in Kind::ALL {
         assert!(

@@ -82,7 +82,9 @@ fn the_shield_table_sets_parameters_and_refuses_bad_ones() {
     let line_of = |t: &str, key: &str| t.lines().position(|l| l.starts_with(key)).unwrap() + 1;
     let cases = [
         ("gamma = -1.0", "invalid gamma: -1 must be positive"),
-        ("margin = -0.5", "invalid margin: -0.5 must be non-negative"),
+        ("margin = -0.5", "invalid margin: -0.5 must be positive"),
+        ("margin = 0.0", "invalid margin: 0 must be positive"),
+        ("margin = 1e-15", "margin = 1.000e-15 m is below the rounding floor"),
         ("gama = 0.3", "unknown field `gama`, expected one of `gamma`, `k_slack`"),
         ("k_slack = \"big\"", "invalid type: string \"big\", expected f64"),
     ];

@@ -16,8 +16,8 @@ pub use diagnostic::{line_column, render};
 pub use error::{Error, Result};
 pub use monitor::{DenseSignal, Mode, Monitor, OnlineMonitor, Verdict};
 pub use parser::{
-    MAX_DEPTH, MAX_PARENS, ParseError, ParseErrorKind, ParseOptions, TimeUnit, parse, parse_bytes,
-    parse_with,
+    MAX_DEPTH, MAX_PARENS, ParseError, ParseErrorKind, ParseOptions, TimeUnit, is_signal_name,
+    parse, parse_bytes, parse_with,
 };
 pub use span::Span;
 pub use trace::Trace;

@@ -127,9 +127,10 @@ class Shield:
         gamma: float = 0.5,
         k_slack: float = 1e4,
         solver: str = "closed-form",
-        margin: float = 1e-9,
+        margin: float | None = None,
         qp_margin: float = 0.0,
         guarantee: str = "proven",
+        origin: tuple[float, float] | None = None,
     ) -> Shield: ...
     @property
     def region_names(self) -> list[str]: ...

@@ -170,7 +170,24 @@ impl Shield {
                 let wait = if ok { stay } else { none };
                 (reach(&mut None), wait.max(enter))
             }
-            Engagement::Approach => (reach(&mut None), enter),
+            Engagement::Approach => {
+                let reach = reach(&mut None);
+                // Before the release a sure entry starts a wait (`register`), whose chain
+                // enters at the release: allowed where its floor a step on stays
+                // non-negative. The reach branch alone cannot always be met there: toward a
+                // box's corner the depth inside its entry shape grows more slowly than the
+                // step (`docs/exact-shield.md`, "Boxes"). Only asked where it adds to the
+                // reach branch's set.
+                let wait = if next < release
+                    && reach < stay
+                    && chain(&self.plan, &world, next, Engagement::Waiting, look).floor >= 0.0
+                {
+                    stay
+                } else {
+                    none
+                };
+                (reach, enter.max(wait))
+            }
         }
     }
 
@@ -428,8 +445,10 @@ impl Shield {
         project(heading, &safety).unwrap_or(heading)
     }
 
-    /// Close in on the first event's region (else the first region to keep) at full speed, or
-    /// flee the nearest region to avoid.
+    /// The proof's witness for the first event (`docs/exact-shield.md`): straight at full
+    /// speed toward the nearest point of its region shrunk by the clearance (a box's entry
+    /// shape is that core grown back round, so this is the way into it too), stopping there;
+    /// else toward the first region to keep, or away from the nearest region to avoid.
     fn heading(&self, x: Vec2) -> Vec2 {
         let u_max = self.config.u_max;
         let toward = |d: Vec2| {
@@ -437,7 +456,11 @@ impl Shield {
             if n > 0.0 { d * (u_max.min(n) / n) } else { Vec2::zeros() }
         };
         if let Some(first) = self.plan.first() {
-            return toward(self.centres[first.region()] - x);
+            let r = first.region();
+            let (region, c) = (&self.regions[r], self.centres[r]);
+            let rho = crate::guarantee::clearance(&self.config, region);
+            let aim = Rounded::level_set(&region.shape, c, -rho).map_or(c, |core| core.nearest(x));
+            return toward(aim - x);
         }
         let keeps: SmallVec<[(usize, bool); 4]> = self.keep_constraints(self.t + 1).collect();
         if let Some(&(r, _)) = keeps.iter().find(|&&(_, inside)| inside) {

@@ -77,6 +77,15 @@ impl Rounded {
         outside + q.x.max(q.y).min(0.0) - self.radius
     }
 
+    /// The point of the set nearest `p` (`p` itself inside).
+    #[inline]
+    pub fn nearest(&self, p: Vec2) -> Vec2 {
+        let q = self.centre + (p - self.centre).zip_map(&self.half, |d, h| d.clamp(-h, h));
+        let d = p - q;
+        let n = d.norm();
+        if n <= self.radius { p } else { q + d * (self.radius / n) }
+    }
+
     /// The same set moved by `by`.
     #[inline]
     pub fn shifted(self, by: Vec2) -> Rounded {

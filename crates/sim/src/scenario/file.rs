@@ -132,6 +132,9 @@ pub enum DisturbanceFile {
     Boundary,
     /// No disturbance.
     None,
+    /// Exactly `d_max` long, chosen after the shield has acted: the worst of many directions
+    /// for the state it leads to (`sim::adversary`), for testing the exact shield's claim.
+    Adversarial,
 }
 
 impl std::fmt::Display for DisturbanceFile {
@@ -141,6 +144,7 @@ impl std::fmt::Display for DisturbanceFile {
             DisturbanceFile::UniformDisc => "uniform_disc",
             DisturbanceFile::Boundary => "boundary",
             DisturbanceFile::None => "none",
+            DisturbanceFile::Adversarial => "adversarial",
         })
     }
 }
@@ -256,6 +260,15 @@ pub enum MotionFile {
     },
     /// Toward the agent at full speed, held inside the world.
     Pursue {
+        /// Start position.
+        start: Point,
+        /// Speed (m per step).
+        speed: f64,
+    },
+    /// Chosen after the shield has acted, each step the worst of several moves at full speed
+    /// for the state they lead to (`sim::adversary`), held inside the world: for testing the
+    /// exact shield's claim.
+    Adversarial {
         /// Start position.
         start: Point,
         /// Speed (m per step).

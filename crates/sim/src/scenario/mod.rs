@@ -114,6 +114,9 @@ pub struct Scenario {
     pub disturbance: Disturbance,
     /// Episode starts.
     pub start: Start,
+    /// Where `agent.start` is written, `FILE:LINE:COLUMN` (or `<preset NAME>:...`), for errors
+    /// about the starts it draws.
+    pub start_at: String,
     /// The reward.
     pub reward: Reward,
     /// The targets, in file order (the shield's region table).
@@ -238,7 +241,12 @@ impl Scenario {
     /// `d_max` stay the scenario's. Refused as the shield would refuse them, and, asking for a
     /// proven guarantee, when the exact shield's proof does not cover the scenario with them.
     pub fn with_shield(&self, config: shield::Config) -> Result<Scenario, shield::Error> {
-        let config = shield::Config { u_max: self.u_max, d_max: self.d_max, ..config };
+        let config = shield::Config {
+            u_max: self.u_max,
+            d_max: self.d_max,
+            origin: self.shield.origin,
+            ..config
+        };
         config.validate_for(&self.regions())?;
         let regions = self.regions();
         let limitations = exact_probe(&self.spec, &regions, config)?.assess(&self.starts(), 0)?;
@@ -246,6 +254,21 @@ impl Scenario {
             return Err(shield::Error::Unproven { limitations });
         }
         Ok(Scenario { shield: config, limitations, ..self.clone() })
+    }
+
+    /// The same scenario in a world that fights back (`crate::adversary`): the disturbance
+    /// and every target's moves chosen after the shield has acted, each the worst of several
+    /// candidates for the state it leads to, every target at its `v_max` from where it starts.
+    /// What the exact shield claims holds in this world too; the `--world adversarial` of
+    /// `shieldsim rollout`.
+    pub fn adversarial(&self) -> Scenario {
+        let mut sc = self.clone();
+        sc.name = format!("{} (adversarial world)", self.name);
+        sc.disturbance = Disturbance::Adversarial;
+        for t in &mut sc.targets {
+            t.motion = Motion::Adversarial { start: t.motion.position(0), speed: t.region.v_max };
+        }
+        sc
     }
 
     /// Each target's centre at t = 0.

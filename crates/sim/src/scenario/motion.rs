@@ -57,6 +57,14 @@ pub enum Motion {
         /// Speed.
         speed: f64,
     },
+    /// Each step the worst of several moves for the shield, chosen after it has acted
+    /// ([`crate::adversary`]); the environment moves it, held inside the world's bounds.
+    Adversarial {
+        /// Start.
+        start: Vec2,
+        /// Speed.
+        speed: f64,
+    },
 }
 
 impl std::fmt::Display for Motion {
@@ -83,6 +91,9 @@ impl std::fmt::Display for Motion {
             }
             Motion::Pursue { start, speed } => {
                 write!(f, "pursues the agent from {} at {speed} m/step", at(start))
+            }
+            Motion::Adversarial { start, speed } => {
+                write!(f, "moves against the shield from {} at {speed} m/step", at(start))
             }
         }
     }
@@ -117,10 +128,14 @@ impl Motion {
                 }
             }
             MotionFile::Circle { centre, radius, speed, phase } => {
-                if !(ok(speed) && radius.is_finite() && radius > 0.0 && phase.is_finite()) {
-                    return Err(
-                        "circle: the radius must be positive, the speed non-negative".into()
-                    );
+                if !(radius.is_finite() && radius > 0.0) {
+                    return Err(format!("circle: radius = {radius} must be a positive length"));
+                }
+                if !ok(speed) {
+                    return Err(format!("circle: speed = {speed} must be a non-negative speed"));
+                }
+                if !phase.is_finite() {
+                    return Err(format!("circle: phase = {phase} must be a finite angle"));
                 }
                 Motion::Circle { centre: p(centre), radius, speed, phase }
             }
@@ -130,13 +145,16 @@ impl Motion {
                 }
                 Motion::RandomWalk { start: p(start), speed, turn }
             }
-            MotionFile::Flee { start, speed } | MotionFile::Pursue { start, speed } => {
+            MotionFile::Flee { start, speed }
+            | MotionFile::Pursue { start, speed }
+            | MotionFile::Adversarial { start, speed } => {
                 if !ok(speed) {
-                    return Err("flee/pursue: the speed must be non-negative".into());
+                    return Err(format!("speed = {speed} must be a non-negative speed"));
                 }
                 match *m {
                     MotionFile::Flee { .. } => Motion::Flee { start: p(start), speed },
-                    _ => Motion::Pursue { start: p(start), speed },
+                    MotionFile::Pursue { .. } => Motion::Pursue { start: p(start), speed },
+                    _ => Motion::Adversarial { start: p(start), speed },
                 }
             }
         };
@@ -161,14 +179,21 @@ impl Motion {
             }
             Motion::RandomWalk { start, .. }
             | Motion::Flee { start, .. }
-            | Motion::Pursue { start, .. } => vec![start],
+            | Motion::Pursue { start, .. }
+            | Motion::Adversarial { start, .. } => vec![start],
         }
     }
 
     /// Whether its positions depend on the episode (its random draws or the agent's moves):
     /// the others are the same in every episode.
     pub fn is_reactive(&self) -> bool {
-        matches!(self, Motion::RandomWalk { .. } | Motion::Flee { .. } | Motion::Pursue { .. })
+        matches!(
+            self,
+            Motion::RandomWalk { .. }
+                | Motion::Flee { .. }
+                | Motion::Pursue { .. }
+                | Motion::Adversarial { .. }
+        )
     }
 
     /// The largest distance it covers in one step.
@@ -179,7 +204,8 @@ impl Motion {
             | Motion::Circle { speed, .. }
             | Motion::RandomWalk { speed, .. }
             | Motion::Flee { speed, .. }
-            | Motion::Pursue { speed, .. } => speed,
+            | Motion::Pursue { speed, .. }
+            | Motion::Adversarial { speed, .. } => speed,
         }
     }
 
@@ -201,7 +227,8 @@ impl Motion {
             }
             Motion::RandomWalk { start, .. }
             | Motion::Flee { start, .. }
-            | Motion::Pursue { start, .. } => start,
+            | Motion::Pursue { start, .. }
+            | Motion::Adversarial { start, .. } => start,
         }
     }
 
@@ -260,6 +287,8 @@ impl Motion {
                 state.heading = dy.atan2(dx);
                 state.position = p;
             }
+            // Moved by the environment, which knows the shield (`crate::adversary`).
+            Motion::Adversarial { .. } => {}
             _ => state.position = self.position(t + 1),
         }
     }

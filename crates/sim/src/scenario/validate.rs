@@ -26,6 +26,24 @@ impl World {
         p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
     }
 
+    /// The largest coordinate magnitude an agent of `config` reaches in `horizon` steps from
+    /// the world.
+    fn coordinates(&self, config: &shield::Config, horizon: u32) -> f64 {
+        let travel = (config.u_max + config.d_max) * f64::from(horizon);
+        self.min.abs().max().max(self.max.abs().max()) + travel
+    }
+
+    /// [`shield::margin_floor`] for this world and `horizon`.
+    fn margin_floor(&self, config: &shield::Config, horizon: u32) -> f64 {
+        let extent = (self.max - self.min).norm();
+        shield::margin_floor(
+            config.u_max,
+            self.coordinates(config, horizon),
+            extent,
+            f64::from(horizon),
+        )
+    }
+
     /// `[x0, x1] x [y0, y1]`, for messages.
     fn describe(&self) -> String {
         format!("[{}, {}] x [{}, {}]", self.min.x, self.max.x, self.min.y, self.max.y)
@@ -48,7 +66,7 @@ pub(super) fn scenario(
     let targets = targets(&f, ctx, &world, &defaults)?;
     let regions: Vec<Region> = targets.iter().map(|t| t.region.clone()).collect();
     let (spec_text, spec) = spec(&f, ctx, &regions)?;
-    let config = shield_table(&f, ctx, &regions, defaults)?;
+    let config = shield_table(&f, ctx, &regions, defaults, &world, horizon)?;
     let centres: Vec<Vec2> = targets.iter().map(|t| t.motion.position(0)).collect();
     let (probe, limitations) = guarantee(&f, ctx, &spec, &regions, config, &centres)?;
     if u64::from(horizon) < spec.horizon() {
@@ -63,7 +81,9 @@ pub(super) fn scenario(
     }
     let start = start(&f, ctx, &world, &targets, probe, &centres)?;
     let reward = reward(&f, ctx)?;
+    let (line, column) = stl::line_column(ctx.text, f.agent.start.span().start);
     Ok(Scenario {
+        start_at: format!("{}:{line}:{column}", ctx.origin),
         name: f.name.clone().unwrap_or_else(|| default_name.to_owned()),
         horizon,
         spec_text,
@@ -93,6 +113,15 @@ fn world(f: &ScenarioFile, ctx: &Ctx<'_>) -> Result<World, ScenarioError> {
         return Err(ctx.err(
             f.world.span(),
             format!("empty world: min {:?} must be below max {:?} on both axes", w.min.0, w.max.0),
+        ));
+    }
+    if !finite(world.max - world.min) {
+        return Err(ctx.err(
+            f.world.span(),
+            format!(
+                "world: min {:?} to max {:?} is wider than floating point can measure",
+                w.min.0, w.max.0
+            ),
         ));
     }
     Ok(world)
@@ -223,7 +252,14 @@ fn shield_table(
     ctx: &Ctx<'_>,
     regions: &[Region],
     mut config: shield::Config,
+    world: &World,
+    horizon: u32,
 ) -> Result<shield::Config, ScenarioError> {
+    // The shield's frame is centred on the world, and its margin covers the rounding of the
+    // world's coordinates and distances (`shield::margin_floor`).
+    config.origin = Some((world.min + world.max) / 2.0);
+    let floor = world.margin_floor(&config, horizon);
+    config.margin = config.margin.max(2.0 * floor);
     let Some(table) = &f.shield else { return Ok(config) };
     let p = table.get_ref();
     if let Some(g) = &p.guarantee {
@@ -252,6 +288,22 @@ fn shield_table(
         };
         ctx.err(span.unwrap_or_else(|| table.span()), format!("shield: {e}"))
     })?;
+    if let Some(m) = &p.margin
+        && config.margin < floor
+    {
+        return Err(ctx.err(
+            m.span(),
+            format!(
+                "shield: margin = {} m is below the rounding floor {} m of this world (its \
+                 coordinates reach {} m, resolved to {} m, over {horizon} steps): raise it, or \
+                 leave it out and the loader takes twice the floor",
+                shield::Short(config.margin),
+                shield::Short(floor),
+                shield::Short(world.coordinates(&config, horizon)),
+                shield::Short(shield::ulp(world.coordinates(&config, horizon)))
+            ),
+        ));
+    }
     Ok(config)
 }
 
@@ -319,10 +371,12 @@ fn start(
                     span,
                     format!(
                         "start: from ({}, {}) the task cannot be enforced: the shield's barrier \
-                         there is {b:.3} < 0, so some deadline is missed in the worst case (paper \
+                         there is {} < 0, so some deadline is missed in the worst case (paper \
                          Def. 2). Move the start closer to the first region, or use a sampled \
                          start",
-                        p.x, p.y
+                        p.x,
+                        p.y,
+                        shield::Short(b)
                     ),
                 ));
             }

@@ -141,6 +141,15 @@ fn keyword(word: &str) -> Option<Tok> {
     })
 }
 
+/// Whether `name` lexes as one signal name: an ASCII letter or `_`, then letters, digits and
+/// `_`, and no keyword (`G`, `and`, `true`, ...).
+pub(crate) fn is_signal_name(name: &str) -> bool {
+    let mut bytes = name.bytes();
+    bytes.next().is_some_and(|b| b.is_ascii_alphabetic() || b == b'_')
+        && bytes.all(|b| b.is_ascii_alphanumeric() || b == b'_')
+        && keyword(name).is_none()
+}
+
 /// Splits `src` into tokens, ending with one `Eof` token.
 pub(crate) fn tokenize(src: &str) -> Result<Vec<Token>, ParseError> {
     let bytes = src.as_bytes();

@@ -23,6 +23,14 @@ mod lexer;
 
 pub use error::{ParseError, ParseErrorKind};
 
+/// Whether a formula can refer to a signal called `name`: an ASCII letter or `_` followed by
+/// letters, digits and `_`, and not a keyword (`G`, `F`, `U`, `and`, `not`, `true`, ...).
+/// A host that names signals after its own objects (regions, variables) refuses the others,
+/// since no formula could mention them.
+pub fn is_signal_name(name: &str) -> bool {
+    lexer::is_signal_name(name)
+}
+
 use crate::ast::{Atom, Cmp, Expr, Formula, FormulaKind, Interval, Predicate, Term, unsigned_zero};
 use crate::span::Span;
 use lexer::{Tok, Token};

@@ -19,8 +19,11 @@ pub(crate) fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> any
     let c = &sc.shield;
     writeln!(
         out,
-        "shield:   gamma {:?} k_slack {:?} margin {:?} qp_margin {:?}",
-        c.gamma, c.k_slack, c.margin, c.qp_margin
+        "shield:   gamma {:?} k_slack {:?} margin {} qp_margin {:?}",
+        c.gamma,
+        c.k_slack,
+        shield::Short(c.margin),
+        c.qp_margin
     )?;
     match sc.limitations.as_slice() {
         [] => writeln!(
@@ -44,7 +47,8 @@ pub(crate) fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> any
     }
     env.reset(seed, 0, 0)?;
     let x = env.agent();
-    writeln!(out, "start:    ({:.3}, {:.3}), barrier {:.3}", x.x, x.y, env.shield().barrier(x))?;
+    let b = shield::Short(env.shield().barrier(x));
+    writeln!(out, "start:    ({:.3}, {:.3}), barrier {b}", x.x, x.y)?;
     writeln!(out, "plan:")?;
     for e in env.shield().plan() {
         let region = &sc.targets[e.region()].region.name;

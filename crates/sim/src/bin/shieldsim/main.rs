@@ -151,6 +151,11 @@ struct RolloutArgs {
     /// How many episodes the MCAP log holds (with --mcap).
     #[arg(long, default_value_t = 1, value_name = "N", requires = "mcap")]
     mcap_episodes: u64,
+    /// The world: the scenario's disturbance and motions, or `adversarial`, where the
+    /// disturbance and every region's moves are chosen after the shield has acted, each the
+    /// worst of several candidates for the state it leads to (for testing the guarantee).
+    #[arg(long, default_value = "scenario", value_parser = ["scenario", "adversarial"])]
+    world: String,
 }
 
 #[derive(clap::Args)]

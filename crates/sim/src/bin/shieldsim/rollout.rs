@@ -24,8 +24,10 @@ pub(crate) fn rollout(out: &mut impl Write, args: RolloutArgs) -> anyhow::Result
         any_scenario,
         mcap,
         mcap_episodes,
+        world,
     } = args;
-    let sc = Arc::new(scenario(&name)?);
+    let sc = scenario(&name)?;
+    let sc = Arc::new(if world == "adversarial" { sc.adversarial() } else { sc });
     let spec = policy;
     let policy = Controller::open(&spec)?;
     if let Controller::Actor(actor) = &policy {
