@@ -58,7 +58,7 @@ pub enum Motion {
         speed: f64,
     },
     /// Each step the worst of several moves for the shield, chosen after it has acted
-    /// ([`crate::adversary`]); the environment moves it, held inside the world's bounds.
+    /// (`sim::adversary`); the environment moves it, held inside the world's bounds.
     Adversarial {
         /// Start.
         start: Vec2,
