@@ -161,3 +161,58 @@ def test_a_spec_outside_the_proof_is_refused_unless_best_effort_is_asked_for() -
     assert proven.guarantee == "proven" and proven.limitations == []
     with pytest.raises(pyshield.ParameterError, match="guarantee"):
         pyshield.Shield(spec, regions, u_max=0.25, d_max=0.05, guarantee="sure")
+
+
+def test_a_scene_in_millimetres_a_billion_metres_out_is_shielded_as_in_metres() -> None:
+    """The shield computes in a frame of its own (origin near the scene, lengths in steps): the
+    same loop written in millimetres around 1e12 mm gives the same actions, in its units, and
+    the same barriers as in metres at the origin. Its margin must cover the coordinates'
+    resolution there: the default is refused, naming the floor."""
+    ends = [
+        (np.array([1.0, 1.5]), np.array([9.0, 1.5])),
+        (np.array([8.5, 9.0]), np.array([8.5, 1.0])),
+    ]
+
+    def run(scale: float, offset: float, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        regions = {k: {"radius": 0.5 * scale, "v_max": 0.03 * scale} for k in REGIONS}
+        shield = pyshield.Shield(
+            SPEC,
+            regions,
+            u_max=0.2 * scale,
+            d_max=0.04 * scale,
+            margin=margin * scale,
+            origin=(offset + 5 * scale, offset + 5 * scale),
+        )
+        rng = np.random.default_rng(5)
+
+        def centres(t: int) -> np.ndarray:
+            return np.array([shuttle(t, a, b, 0.03) for a, b in ends]) * scale + offset
+
+        x = np.array([2.0, 2.0]) * scale + offset
+        assert shield.reset(x, centres(0)) >= 0
+        actions, barriers = [], []
+        for t in range(300):
+            goal = np.array([2.0, 8.0]) * scale + offset - x
+            u_rl = goal / np.linalg.norm(goal) * 0.2 * scale
+            vel = centres(t) - centres(max(t - 1, 0))
+            u, info = shield.filter(x, u_rl, centres(t), vel, t)
+            actions.append(u / scale)
+            barriers.append(info["barrier"])
+            d = rng.normal(size=2)
+            x = x + u + 0.04 * scale * d / np.linalg.norm(d) * rng.uniform()
+        return np.array(actions), np.array(barriers)
+
+    metres, b_metres = run(1.0, 0.0, 2e-6)
+    far, b_far = run(1000.0, 1e12, 2e-6)
+    # The loop's own positions around 1e12 mm round to 1.2e-4 mm per step, so the two runs
+    # drift apart by a few micrometres: the shield's decisions follow, no more.
+    np.testing.assert_allclose(far, metres, atol=1e-4)
+    np.testing.assert_allclose(b_far, b_metres, atol=1e-3)
+    # The default margin (1e-9 of the step's length) is below what 1e12 mm can resolve.
+    regions = {k: {"radius": 500.0, "v_max": 30.0} for k in REGIONS}
+    shield = pyshield.Shield(SPEC, regions, u_max=200.0, d_max=40.0, origin=(1e12, 1e12))
+    with pytest.raises(pyshield.ParameterError, match="below the rounding floor"):
+        shield.reset(
+            np.array([1e12 + 2000.0, 1e12 + 2000.0]),
+            np.array([[1e12 + 1000.0, 1e12 + 1500.0], [1e12 + 8500.0, 1e12 + 9000.0]]),
+        )
