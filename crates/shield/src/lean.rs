@@ -68,7 +68,7 @@ impl Shield {
     #[inline]
     pub(crate) fn lean_step(&self, x: Vec2, u_rl: Vec2) -> Option<LeanStep> {
         #[cfg(debug_assertions)]
-        assert_eq!(self.lean_plan, LeanPlan::of(&self.plan, &self.regions, &self.entry));
+        assert_eq!(self.lean_plan, LeanPlan::of(&self.plan, &self.regions, &self.entry, self.tail));
         let Some(first) = self.plan.first() else {
             if self.engagement != Engagement::Approach {
                 return None;
@@ -186,7 +186,7 @@ impl Shield {
     #[inline(never)]
     pub(crate) fn lean_engaged(&self, x: Vec2, u_rl: Vec2) -> Option<(LeanStep, Option<Hit>)> {
         #[cfg(debug_assertions)]
-        assert_eq!(self.lean_plan, LeanPlan::of(&self.plan, &self.regions, &self.entry));
+        assert_eq!(self.lean_plan, LeanPlan::of(&self.plan, &self.regions, &self.entry, self.tail));
         let first = self.plan.first()?;
         let choice = first.choice;
         let chosen = self.lean_plan.first.get(choice)?;
@@ -326,6 +326,11 @@ impl Shield {
             t_dep = drift(tau_j.max(wait), h);
             (shape_p, cp, vp) = (&e.at.shape, cj, vj);
         }
+        if let Some(tl) = &self.lean_plan.tail {
+            let (f, r) = tl.close(tf, dep_alpha, dep_beta);
+            floor = floor.min(f);
+            reach = reach.min(r);
+        }
         (floor, reach)
     }
 }
@@ -368,7 +373,10 @@ pub(crate) struct LeanEvent {
 /// Builds with debug assertions check on every common step that it matches the plan.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct LeanPlan {
+    /// The events up to the plan's tail (all of them without one).
     events: Vec<LeanEvent>,
+    /// The plan's tail, as `Shield::tail`.
+    tail: Option<crate::plan::Tail>,
     /// The first event's alternatives, in order.
     first: Vec<LeanRegion>,
     /// The plan's earliest deadline (`i64::MAX` for an empty plan).
@@ -378,17 +386,28 @@ pub(crate) struct LeanPlan {
 impl Default for LeanPlan {
     /// The mirror of an empty plan.
     fn default() -> LeanPlan {
-        LeanPlan { events: Vec::new(), first: Vec::new(), due: i64::MAX }
+        LeanPlan { events: Vec::new(), tail: None, first: Vec::new(), due: i64::MAX }
     }
 }
 
 impl LeanPlan {
-    /// Mirrors `plan` (with its regions' `regions` and `entry` shapes), reusing the storage.
-    pub(crate) fn rebuild(&mut self, plan: &[Event], regions: &[Region], entry: &[Shape]) {
+    /// Mirrors `plan` (with its regions' `regions` and `entry` shapes, and its `tail`), reusing
+    /// the storage.
+    pub(crate) fn rebuild(
+        &mut self,
+        plan: &[Event],
+        regions: &[Region],
+        entry: &[Shape],
+        tail: Option<crate::plan::Tail>,
+    ) {
         self.events.clear();
         let mut due = i64::MAX;
+        let head = tail.map_or(plan.len(), |tl| tl.from.min(plan.len()));
         for (j, e) in plan.iter().enumerate().rev() {
             due = due.min(e.deadline);
+            if j >= head {
+                continue;
+            }
             // The first event's region is the step's choice, among `first`.
             let r = if j == 0 { 0 } else { e.region() };
             self.events.push(LeanEvent {
@@ -401,6 +420,7 @@ impl LeanPlan {
             });
         }
         self.events.reverse();
+        self.tail = tail.filter(|tl| plan.len() > tl.from);
         self.first.clear();
         if let Some(e) = plan.first() {
             self.first.extend(e.regions.iter().map(|&r| LeanRegion::new(r, regions, entry)));
@@ -410,9 +430,14 @@ impl LeanPlan {
 
     /// A fresh mirror of `plan` (the debug check's reference).
     #[cfg(debug_assertions)]
-    fn of(plan: &[Event], regions: &[Region], entry: &[Shape]) -> LeanPlan {
+    fn of(
+        plan: &[Event],
+        regions: &[Region],
+        entry: &[Shape],
+        tail: Option<crate::plan::Tail>,
+    ) -> LeanPlan {
         let mut fresh = LeanPlan::default();
-        fresh.rebuild(plan, regions, entry);
+        fresh.rebuild(plan, regions, entry, tail);
         fresh
     }
 }

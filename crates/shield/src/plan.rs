@@ -147,6 +147,18 @@ impl<'a> World<'a> {
         World { regions, centres, closing, entry, detour: 0.0, zones: None }
     }
 
+    /// The worst-case distance from anywhere in region `from` to the entry shape of region
+    /// `to`, as the regions are now (`sup_inf_value`): a leg of the chain between two events.
+    #[inline]
+    pub fn gap(&self, from: usize, to: usize) -> f64 {
+        sup_inf_value(
+            &self.regions[from].shape,
+            self.centres[from],
+            &self.entry[to],
+            self.centres[to],
+        )
+    }
+
     /// The first leg's distance from `x` to region `r`: the signed distance to its entry shape,
     /// or, around regions to avoid, the measure `M(x)` (`+inf` without a route).
     #[inline]
@@ -220,21 +232,114 @@ pub fn chain_at(
     engagement: Engagement,
     look: Lookahead,
 ) -> Chain {
-    let s = 1.0 / world.closing;
-    let n = events.len();
-    let mut out = Chain {
-        floor: f64::INFINITY,
-        reach: f64::INFINITY,
-        floor_event: 0,
-        reach_event: 0,
-        dt: (0.0, 0.0),
-        floor_from: 0,
-    };
-    if n == 0 {
-        return out;
+    chain_tailed(events, None, world, t, engagement, look)
+}
+
+/// How many events of a plan its chain evaluates afresh at every step; the events after them
+/// are summarised once per plan ([`Tail`]).
+pub const HEAD: usize = 4;
+
+/// The events of a plan after its first [`HEAD`], summarised when the plan was made (at time
+/// `t0`, with the regions where they were then), so that a step's chain costs the same for a
+/// plan of ten events as for one of ten thousand (`docs/exact-shield.md`, "Long plans").
+///
+/// Each later event's travel term `s (gap + v_p t_dep + v_j tau_j)` is taken at `t0`. One step
+/// on, its distance grows by at most both regions' speeds while both drift bounds shrink by as
+/// much, so the value at `t0` bounds every later one: the summary is the worst case the chain
+/// would compute, never less. With travels fixed, the recursion `A_j = max(R_j, A_dep + travel)`
+/// composes into `A_j = max(a_j, x + p_j)` of the head's last departure `x`, and the tail's
+/// least slacks into three numbers: `floor = min(f1, f2 - x)`, `reach = g - y` (`y` the
+/// departure of the reach branch), all in absolute time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tail {
+    /// The first event it summarises.
+    pub(crate) from: usize,
+    /// The earliest deadline among its events.
+    pub(crate) due: f64,
+    /// `min_j (D_j - a_j)`.
+    f1: f64,
+    /// `min_j (D_j - p_j)`.
+    f2: f64,
+    /// `min_j (D_j - q_j)`, with `B_j = y + q_j`.
+    g: f64,
+}
+
+impl Tail {
+    /// The summary of `events` past [`HEAD`] at time `t0` in `world`; `None` for a plan no
+    /// longer than the head.
+    pub fn build(events: &[Event], world: &World<'_>, t0: i64) -> Option<Tail> {
+        let n = events.len();
+        if n <= HEAD {
+            return None;
+        }
+        let (s, tf) = (1.0 / world.closing, t0 as f64);
+        // The earliest deadline from each event on, absolute.
+        let mut due = vec![f64::INFINITY; n + 1];
+        for j in (0..n).rev() {
+            due[j] = due[j + 1].min(events[j].deadline as f64);
+        }
+        let tau = |j: usize| {
+            let m = due[j] - tf;
+            if m > 0.0 { m } else { 0.0 }
+        };
+        let wait = |e: &Event| {
+            if e.depart_at_deadline { e.deadline as f64 - tf } else { f64::NEG_INFINITY }
+        };
+        let last = &events[HEAD - 1];
+        let (mut t_dep, _) = drift_time(tau(HEAD - 1).max(wait(last)), last.hold as f64);
+        // The departure from the previous event: A_dep = max(ca, x + da), B_dep = y + db.
+        let (mut ca, mut da, mut db) = (f64::NEG_INFINITY, 0.0, 0.0);
+        let (mut f1, mut f2, mut g) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+        let mut prev = last;
+        for (j, e) in events.iter().enumerate().skip(HEAD) {
+            let (rp, rj) = (prev.region(), e.region());
+            let (vp, vj) = (world.regions[rp].v_max, world.regions[rj].v_max);
+            let gap = world.gap(rp, rj) + world.detour;
+            let travel = s * (gap + vp * t_dep + vj * tau(j));
+            let d = e.deadline as f64;
+            let (ac, ad) = ((e.release as f64).max(ca + travel), da + travel);
+            let bd = db + travel;
+            f1 = f1.min(d - ac);
+            f2 = f2.min(d - ad);
+            g = g.min(d - bd);
+            let h = e.hold as f64;
+            let w = if e.depart_at_deadline { d } else { f64::NEG_INFINITY };
+            (ca, da, db) = ((w + h).max(ac + 1.0 + h), ad + 1.0 + h, bd + 1.0 + h);
+            t_dep = drift_time(tau(j).max(wait(e)), h).0;
+            prev = e;
+        }
+        Some(Tail { from: HEAD, due: due[HEAD], f1, f2, g })
     }
-    let tf = t;
-    // tau_bar_j, backwards.
+
+    /// The tail's least slacks `(floor, reach)` when the head's last event is left at
+    /// `dep_alpha` (and the reach branch at `dep_beta`), relative to the time `tf`.
+    #[inline]
+    pub(crate) fn close(&self, tf: f64, dep_alpha: f64, dep_beta: f64) -> (f64, f64) {
+        (self.f1.min(self.f2 - (tf + dep_alpha)), self.g - (tf + dep_beta))
+    }
+}
+
+/// [`chain_at`] of a plan whose events past `tail.from` are summarised in `tail` (built for
+/// these events): the head is evaluated afresh, the tail closed from its last departure.
+pub(crate) fn chain_tailed(
+    events: &[Event],
+    tail: Option<&Tail>,
+    world: &World<'_>,
+    t: f64,
+    engagement: Engagement,
+    look: Lookahead,
+) -> Chain {
+    let tail = tail.filter(|tl| events.len() > tl.from);
+    let events = match tail {
+        Some(tl) => &events[..tl.from],
+        None => events,
+    };
+    let n = events.len();
+    if n == 0 {
+        return Run::empty();
+    }
+    // tau_bar_j, backwards: the earliest deadline from event j on (and after the events
+    // given), never a negative time (past a deadline, the paper's remaining time is 0).
     let mut tau_bar = [0.0f64; 16];
     let mut tau_vec;
     let tau: &mut [f64] = if n <= 16 {
@@ -243,112 +348,208 @@ pub fn chain_at(
         tau_vec = vec![0.0; n];
         &mut tau_vec
     };
-    let mut m = look.later_deadline.map_or(f64::INFINITY, |d| d as f64 - tf);
+    let mut m = look.later_deadline.map_or(f64::INFINITY, |d| d as f64 - t);
+    if let Some(tl) = tail {
+        m = m.min(tl.due - t);
+    }
     for j in (0..n).rev() {
-        m = m.min(events[j].deadline as f64 - tf);
-        // A target drifts for the time left, never for a negative one (past a deadline: the
-        // paper's remaining time is non-negative).
+        m = m.min(events[j].deadline as f64 - t);
         tau[j] = if m > 0.0 { m } else { 0.0 };
     }
-    let speed = |e: &Event| world.regions[e.region()].v_max;
+    let mut run = Run::begin(&events[0], tau[0], world, t, engagement);
+    for (j, e) in events.iter().enumerate().skip(1) {
+        run.step(e, j, tau[j], world, look.inflate);
+    }
+    run.finish(tail, engagement)
+}
 
-    // Event 1. alpha: value, its t-derivative, and where it comes from.
-    let e1 = &events[0];
-    let r1 = e1.release as f64 - tf;
-    let d1 = e1.deadline as f64 - tf;
-    let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
-    let v1 = speed(e1);
-    let (mut alpha, mut alpha_dt, mut beta, mut beta_dt): (f64, f64, f64, f64);
-    let (mut dep_alpha, mut dep_alpha_dt, mut dep_beta, mut t_dep);
-    // d t_dep / dt: -1 but for an agent waiting inside past the release (departure fixed).
-    let mut t_dep_dt = -1.0;
-    // The event the departure time's alpha part originates at (a release or a deadline wait).
-    let mut dep_from = 0;
-    match engagement {
-        Engagement::Holding { until } => {
-            // Entry is done; the event has no slack of its own, only its remaining hold.
-            let rest = until as f64 - tf;
-            (beta_dt, dep_alpha, dep_alpha_dt, dep_beta, t_dep) =
-                (0.0, rest, -1.0, f64::NEG_INFINITY, rest);
-        }
-        Engagement::Waiting | Engagement::Approach => {
-            // Entry cannot lie in the past: an agent deep inside the first region is not
-            // credited with time it never spent there (that would shorten a hold to come).
-            (alpha, alpha_dt) = if r1 > 0.0 { (r1, -1.0) } else { (0.0, 0.0) };
-            (beta, beta_dt) = if engagement == Engagement::Waiting {
-                (f64::NEG_INFINITY, 0.0)
-            } else {
-                (s * v1 * tau[0], if tau[0] > 0.0 { -s * v1 } else { 0.0 })
-            };
-            out.floor = d1 - alpha;
-            out.reach = d1 - beta;
-            out.dt = (-1.0 - alpha_dt, -1.0 - beta_dt);
-            let h = e1.hold as f64;
-            // Visits register at samples: an entry at E happens by step E + 1 at the latest
-            // (an agent already waiting inside enters exactly at the release).
-            let late = if engagement == Engagement::Waiting { 0.0 } else { 1.0 };
-            (dep_alpha, dep_alpha_dt) =
-                if wait1 > alpha + late { (wait1 + h, -1.0) } else { (alpha + late + h, alpha_dt) };
-            dep_beta = beta + late + h;
-            (t_dep, t_dep_dt) = if engagement == Engagement::Waiting {
-                (dep_alpha, dep_alpha_dt)
-            } else {
-                drift_time(tau[0].max(wait1), h)
-            };
+/// The chain's recursion part-way along a sequence: its slacks so far and what the next
+/// event's terms are built from. [`chain_tailed`] runs it over a plan; the plan search extends
+/// one per prefix, so that each prefix it tries costs one event, not the whole prefix
+/// (`search::Dfs`). The drift bound `tau_j` of each event is given with it: the earliest
+/// deadline from it on, which adding later events never changes (each comes from those not yet
+/// placed, whose earliest deadline is already counted).
+#[derive(Debug, Clone)]
+pub(crate) struct Run {
+    out: Chain,
+    s: f64,
+    tf: f64,
+    alpha_dt: f64,
+    beta: f64,
+    beta_dt: f64,
+    dep_alpha: f64,
+    dep_alpha_dt: f64,
+    dep_beta: f64,
+    t_dep: f64,
+    t_dep_dt: f64,
+    /// The event the departure time's alpha part originates at (a release or a deadline wait).
+    dep_from: usize,
+    /// The region of the last event.
+    prev: usize,
+}
+
+impl Run {
+    /// The chain of no events.
+    fn empty() -> Chain {
+        Chain {
+            floor: f64::INFINITY,
+            reach: f64::INFINITY,
+            floor_event: 0,
+            reach_event: 0,
+            dt: (0.0, 0.0),
+            floor_from: 0,
         }
     }
 
-    let mut prev = e1;
-    for j in 1..n {
-        let e = &events[j];
-        let (rp, rj) = (prev.region(), e.region());
-        let (vp, vj) = (world.regions[rp].v_max, world.regions[rj].v_max);
-        let gap = sup_inf_value(
-            &world.regions[rp].shape,
-            world.centres[rp],
-            &world.entry[rj],
-            world.centres[rj],
-        );
-        let gap = if look.inflate { gap + vp + vj } else { gap } + world.detour;
-        let travel = s * (gap + vp * t_dep + vj * tau[j]);
-        let travel_dt = s * (vp * t_dep_dt - if tau[j] > 0.0 { vj } else { 0.0 });
-        let release = e.release as f64 - tf;
-        let arrive = dep_alpha + travel;
-        let alpha_from;
-        if release > arrive {
-            (alpha, alpha_dt, alpha_from) = (release, -1.0, j);
-        } else {
-            (alpha, alpha_dt, alpha_from) = (arrive, dep_alpha_dt + travel_dt, dep_from);
+    /// The recursion after the first event `e1` (drift bound `tau0`) at time `tf`.
+    #[inline]
+    pub(crate) fn begin(
+        e1: &Event,
+        tau0: f64,
+        world: &World<'_>,
+        tf: f64,
+        engagement: Engagement,
+    ) -> Run {
+        let s = 1.0 / world.closing;
+        let mut out = Run::empty();
+        // Event 1. alpha: value, its t-derivative, and where it comes from.
+        let r1 = e1.release as f64 - tf;
+        let d1 = e1.deadline as f64 - tf;
+        let wait1 = if e1.depart_at_deadline { d1 } else { f64::NEG_INFINITY };
+        let v1 = world.regions[e1.region()].v_max;
+        let (alpha, alpha_dt, beta, beta_dt): (f64, f64, f64, f64);
+        let (dep_alpha, dep_alpha_dt, dep_beta, t_dep);
+        // d t_dep / dt: -1 but for an agent waiting inside past the release (departure fixed).
+        let mut t_dep_dt = -1.0;
+        match engagement {
+            Engagement::Holding { until } => {
+                // Entry is done; the event has no slack of its own, only its remaining hold.
+                let rest = until as f64 - tf;
+                (beta, beta_dt, dep_alpha, dep_alpha_dt, dep_beta, t_dep) =
+                    (f64::NEG_INFINITY, 0.0, rest, -1.0, f64::NEG_INFINITY, rest);
+                alpha_dt = 0.0;
+            }
+            Engagement::Waiting | Engagement::Approach => {
+                // Entry cannot lie in the past: an agent deep inside the first region is not
+                // credited with time it never spent there (that would shorten a hold to come).
+                (alpha, alpha_dt) = if r1 > 0.0 { (r1, -1.0) } else { (0.0, 0.0) };
+                (beta, beta_dt) = if engagement == Engagement::Waiting {
+                    (f64::NEG_INFINITY, 0.0)
+                } else {
+                    (s * v1 * tau0, if tau0 > 0.0 { -s * v1 } else { 0.0 })
+                };
+                out.floor = d1 - alpha;
+                out.reach = d1 - beta;
+                out.dt = (-1.0 - alpha_dt, -1.0 - beta_dt);
+                let h = e1.hold as f64;
+                // Visits register at samples: an entry at E happens by step E + 1 at the
+                // latest (an agent already waiting inside enters exactly at the release).
+                let late = if engagement == Engagement::Waiting { 0.0 } else { 1.0 };
+                (dep_alpha, dep_alpha_dt) = if wait1 > alpha + late {
+                    (wait1 + h, -1.0)
+                } else {
+                    (alpha + late + h, alpha_dt)
+                };
+                dep_beta = beta + late + h;
+                (t_dep, t_dep_dt) = if engagement == Engagement::Waiting {
+                    (dep_alpha, dep_alpha_dt)
+                } else {
+                    drift_time(tau0.max(wait1), h)
+                };
+            }
         }
-        beta = dep_beta + travel;
-        beta_dt += travel_dt;
+        Run {
+            out,
+            s,
+            tf,
+            alpha_dt,
+            beta,
+            beta_dt,
+            dep_alpha,
+            dep_alpha_dt,
+            dep_beta,
+            t_dep,
+            t_dep_dt,
+            dep_from: 0,
+            prev: e1.region(),
+        }
+    }
+
+    /// The recursion extended by event `e`, the `j`-th (drift bound `tau_j`); with `inflate`,
+    /// its distance from the previous event grows by both targets' speeds (the worst case one
+    /// step on).
+    #[inline]
+    pub(crate) fn step(
+        &mut self,
+        e: &Event,
+        j: usize,
+        tau_j: f64,
+        world: &World<'_>,
+        inflate: bool,
+    ) {
+        let (s, tf) = (self.s, self.tf);
+        let (rp, rj) = (self.prev, e.region());
+        let (vp, vj) = (world.regions[rp].v_max, world.regions[rj].v_max);
+        let gap = world.gap(rp, rj);
+        let gap = if inflate { gap + vp + vj } else { gap } + world.detour;
+        let travel = s * (gap + vp * self.t_dep + vj * tau_j);
+        let travel_dt = s * (vp * self.t_dep_dt - if tau_j > 0.0 { vj } else { 0.0 });
+        let release = e.release as f64 - tf;
+        let arrive = self.dep_alpha + travel;
+        let (alpha, alpha_from);
+        if release > arrive {
+            (alpha, self.alpha_dt, alpha_from) = (release, -1.0, j);
+        } else {
+            (alpha, self.alpha_dt, alpha_from) =
+                (arrive, self.dep_alpha_dt + travel_dt, self.dep_from);
+        }
+        self.beta = self.dep_beta + travel;
+        self.beta_dt += travel_dt;
         let dj = e.deadline as f64 - tf;
+        let out = &mut self.out;
         if dj - alpha < out.floor {
             out.floor = dj - alpha;
             out.floor_event = j;
             out.floor_from = alpha_from;
-            out.dt.0 = -1.0 - alpha_dt;
+            out.dt.0 = -1.0 - self.alpha_dt;
         }
-        if dj - beta < out.reach {
-            out.reach = dj - beta;
+        if dj - self.beta < out.reach {
+            out.reach = dj - self.beta;
             out.reach_event = j;
-            out.dt.1 = -1.0 - beta_dt;
+            out.dt.1 = -1.0 - self.beta_dt;
         }
         let wait = if e.depart_at_deadline { dj } else { f64::NEG_INFINITY };
         let h = e.hold as f64;
-        (dep_alpha, dep_alpha_dt, dep_from) = if wait > alpha + 1.0 {
+        (self.dep_alpha, self.dep_alpha_dt, self.dep_from) = if wait > alpha + 1.0 {
             (wait + h, -1.0, j)
         } else {
-            (alpha + 1.0 + h, alpha_dt, alpha_from)
+            (alpha + 1.0 + h, self.alpha_dt, alpha_from)
         };
-        dep_beta = beta + 1.0 + h;
-        (t_dep, t_dep_dt) = drift_time(tau[j].max(wait), h);
-        prev = e;
+        self.dep_beta = self.beta + 1.0 + h;
+        (self.t_dep, self.t_dep_dt) = drift_time(tau_j.max(wait), h);
+        self.prev = rj;
     }
-    if engagement != Engagement::Approach {
-        out.reach = f64::INFINITY;
+
+    /// The chain so far, closed by `tail` (when the events run past its start), for the
+    /// engagement it began with.
+    #[inline]
+    pub(crate) fn finish(&self, tail: Option<&Tail>, engagement: Engagement) -> Chain {
+        let mut out = self.out.clone();
+        if let Some(tl) = tail {
+            let last = tl.from - 1;
+            let (floor, reach) = tl.close(self.tf, self.dep_alpha, self.dep_beta);
+            if floor < out.floor {
+                (out.floor, out.floor_event, out.floor_from, out.dt.0) = (floor, last, last, 0.0);
+            }
+            if reach < out.reach {
+                (out.reach, out.reach_event, out.dt.1) = (reach, last, 0.0);
+            }
+        }
+        if engagement != Engagement::Approach {
+            out.reach = f64::INFINITY;
+        }
+        out
     }
-    out
 }
 
 /// How long the target being left may drift before the departure, `max(time, 0) + hold`, and
@@ -453,4 +654,88 @@ pub fn chain_piece_gradient(
         add_travel(&mut g, c.floor_from + 1, c.floor_event);
     }
     g
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::search::{Progress, task_events};
+    use crate::task::compile;
+
+    /// A small xorshift: uniform in [-1, 1).
+    fn draw(state: &mut u64) -> f64 {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    /// A long plan's tail, summarised at `t0`, is the chain's own value there and never above
+    /// it later, whatever the regions do within their speed bounds: the summary is the worst
+    /// case (`Tail`).
+    #[test]
+    fn a_tail_bounds_the_chain_from_below_as_the_regions_move() {
+        let disc = |name: &str, r: f64, v: f64| Region {
+            name: name.into(),
+            shape: Shape::Disc { radius: r },
+            v_max: v,
+        };
+        let regions = vec![disc("a", 0.5, 0.002), disc("b", 0.6, 0.001), disc("c", 0.4, 0.0)];
+        let spec = stl::parse("G[0,3000] F[0,140] (a | b) & F[400,500] G[0,5] c").unwrap();
+        let tasks = compile(&spec, &regions).unwrap();
+        let entry: Vec<Shape> = regions.iter().map(|r| r.shape).collect();
+        let mut rng = 0x2545_F491_4F6C_DD1Du64;
+        for case in 0..20 {
+            let mut centres: Vec<Vec2> = (0..3)
+                .map(|_| Vec2::new(5.0 + 4.0 * draw(&mut rng), 5.0 + 4.0 * draw(&mut rng)))
+                .collect();
+            let mut events: Vec<Event> = tasks
+                .iter()
+                .enumerate()
+                .flat_map(|(i, task)| task_events(task, i, Progress::start(task)))
+                .collect();
+            events.sort_by_key(|e| e.deadline);
+            for e in &mut events {
+                e.choice = usize::from(draw(&mut rng) > 0.0) % e.regions.len();
+            }
+            assert!(events.len() > HEAD);
+            let t0 = (10.0 * (draw(&mut rng) + 1.0)) as i64;
+            let world = World::new(&regions, &centres, 0.15, &entry);
+            let tail = Tail::build(&events, &world, t0).expect("a tail");
+            for engagement in [Engagement::Approach, Engagement::Waiting] {
+                let full = chain(&events, &world, t0, engagement, Lookahead::default());
+                let tailed = chain_tailed(
+                    &events,
+                    Some(&tail),
+                    &world,
+                    t0 as f64,
+                    engagement,
+                    Lookahead::default(),
+                );
+                assert!(
+                    (full.floor - tailed.floor).abs() <= 1e-9,
+                    "case {case}: {full:?} {tailed:?}"
+                );
+                assert!((full.reach - tailed.reach).abs() <= 1e-9 || full.reach == tailed.reach);
+            }
+            for t in t0 + 1..t0 + 120 {
+                for (c, r) in centres.iter_mut().zip(&regions) {
+                    *c += Vec2::new(draw(&mut rng), draw(&mut rng)).normalize() * r.v_max;
+                }
+                let world = World::new(&regions, &centres, 0.15, &entry);
+                let look = Lookahead::default();
+                let full = chain(&events, &world, t, Engagement::Approach, look);
+                let tailed = chain_tailed(
+                    &events,
+                    Some(&tail),
+                    &world,
+                    t as f64,
+                    Engagement::Approach,
+                    look,
+                );
+                assert!(tailed.floor <= full.floor + 1e-9, "case {case}, t = {t}");
+                assert!(tailed.reach <= full.reach + 1e-9, "case {case}, t = {t}");
+            }
+        }
+    }
 }

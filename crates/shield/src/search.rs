@@ -1,7 +1,7 @@
 //! Plans: the pending events of each task, and the search for the best sequence.
 
 use crate::geometry::Vec2;
-use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain};
+use crate::plan::{Chain, Engagement, Event, Lookahead, Run, World, chain};
 use crate::task::{Task, TaskKind};
 
 /// How far a task has come in the current episode.
@@ -142,6 +142,15 @@ pub struct KeepWindow {
 /// How many prefixes the search may evaluate before it settles for the best found.
 pub const MAX_NODES: usize = 200_000;
 
+/// The longest plan the search orders and chooses exhaustively (within `MAX_NODES`). Of a
+/// longer one it takes the events due first, at most `FULL` of them and no more than
+/// [`CHOICES`] combinations of alternatives; the later ones follow in the order of their
+/// deadlines, each at the alternative nearest the one before (`search_from`).
+pub const FULL: usize = 8;
+
+/// The most combinations of alternatives a long plan's searched events may hold.
+pub const CHOICES: usize = 16;
+
 struct Dfs<'a> {
     groups: &'a [Vec<Event>],
     keeps: &'a [KeepWindow],
@@ -152,7 +161,15 @@ struct Dfs<'a> {
     x: Vec2,
     t: i64,
     heads: Vec<usize>,
+    /// The earliest deadline of each group from each of its events on (`i64::MAX` past the
+    /// last).
+    due: Vec<Vec<i64>>,
     current: Vec<Event>,
+    /// The chain's recursion after each event of `current`: a prefix one event longer costs
+    /// one step of it.
+    runs: Vec<Run>,
+    /// The earliest deadline of the events that follow the ones searched (a long plan's).
+    after: Option<i64>,
     best: Option<(f64, Vec<Event>)>,
     nodes: usize,
 }
@@ -173,7 +190,19 @@ impl<'a> Dfs<'a> {
             x,
             t,
             heads: vec![0; groups.len()],
+            due: groups
+                .iter()
+                .map(|g| {
+                    let mut due = vec![i64::MAX; g.len() + 1];
+                    for h in (0..g.len()).rev() {
+                        due[h] = due[h + 1].min(g[h].deadline);
+                    }
+                    due
+                })
+                .collect(),
             current: Vec::new(),
+            runs: Vec::new(),
+            after: None,
             best: None,
             nodes: 0,
         }
@@ -181,11 +210,30 @@ impl<'a> Dfs<'a> {
 
     /// The earliest deadline among events not yet placed.
     fn later_deadline(&self) -> Option<i64> {
-        self.groups
-            .iter()
-            .zip(&self.heads)
-            .flat_map(|(g, &h)| g[h..].iter().map(|e| e.deadline))
-            .min()
+        let m = self.due.iter().zip(&self.heads).map(|(d, &h)| d[h]).min().unwrap_or(i64::MAX);
+        let m = m.min(self.after.unwrap_or(i64::MAX));
+        (m < i64::MAX).then_some(m)
+    }
+
+    /// Places `e`, from group `g`, after the current prefix, and extends the chain's
+    /// recursion by it (its drift bound the earliest deadline of it and of every event still
+    /// to place: what [`chain`] computes for the prefix with that as its later deadline).
+    fn place(&mut self, e: Event, g: usize) {
+        self.heads[g] += 1;
+        let tf = self.t as f64;
+        let later = self.later_deadline().map_or(f64::INFINITY, |d| d as f64 - tf);
+        let m = later.min(e.deadline as f64 - tf);
+        let tau = if m > 0.0 { m } else { 0.0 };
+        let run = match self.runs.last() {
+            None => Run::begin(&e, tau, self.world, tf, Engagement::Approach),
+            Some(r) => {
+                let mut r = r.clone();
+                r.step(&e, self.current.len(), tau, self.world, false);
+                r
+            }
+        };
+        self.runs.push(run);
+        self.current.push(e);
     }
 
     /// Whether `e` may come next: inside every region an until still keeps at this point.
@@ -217,7 +265,7 @@ impl<'a> Dfs<'a> {
             if self.current.len() == total {
                 match out.as_deref_mut() {
                     None => {
-                        let b = self.value(None);
+                        let b = self.value();
                         if self.best.as_ref().is_none_or(|(best, _)| b > *best) {
                             self.best = Some((b, self.current.clone()));
                         }
@@ -226,7 +274,7 @@ impl<'a> Dfs<'a> {
                         if out.len() == MAX_SEQUENCES {
                             break 'walk false;
                         }
-                        let chain = self.chain(None);
+                        let chain = self.chain();
                         let first = self.current[0].region();
                         out.push(Sequence { chain, first, events: self.current.clone() });
                     }
@@ -253,14 +301,12 @@ impl<'a> Dfs<'a> {
                 if !self.allowed(&e) {
                     continue;
                 }
-                self.current.push(e);
-                self.heads[g] += 1;
+                self.place(e, g);
                 placed.push(g);
                 descend = match out {
                     Some(_) => true,
                     None => {
-                        let later = self.later_deadline();
-                        let bound = self.value(later);
+                        let bound = self.value();
                         // Adding events only lowers the barrier: prune what cannot beat the
                         // best.
                         self.best.as_ref().is_none_or(|(best, _)| bound > *best)
@@ -286,6 +332,7 @@ impl<'a> Dfs<'a> {
             }
         };
         self.current.clear();
+        self.runs.clear();
         self.heads.fill(0);
         result
     }
@@ -295,17 +342,20 @@ impl<'a> Dfs<'a> {
         if let Some(g) = placed.pop() {
             self.heads[g] -= 1;
             self.current.pop();
+            self.runs.pop();
         }
     }
 
-    /// The chain of the current prefix, approaching, no later than `later`.
-    fn chain(&self, later: Option<i64>) -> Chain {
-        let look = Lookahead { inflate: false, later_deadline: later };
-        chain(&self.current, self.world, self.t, Engagement::Approach, look)
+    /// The chain of the current prefix, approaching, with the events still to place after it.
+    fn chain(&self) -> Chain {
+        self.runs.last().map_or_else(
+            || chain(&[], self.world, self.t, Engagement::Approach, Lookahead::default()),
+            |r| r.finish(None, Engagement::Approach),
+        )
     }
 
-    fn value(&mut self, later: Option<i64>) -> f64 {
-        let c = self.chain(later);
+    fn value(&mut self) -> f64 {
+        let c = self.chain();
         let d = first_leg(&mut self.first_leg, self.world, self.current[0].region(), self.x);
         c.barrier(d, self.world.closing)
     }
@@ -358,6 +408,11 @@ impl Sequences {
         if groups.is_empty() {
             return Some(Sequences { sequences });
         }
+        // The search orders only the first events of a long plan (`search_from`): a listing
+        // of all would choose otherwise.
+        if groups.iter().map(Vec::len).sum::<usize>() > FULL {
+            return None;
+        }
         // The agent's position plays no part in listing them.
         let mut dfs = Dfs::new(&groups, world, (Vec2::zeros(), t), keeps);
         if !dfs.walk(Some(&mut sequences)) {
@@ -400,27 +455,117 @@ pub fn search(
     t: i64,
     keeps: &[KeepWindow],
 ) -> Option<Candidate> {
-    let groups = pending(groups);
-    if groups.is_empty() {
-        return None;
-    }
-    let found = run_search(&groups, world, x, t, keeps);
-    if found.is_none() && !keeps.is_empty() {
-        return run_search(&groups, world, x, t, &[]);
-    }
-    found
+    search_from(groups, world, x, t, keeps, None)
 }
 
-fn run_search(
+/// [`search`], starting from `incumbent`, a sequence of the same events (the plan before a
+/// visit, without its first event): what it returns is never below it, however the search
+/// ends (cut off at `MAX_NODES`, or ordering only the first [`FULL`] events of a long plan).
+///
+/// A plan of more than `FULL` events is searched over the `FULL` due first (in deadline order
+/// across the tasks, each task's own order kept); the others follow in the order of their
+/// deadlines, each at the alternative whose worst-case distance from the one before is least,
+/// and the whole is valued once. Such a plan is searched again at its next visit, long before
+/// those events, so a re-plan costs the same for a plan of twenty events as for a thousand.
+pub fn search_from(
     groups: &[Vec<Event>],
     world: &World<'_>,
     x: Vec2,
     t: i64,
     keeps: &[KeepWindow],
+    incumbent: Option<&[Event]>,
 ) -> Option<Candidate> {
+    let groups = pending(groups);
+    if groups.is_empty() {
+        return None;
+    }
+    let total: usize = groups.iter().map(Vec::len).sum();
+    let (head, rest) = if total <= FULL { (groups, Vec::new()) } else { split(&groups) };
+    let after = rest.iter().map(|e| e.deadline).min();
+    let mut found = run_search(&head, world, (x, t), keeps, after);
+    if found.is_none() && !keeps.is_empty() {
+        found = run_search(&head, world, (x, t), &[], after);
+    }
+    if !rest.is_empty()
+        && let Some((_, events)) = found.take()
+    {
+        let events = follow(events, rest, world);
+        found = Some((value(&events, world, (x, t)), events));
+    }
+    if let Some(events) = incumbent.filter(|e| !e.is_empty()) {
+        let b = value(events, world, (x, t));
+        if found.as_ref().is_none_or(|(best, _)| b > *best) {
+            found = Some((b, events.to_vec()));
+        }
+    }
+    found.map(|(barrier, events)| Candidate::new(events, barrier))
+}
+
+/// The barrier of `events` at `(x, t)`, approaching.
+fn value(events: &[Event], world: &World<'_>, (x, t): (Vec2, i64)) -> f64 {
+    let c = chain(events, world, t, Engagement::Approach, Lookahead::default());
+    c.barrier(world.first_leg(events[0].region(), x), world.closing)
+}
+
+/// The first events of `groups` by deadline (each group's prefix: [`FULL`] and [`CHOICES`]
+/// bound them), and the others
+/// in deadline order (ties in group order): each group's own order is kept, since a task's
+/// events come due one after another.
+fn split(groups: &[Vec<Event>]) -> (Vec<Vec<Event>>, Vec<Event>) {
+    let mut taken = vec![0; groups.len()];
+    let mut combinations = 1;
+    for _ in 0..FULL {
+        let next = (0..groups.len())
+            .filter(|&g| taken[g] < groups[g].len())
+            .min_by_key(|&g| (groups[g][taken[g]].deadline, g));
+        let Some(g) = next else { break };
+        let alternatives = groups[g][taken[g]].regions.len();
+        if taken.iter().sum::<usize>() > 0 && combinations * alternatives > CHOICES {
+            break;
+        }
+        combinations *= alternatives;
+        taken[g] += 1;
+    }
+    let head = groups.iter().zip(&taken).map(|(g, &k)| g[..k].to_vec()).collect();
+    let mut rest: Vec<(i64, usize, usize, Event)> = groups
+        .iter()
+        .zip(&taken)
+        .enumerate()
+        .flat_map(|(gi, (g, &k))| {
+            g[k..].iter().enumerate().map(move |(i, e)| (e.deadline, gi, i, e.clone()))
+        })
+        .collect();
+    rest.sort_by_key(|(d, gi, i, _)| (*d, *gi, *i));
+    (head, rest.into_iter().map(|(_, _, _, e)| e).collect())
+}
+
+/// `events` followed by `rest`, each of those at the alternative whose worst-case distance
+/// from the region before it is least.
+fn follow(mut events: Vec<Event>, rest: Vec<Event>, world: &World<'_>) -> Vec<Event> {
+    for mut e in rest {
+        if let Some(prev) = events.last().map(Event::region) {
+            let far = |k: usize| {
+                let r = e.regions[k];
+                world.gap(prev, r) + world.regions[r].v_max * (e.deadline as f64)
+            };
+            e.choice = (0..e.regions.len()).min_by(|&a, &b| far(a).total_cmp(&far(b))).unwrap_or(0);
+        }
+        events.push(e);
+    }
+    events
+}
+
+fn run_search(
+    groups: &[Vec<Event>],
+    world: &World<'_>,
+    (x, t): (Vec2, i64),
+    keeps: &[KeepWindow],
+    after: Option<i64>,
+) -> Option<(f64, Vec<Event>)> {
     let mut dfs = Dfs::new(groups, world, (x, t), keeps);
+    dfs.after = after;
     dfs.walk(None);
-    dfs.best.map(|(barrier, events)| Candidate::new(events, barrier))
+    dfs.best
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@ use crate::error::{Error, Parameter, Result, finite};
 use crate::frame::{Frame, margin_floor};
 use crate::geometry::{Shape, Short, Vec2, max_abs, robust_norm};
 use crate::guarantee::{self, Guarantee, Limitation};
-use crate::plan::{Chain, Engagement, Event, Lookahead, World, chain};
+use crate::plan::{Chain, Engagement, Event, Lookahead, World};
 use crate::search::{Candidate, KeepWindow, Progress, search, task_events, visits_needed};
 use crate::task::{Region, Task, TaskKind, compile};
 
@@ -369,6 +369,9 @@ pub struct Shield {
     horizon: i64,
     /// The targets' measured velocities in the frame, for the CBF-QP.
     velocities: Vec<Vec2>,
+    /// The plan's events past `plan::HEAD`, summarised when the plan was set (never for the
+    /// CBF-QP, whose gradient reads every event).
+    pub(crate) tail: Option<crate::plan::Tail>,
 }
 
 /// What the resets at time `t` with the region centres at `centres` know of their plans.
@@ -559,6 +562,7 @@ impl Shield {
             frame,
             horizon,
             velocities,
+            tail: None,
         };
         shield.lean = shield.lean_applies();
         Ok(shield)
@@ -772,7 +776,23 @@ impl Shield {
     /// of the plan but its first event's choice goes through here.
     fn set_plan(&mut self, plan: Vec<Event>) {
         self.plan = plan;
-        self.lean_plan.rebuild(&self.plan, &self.regions, &self.entry);
+        self.tail = match self.config.mode {
+            Mode::CbfQp => None,
+            Mode::Exact | Mode::None => crate::plan::Tail::build(&self.plan, &self.world(), self.t),
+        };
+        self.lean_plan.rebuild(&self.plan, &self.regions, &self.entry, self.tail);
+    }
+
+    /// The chain of the plan (its tail as summarised) in `world` at `t`.
+    #[inline]
+    pub(crate) fn plan_chain(
+        &self,
+        world: &World<'_>,
+        t: i64,
+        engagement: Engagement,
+        look: Lookahead,
+    ) -> Chain {
+        crate::plan::chain_tailed(&self.plan, self.tail.as_ref(), world, t as f64, engagement, look)
     }
 
     /// [`best_plan`](Self::best_plan) at the start of an episode, from the sequences of the
@@ -867,7 +887,7 @@ impl Shield {
         let Some(first) = self.plan.first() else { return Ok(f64::INFINITY) };
         let zones = self.avoid.as_ref().map(|a| a.zones_at(centres));
         let world = World { centres, zones: zones.as_ref(), ..self.world() };
-        let c = chain(&self.plan, &world, t, self.engagement, Lookahead::default());
+        let c = self.plan_chain(&world, t, self.engagement, Lookahead::default());
         Ok(c.barrier(world.first_leg(first.region(), x), world.closing))
     }
 
@@ -973,7 +993,7 @@ impl Shield {
                         self.plan[0].choice = k;
                         let world = self.world();
                         let wait =
-                            chain(&self.plan, &world, t, Engagement::Waiting, Lookahead::default());
+                            self.plan_chain(&world, t, Engagement::Waiting, Lookahead::default());
                         if wait.floor < before {
                             self.plan[0].choice = planned;
                             break;
@@ -1027,7 +1047,7 @@ impl Shield {
         let world = self.world();
         let keep = Candidate {
             events: Vec::new(),
-            barrier: chain(&self.plan, &world, t, Engagement::Waiting, Lookahead::default()).floor,
+            barrier: self.plan_chain(&world, t, Engagement::Waiting, Lookahead::default()).floor,
             visits: self.plan.iter().filter(|e| e.periodic).count(),
         };
         let counted = self.best_plan(&progress, x, t);
@@ -1052,7 +1072,14 @@ impl Shield {
             _ => Progress::Visit { done: true },
         };
         self.engagement = Engagement::Approach;
-        let plan = self.best_plan(&self.progress, x, t).map(|c| c.events).unwrap_or_default();
+        // The plan without its first event is a candidate (the re-plan argument of
+        // docs/exact-shield.md): the search starts from it.
+        let groups = self.task_groups(&self.progress);
+        let keeps = self.keep_windows(&self.progress);
+        let rest = &self.plan[1.min(self.plan.len())..];
+        let plan = crate::search::search_from(&groups, &self.world(), x, t, &keeps, Some(rest))
+            .map(|c| c.events)
+            .unwrap_or_default();
         self.set_plan(plan);
         self.forget_base();
     }
@@ -1071,7 +1098,7 @@ impl Shield {
     #[inline]
     fn current_chain(&self) -> Option<Chain> {
         self.plan.first()?;
-        Some(chain(&self.plan, &self.world(), self.t, self.engagement, Lookahead::default()))
+        Some(self.plan_chain(&self.world(), self.t, self.engagement, Lookahead::default()))
     }
 
     /// `b(x)` from the current plan's chain.

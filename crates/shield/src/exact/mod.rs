@@ -22,7 +22,7 @@ use smallvec::SmallVec;
 pub use sets::{Constraint, Disc, Rounded, project, project_two};
 
 use crate::geometry::{Shape, Vec2, max_abs};
-use crate::plan::{Chain, Engagement, Lookahead, chain};
+use crate::plan::{Chain, Engagement, Lookahead};
 use crate::shield::Shield;
 
 /// A requirement `sd_R(x + u) <= value - base` on a region of the given shape, kept in the form
@@ -137,8 +137,7 @@ impl Shield {
             // [floor(t) - 1, floor(t)]. Only that band needs the chain evaluated again.
             let now = match chain_now {
                 Some(c) if self.engagement == Engagement::Approach => c,
-                _ => computed.insert(chain(
-                    &self.plan,
+                _ => computed.insert(self.plan_chain(
                     &world,
                     self.t,
                     Engagement::Approach,
@@ -150,7 +149,7 @@ impl Shield {
             } else if now.floor < 0.0 {
                 (false, now.reach)
             } else {
-                let ch = chain(&self.plan, &world, next, Engagement::Approach, look);
+                let ch = self.plan_chain(&world, next, Engagement::Approach, look);
                 (ch.floor >= 0.0, ch.reach)
             };
             if floor_ok {
@@ -161,12 +160,12 @@ impl Shield {
         };
         match self.engagement {
             Engagement::Holding { until } => {
-                let ok = chain(&self.plan, &world, next, Engagement::Holding { until }, look).floor
-                    >= 0.0;
+                let ok =
+                    self.plan_chain(&world, next, Engagement::Holding { until }, look).floor >= 0.0;
                 (none, if ok { stay } else { none })
             }
             Engagement::Waiting => {
-                let ok = chain(&self.plan, &world, next, Engagement::Waiting, look).floor >= 0.0;
+                let ok = self.plan_chain(&world, next, Engagement::Waiting, look).floor >= 0.0;
                 let wait = if ok { stay } else { none };
                 (reach(&mut None), wait.max(enter))
             }
@@ -180,7 +179,7 @@ impl Shield {
                 // reach branch's set.
                 let wait = if next < release
                     && reach < stay
-                    && chain(&self.plan, &world, next, Engagement::Waiting, look).floor >= 0.0
+                    && self.plan_chain(&world, next, Engagement::Waiting, look).floor >= 0.0
                 {
                     stay
                 } else {
