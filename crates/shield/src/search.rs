@@ -1,5 +1,7 @@
 //! Plans: the pending events of each task, and the search for the best sequence.
 
+use smallvec::SmallVec;
+
 use crate::geometry::Vec2;
 use crate::plan::{Chain, Engagement, Event, Lookahead, Run, World, chain};
 use crate::task::{Task, TaskKind};
@@ -161,13 +163,14 @@ struct Dfs<'a> {
     x: Vec2,
     t: i64,
     heads: Vec<usize>,
-    /// The earliest deadline of each group from each of its events on (`i64::MAX` past the
-    /// last).
+    /// For a long plan, the earliest deadline of each group from each of its events on
+    /// (`i64::MAX` past the last); empty for a short one, whose unplaced events are few enough
+    /// to look at.
     due: Vec<Vec<i64>>,
     current: Vec<Event>,
     /// The chain's recursion after each event of `current`: a prefix one event longer costs
     /// one step of it.
-    runs: Vec<Run>,
+    runs: SmallVec<[Run; 8]>,
     /// The earliest deadline of the events that follow the ones searched (a long plan's).
     after: Option<i64>,
     best: Option<(f64, Vec<Event>)>,
@@ -190,18 +193,22 @@ impl<'a> Dfs<'a> {
             x,
             t,
             heads: vec![0; groups.len()],
-            due: groups
-                .iter()
-                .map(|g| {
-                    let mut due = vec![i64::MAX; g.len() + 1];
-                    for h in (0..g.len()).rev() {
-                        due[h] = due[h + 1].min(g[h].deadline);
-                    }
-                    due
-                })
-                .collect(),
+            due: if groups.iter().map(Vec::len).sum::<usize>() > FULL {
+                groups
+                    .iter()
+                    .map(|g| {
+                        let mut due = vec![i64::MAX; g.len() + 1];
+                        for h in (0..g.len()).rev() {
+                            due[h] = due[h + 1].min(g[h].deadline);
+                        }
+                        due
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            },
             current: Vec::new(),
-            runs: Vec::new(),
+            runs: SmallVec::new(),
             after: None,
             best: None,
             nodes: 0,
@@ -210,7 +217,12 @@ impl<'a> Dfs<'a> {
 
     /// The earliest deadline among events not yet placed.
     fn later_deadline(&self) -> Option<i64> {
-        let m = self.due.iter().zip(&self.heads).map(|(d, &h)| d[h]).min().unwrap_or(i64::MAX);
+        let m = if self.due.is_empty() {
+            let unplaced = self.groups.iter().zip(&self.heads).flat_map(|(g, &h)| &g[h..]);
+            unplaced.map(|e| e.deadline).min().unwrap_or(i64::MAX)
+        } else {
+            self.due.iter().zip(&self.heads).map(|(d, &h)| d[h]).min().unwrap_or(i64::MAX)
+        };
         let m = m.min(self.after.unwrap_or(i64::MAX));
         (m < i64::MAX).then_some(m)
     }

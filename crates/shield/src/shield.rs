@@ -1192,38 +1192,41 @@ impl Shield {
         if t < self.t {
             return Err(Error::TimeWentBack { t, last: self.t });
         }
-        // Every input finite is the rule: one branch-free pass decides it, and only otherwise
-        // do the checks below look for the first bad value, to name it. The sum of all inputs
-        // is an infinity or a NaN when one of them is, so it is finite only when every input
-        // is; a sum of finite inputs that overflows sends the step down the checks too, which
-        // find nothing and go on as here.
-        let sum = targets.iter().fold(agent.x + agent.y + u_rl.x + u_rl.y, |z, s| {
-            z + s.position.x + s.position.y + s.velocity.x + s.velocity.y
-        });
-        // Everything below is in the shield's frame (`crate::frame`).
+        // Every input finite is the rule, in the shield's frame (`crate::frame`) too: one
+        // branch-free pass over the inputs as the frame holds them decides it (a sum is an
+        // infinity or a NaN when one of its terms is), and only otherwise do the checks below
+        // look for the first bad value, to name it. A sum of finite values that overflows
+        // sends the step down the checks too, which find nothing and go on as here.
+        self.check_count(targets.len())?;
         let frame = self.frame;
-        if sum.is_finite() {
-            self.check_count(targets.len())?;
-            for (c, s) in self.centres.iter_mut().zip(targets) {
-                *c = frame.point(s.position);
-            }
-            self.update_zones();
-        } else {
+        let mut x = frame.point(agent);
+        let mut u = frame.vector(u_rl);
+        let mut sum = x.x + x.y + u.x + u.y;
+        for (c, s) in self.centres.iter_mut().zip(targets) {
+            *c = frame.point(s.position);
+            sum += c.x + c.y + s.velocity.x + s.velocity.y;
+        }
+        if !sum.is_finite() {
             check_vec("agent position", agent)?;
             check_vec("action", u_rl)?;
             for s in targets {
                 check_vec("target velocity", s.velocity)?;
+                check_vec("target position", s.position)?;
             }
-            self.set_centres(targets.iter().map(|s| frame.point(s.position)))?;
+            // Finite as given: an action too long for the frame is shortened first (`tame`),
+            // and positions the frame cannot hold (near the largest number, the origin across
+            // zero from them) are refused.
+            u = frame.vector(tame(u_rl, self.given.0.u_max));
+            x = frame.point(agent);
+            let local = self.centres.iter().fold(x.x + x.y + u.x + u.y, |z, c| z + c.x + c.y);
+            if !local.is_finite() {
+                return Err(Error::NonFinite {
+                    what: "position in the shield's frame",
+                    value: local,
+                });
+            }
         }
-        let x = frame.point(agent);
-        let u = frame.vector(tame(u_rl, self.given.0.u_max));
-        // Finite in the caller's units, but past what the frame holds (coordinates near the
-        // largest number, with the origin across zero from them).
-        let local = self.centres.iter().fold(x.x + x.y, |z, c| z + c.x + c.y);
-        if !local.is_finite() {
-            return Err(Error::NonFinite { what: "position in the shield's frame", value: local });
-        }
+        self.update_zones();
         if self.config.mode == Mode::CbfQp {
             for (v, s) in self.velocities.iter_mut().zip(targets) {
                 *v = frame.vector(s.velocity);
@@ -1355,7 +1358,8 @@ impl Shield {
         out.u_cbf = u_cbf;
         out.barrier = barrier;
         out.slack = slack;
-        out.intervened = u_cbf.norm() > 1e-12 * self.given.0.u_max;
+        let tiny = 1e-12 * self.given.0.u_max;
+        out.intervened = u_cbf.norm_squared() > tiny * tiny;
         out.feasible = feasible;
     }
 

@@ -107,6 +107,8 @@ pub struct Env {
     stepped: bool,
     executed: Vec2,
     barrier: f64,
+    /// Whether some region's motion fights back (`Motion::Adversarial`).
+    adversarial: bool,
 }
 
 impl Env {
@@ -144,6 +146,10 @@ impl Env {
             stepped: false,
             executed: Vec2::zeros(),
             barrier: f64::NAN,
+            adversarial: scenario
+                .targets
+                .iter()
+                .any(|t| matches!(t.motion, crate::scenario::Motion::Adversarial { .. })),
             scenario,
         })
     }
@@ -325,33 +331,26 @@ impl Env {
         self.x += u + d;
         let next = self.t as usize + 1;
         // Regions that fight back move first, in table order, each after the ones before it.
-        let mut adversarial: Option<Vec<Vec2>> = None;
-        for (k, target) in sc.targets.iter().enumerate() {
-            if let crate::scenario::Motion::Adversarial { .. } = target.motion {
-                let centres = adversarial
-                    .get_or_insert_with(|| self.targets.iter().map(|s| s.position).collect());
-                let bounds = (sc.world_min, sc.world_max);
-                let t = i64::from(self.t);
-                crate::adversary::region_move(&self.shield, k, self.x, centres, t, bounds);
+        if self.adversarial {
+            let moved = self.adversarial_moves();
+            for ((state, target), p) in self.motion.iter_mut().zip(&sc.targets).zip(moved) {
+                if let crate::scenario::Motion::Adversarial { .. } = target.motion {
+                    state.position = p;
+                }
             }
         }
         // Each target moves, and the agent's membership in it joins its signal.
-        for (k, (((target, state), (ts, track)), column)) in sc
+        for (((target, state), (ts, track)), column) in sc
             .targets
             .iter()
             .zip(&mut self.motion)
             .zip(self.targets.iter_mut().zip(&*self.tracks))
             .zip(&mut self.signals)
-            .enumerate()
         {
-            let before = state.position;
+            // Where it was (a region that fights back has moved already).
+            let before = ts.position;
             match track.as_deref().and_then(|tr| tr.get(next)) {
                 Some(&p) => state.position = p,
-                None if matches!(target.motion, crate::scenario::Motion::Adversarial { .. }) => {
-                    if let Some(moved) = &adversarial {
-                        state.position = moved[k];
-                    }
-                }
                 None => target.motion.step(
                     state,
                     self.t,
@@ -396,6 +395,22 @@ impl Env {
             }
         }
         Ok(stats)
+    }
+
+    /// Where the regions that fight back move this step ([`crate::adversary`]), the agent
+    /// having moved: every region's centre after the move (the others where they are).
+    #[cold]
+    fn adversarial_moves(&self) -> Vec<Vec2> {
+        let sc = &*self.scenario;
+        let mut centres: Vec<Vec2> = self.targets.iter().map(|s| s.position).collect();
+        for (k, target) in sc.targets.iter().enumerate() {
+            if let crate::scenario::Motion::Adversarial { .. } = target.motion {
+                let bounds = (sc.world_min, sc.world_max);
+                let t = i64::from(self.t);
+                crate::adversary::region_move(&self.shield, k, self.x, &mut centres, t, bounds);
+            }
+        }
+        centres
     }
 
     /// The records of the current episode, if recording.
