@@ -50,8 +50,15 @@ fn verdicts(text: &str, mode: Mode, episodes: u64) -> Vec<(bool, u64)> {
 
 #[test]
 fn every_shipped_scene_decides_the_same_in_any_unit_and_anywhere() {
-    // (offset, scale): a billion metres away, micrometres, kilometres, and both.
-    let frames = [([1e9, -1e9], 1.0), ([0.0, 0.0], 1e6), ([0.0, 0.0], 1e-3), ([3e5, 2e5], 1e3)];
+    // (offset, scale): a billion metres away, micrometres, kilometres, a millionth, and moved
+    // and scaled at once.
+    let frames = [
+        ([1e9, -1e9], 1.0),
+        ([0.0, 0.0], 1e6),
+        ([0.0, 0.0], 1e-3),
+        ([0.0, 0.0], 1e-6),
+        ([3e5, 2e5], 1e3),
+    ];
     for (name, text) in shipped() {
         for mode in [Mode::Exact, Mode::None] {
             let base = verdicts(&text, mode, 6);

@@ -78,3 +78,53 @@ fn no_feasible_start_names_the_file_and_line_of_the_start() {
     let line = text.lines().position(|l| l.starts_with("start = ")).unwrap() + 1;
     assert!(e.contains(&format!("late.toml:{line}:9: agent.start")), "{e}");
 }
+
+/// A box that flees, whose corner hold needs 0.19997 of `u_max = 0.2` (`sqrt(2) rho`), entered
+/// from a start on its corner, in the world that fights back (the disturbance of exactly
+/// `d_max` chosen after the action): rounding once put the barrier under the margin here, the
+/// step became infeasible and the fallback headed for the box's centre, missing the deadline.
+#[test]
+fn a_fleeing_box_held_from_its_corner_is_kept_against_an_adversarial_world() {
+    // rho = d_max + v_max + margin = 0.19997 / sqrt(2).
+    let v = 0.19997 / std::f64::consts::SQRT_2 - 0.04 - 1.3e-9;
+    let text = format!(
+        r#"
+horizon = 80
+spec = "F[0,60] G[0,10] crate"
+[world]
+min = [0.0, 0.0]
+max = [12.0, 12.0]
+[agent]
+u_max = 0.2
+d_max = 0.04
+start = {{ type = "fixed", position = [4.99, 4.99] }}
+[reward]
+goal = {{ centre = [1.0, 1.0], radius = 0.5 }}
+[[targets]]
+name = "crate"
+shape = {{ type = "box", half = [1.0, 0.8] }}
+v_max = {v}
+motion = {{ type = "flee", start = [6.0, 5.8], speed = {v} }}
+"#
+    );
+    let sc = Scenario::from_toml(&text, "corner.toml", "corner").expect("proven");
+    assert!(sc.limitations.is_empty());
+    for world in [sc.clone(), sc.adversarial()] {
+        let mut env = Env::new(Arc::new(world), Mode::Exact).unwrap();
+        for (p, policy) in
+            [sim::Policy::Random, sim::Policy::Goal, sim::Policy::Adversarial].iter().enumerate()
+        {
+            for e in 0..40 {
+                env.reset(3, p as u64, e).unwrap();
+                loop {
+                    let u = policy.act(&mut env);
+                    if env.step(u).unwrap().1 {
+                        break;
+                    }
+                }
+                let s = env.finish().unwrap();
+                assert!(s.satisfied && s.infeasible_steps == 0, "{policy} {e}: {s:?}");
+            }
+        }
+    }
+}
