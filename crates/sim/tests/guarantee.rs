@@ -38,12 +38,46 @@ fn variant(seed: u64, toml: &str) -> (String, &'static str) {
             .join("\n")
     };
     let moved = |t: &str| generate::transform(t, offset, scale).expect("transform");
-    match seed % 4 {
+    let (text, name) = match seed % 4 {
         0 => (toml.to_owned(), "as generated"),
         1 => (moved(toml), "moved and rescaled"),
         2 => (calm(toml), "d_max = 0"),
         _ => (moved(&calm(toml)), "moved, rescaled, d_max = 0"),
+    };
+    // One in eight of each: the margin barely above the rounding floor the loader refuses
+    // below (`shield::margin_floor` of the world).
+    if seed / 4 % 8 == 7
+        && let Some(near) = at_floor(&text)
+    {
+        return (
+            near,
+            ["as generated", "moved and rescaled", "d_max = 0", "moved, rescaled, d_max = 0"]
+                .iter()
+                .position(|n| *n == name)
+                .map_or(name, |k| {
+                    [
+                        "margin at its floor",
+                        "moved, rescaled, margin at its floor",
+                        "d_max = 0, margin at its floor",
+                        "moved, rescaled, d_max = 0, margin at its floor",
+                    ][k]
+                }),
+        );
     }
+    (text, name)
+}
+
+/// `text` with `[shield] margin` 1 % above the loader's rounding floor for its world.
+fn at_floor(text: &str) -> Option<String> {
+    let sc = Scenario::from_toml(text, "<floor>", "floor").ok()?;
+    let travel = (sc.u_max + sc.d_max) * f64::from(sc.horizon);
+    let coordinates = sc.world_min.abs().max().max(sc.world_max.abs().max()) + travel;
+    let extent = (sc.world_max - sc.world_min).norm();
+    let floor = shield::margin_floor(sc.u_max, coordinates, extent, f64::from(sc.horizon));
+    let mut doc: toml::Table = text.parse().ok()?;
+    let table = doc.entry("shield").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    table.as_table_mut()?.insert("margin".into(), toml::Value::Float(1.01 * floor));
+    toml::to_string(&doc).ok()
 }
 
 #[test]
