@@ -93,3 +93,36 @@ fn transform_moves_and_scales_every_length() {
     // coordinates' resolution a billion metres out.
     assert!(b.shield.margin > a.shield.margin * 1e3, "{} {}", b.shield.margin, a.shield.margin);
 }
+
+/// The findings of the issue on the guarantee in floating point: `detour.toml` without its
+/// disturbance, written in micrometres or moved a billion metres, lost 1,904 and 1,924 of
+/// 2,000 episodes under the goal policy (and the second 107,978 infeasible steps). Now none.
+#[test]
+fn detour_without_disturbance_in_micrometres_or_far_out_keeps_every_episode() {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/examples/detour.toml"),
+    )
+    .unwrap();
+    let calm: String = text
+        .lines()
+        .map(|l| if l.starts_with("d_max = ") { "d_max = 0.0" } else { l })
+        .collect::<Vec<_>>()
+        .join("\n");
+    for (offset, scale) in [([0.0, 0.0], 1e6), ([1e9, 1e9], 1.0)] {
+        let moved = sim::generate::transform(&calm, offset, scale).unwrap();
+        let sc = Arc::new(Scenario::from_toml(&moved, "<detour>", "detour").unwrap());
+        assert_eq!(sc.d_max, 0.0);
+        let mut env = Env::new(sc, Mode::Exact).unwrap();
+        for e in 0..100 {
+            env.reset(1, 0, e).unwrap();
+            loop {
+                let u = Policy::Goal.act(&mut env);
+                if env.step(u).unwrap().1 {
+                    break;
+                }
+            }
+            let s = env.finish().unwrap();
+            assert!(s.satisfied && s.infeasible_steps == 0, "{offset:?} x {scale}, {e}: {s:?}");
+        }
+    }
+}
