@@ -69,11 +69,7 @@ fn variant(seed: u64, toml: &str) -> (String, &'static str) {
 
 /// `text` with `[shield] margin` 1 % above the loader's rounding floor for its world.
 fn at_floor(text: &str) -> Option<String> {
-    let sc = Scenario::from_toml(text, "<floor>", "floor").ok()?;
-    let travel = (sc.u_max + sc.d_max) * f64::from(sc.horizon);
-    let coordinates = sc.world_min.abs().max().max(sc.world_max.abs().max()) + travel;
-    let extent = (sc.world_max - sc.world_min).norm();
-    let floor = shield::margin_floor(sc.u_max, coordinates, extent, f64::from(sc.horizon));
+    let floor = Scenario::from_toml(text, "<floor>", "floor").ok()?.margin_floor();
     let mut doc: toml::Table = text.parse().ok()?;
     let table = doc.entry("shield").or_insert_with(|| toml::Value::Table(toml::Table::new()));
     table.as_table_mut()?.insert("margin".into(), toml::Value::Float(1.01 * floor));

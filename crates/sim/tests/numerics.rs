@@ -128,3 +128,16 @@ motion = {{ type = "flee", start = [6.0, 5.8], speed = {v} }}
         }
     }
 }
+
+/// Other shield parameters for a loaded scenario (`with_shield`, Python's `shield_params`)
+/// are held to the same rounding floor as the file's.
+#[test]
+fn with_shield_refuses_a_margin_below_the_worlds_floor() {
+    let sc = Scenario::preset("case1").unwrap();
+    assert!(sc.margin_floor() > 0.0 && sc.margin_floor() <= sc.shield.margin);
+    let e = sc.with_shield(shield::Config { margin: 1e-15, ..sc.shield }).unwrap_err();
+    assert!(e.to_string().contains("below the rounding floor"), "{e}");
+    assert!(
+        sc.with_shield(shield::Config { margin: 2.0 * sc.margin_floor(), ..sc.shield }).is_ok()
+    );
+}

@@ -248,6 +248,19 @@ impl Scenario {
             ..config
         };
         config.validate_for(&self.regions())?;
+        let floor = self.margin_floor();
+        if config.margin < floor {
+            return Err(shield::Error::InvalidParameter {
+                parameter: shield::Parameter::Margin,
+                what: "margin".into(),
+                reason: format!(
+                    "{} m is below the rounding floor {} m of this scenario's world \
+                     (docs/exact-shield.md, \"Numerics\")",
+                    shield::Short(config.margin),
+                    shield::Short(floor)
+                ),
+            });
+        }
         let regions = self.regions();
         let limitations = exact_probe(&self.spec, &regions, config)?.assess(&self.starts(), 0)?;
         if config.guarantee == shield::Guarantee::Proven && !limitations.is_empty() {
@@ -269,6 +282,14 @@ impl Scenario {
             t.motion = Motion::Adversarial { start: t.motion.position(0), speed: t.region.v_max };
         }
         sc
+    }
+
+    /// The least margin the exact shield may take in this scenario's world over its horizon
+    /// ([`shield::margin_floor`]): the loader refuses a smaller one, and takes twice it by
+    /// default.
+    pub fn margin_floor(&self) -> f64 {
+        let world = validate::World { min: self.world_min, max: self.world_max };
+        world.margin_floor(&self.shield, self.horizon)
     }
 
     /// Each target's centre at t = 0.

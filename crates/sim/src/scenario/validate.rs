@@ -16,9 +16,9 @@ use super::{
 
 /// The world's bounds, checked to be finite with `min < max` on both axes.
 #[derive(Debug, Clone, Copy)]
-struct World {
-    min: Vec2,
-    max: Vec2,
+pub(super) struct World {
+    pub(super) min: Vec2,
+    pub(super) max: Vec2,
 }
 
 impl World {
@@ -34,7 +34,7 @@ impl World {
     }
 
     /// [`shield::margin_floor`] for this world and `horizon`.
-    fn margin_floor(&self, config: &shield::Config, horizon: u32) -> f64 {
+    pub(super) fn margin_floor(&self, config: &shield::Config, horizon: u32) -> f64 {
         let extent = (self.max - self.min).norm();
         shield::margin_floor(
             config.u_max,
