@@ -39,6 +39,10 @@ fn variant(seed: u64, toml: &str) -> (String, &'static str) {
     };
     let moved = |t: &str| generate::transform(t, offset, scale).expect("transform");
     let (text, name) = match seed % 4 {
+        0 if seed / 4 % 8 == 3 => match stretched(toml) {
+            Some(long) => (long, "long periodic windows"),
+            None => (toml.to_owned(), "as generated"),
+        },
         0 => (toml.to_owned(), "as generated"),
         1 => (moved(toml), "moved and rescaled"),
         2 => (calm(toml), "d_max = 0"),
@@ -67,6 +71,43 @@ fn variant(seed: u64, toml: &str) -> (String, &'static str) {
     (text, name)
 }
 
+/// `text` with every periodic task's window `G[0,b] F[0,d]` made 20 times longer and the
+/// horizon with it: plans of dozens of visits, summarised tails and searches over the first
+/// events (`docs/exact-shield.md`, "Long plans"). `None` without a periodic task.
+fn stretched(text: &str) -> Option<String> {
+    let mut out = String::new();
+    let mut rest = text;
+    let mut found = false;
+    while let Some(i) = rest.find("G[0,") {
+        let (head, tail) = rest.split_at(i + 4);
+        out.push_str(head);
+        let digits: String = tail.chars().take_while(char::is_ascii_digit).collect();
+        let after = &tail[digits.len()..];
+        match digits.parse::<u64>() {
+            Ok(b) if after.starts_with("] F[0,") => {
+                out.push_str(&(20 * b).to_string());
+                found = true;
+            }
+            _ => out.push_str(&digits),
+        }
+        rest = after;
+    }
+    out.push_str(rest);
+    if !found {
+        return None;
+    }
+    let spec_line = out.lines().find(|l| l.starts_with("spec = "))?;
+    let spec: String = spec_line.trim_start_matches("spec = ").trim_matches('"').to_owned();
+    let horizon = stl::parse(&spec).ok()?.horizon() + 10;
+    let lines: Vec<String> = out
+        .lines()
+        .map(|l| {
+            if l.starts_with("horizon = ") { format!("horizon = {horizon}") } else { l.to_owned() }
+        })
+        .collect();
+    Some(lines.join("\n"))
+}
+
 /// `text` with `[shield] margin` 1 % above the loader's rounding floor for its world.
 fn at_floor(text: &str) -> Option<String> {
     let floor = Scenario::from_toml(text, "<floor>", "floor").ok()?.margin_floor();
@@ -86,6 +127,7 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
     let mut generated_by_feature: BTreeMap<&str, usize> = BTreeMap::new();
     let mut refusals: BTreeMap<String, usize> = BTreeMap::new();
     let mut variants: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut accepted_variants: BTreeMap<&str, usize> = BTreeMap::new();
     let mut adversarial_episodes = 0;
     let count = scenarios();
     for seed in 0..count {
@@ -162,6 +204,7 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
         }
         if started {
             accepted += 1;
+            *accepted_variants.entry(variant).or_default() += 1;
             let visits = g.kinds.iter().any(|k| !matches!(k, Kind::KeepOut));
             if visits && g.kinds.contains(&Kind::KeepOut) {
                 avoid_and_visit += 1;
@@ -182,7 +225,8 @@ fn no_accepted_start_of_a_generated_scenario_is_ever_violated() {
          refused at load, {no_start} without a feasible start"
     );
     for (v, n) in &variants {
-        eprintln!("  {v}: {n} generated");
+        let a = accepted_variants.get(v).copied().unwrap_or(0);
+        eprintln!("  {v}: {a} of {n} accepted");
     }
     eprintln!("  avoid regions together with visits: {avoid_and_visit} accepted");
     for k in Kind::ALL {
