@@ -110,6 +110,15 @@ pub fn margin_floor(u_max: f64, coordinates: f64, extent: f64, horizon: f64) -> 
     8.0 * ulp(coordinates) + 2e-12 * (extent + unit) + 4.0 * f64::EPSILON * horizon * unit
 }
 
+/// [`margin_floor`] for points inside the box `[lo, hi]`, with coordinates as far out as an
+/// agent of bounds `u_max` and `d_max` goes from it in `horizon` steps: the floor a scenario's
+/// loader asks of its world, and `Shield::reset` of the positions it is given.
+pub fn margin_floor_in(u_max: f64, d_max: f64, (lo, hi): (Vec2, Vec2), horizon: f64) -> f64 {
+    let travel = (u_max + d_max) * horizon;
+    let coordinates = lo.abs().max().max(hi.abs().max()) + travel;
+    margin_floor(u_max, coordinates, crate::geometry::robust_norm(hi - lo), horizon)
+}
+
 /// The margin the shield takes when none is given, for an agent of input bound `u_max`:
 /// `5e-9 u_max` (1e-9 m at the paper's 0.2 m/step), which covers [`margin_floor`] for scenes
 /// within about a million steps of the frame's origin. A scenario that knows its world takes

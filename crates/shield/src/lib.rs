@@ -16,7 +16,7 @@ mod shield;
 mod task;
 
 pub use error::{Error, Parameter, Result};
-pub use frame::{default_margin, margin_floor, ulp};
+pub use frame::{default_margin, margin_floor, margin_floor_in, ulp};
 pub use geometry::{Shape, Short, Vec2, robust_norm};
 pub use guarantee::{Guarantee, Limitation};
 pub use plan::{Engagement, Event};

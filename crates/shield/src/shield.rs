@@ -4,7 +4,7 @@
 use smallvec::SmallVec;
 
 use crate::error::{Error, Parameter, Result, finite};
-use crate::frame::{Frame, margin_floor};
+use crate::frame::{Frame, margin_floor_in};
 use crate::geometry::{Shape, Short, Vec2, max_abs, robust_norm};
 use crate::guarantee::{self, Guarantee, Limitation};
 use crate::plan::{Chain, Engagement, Event, Lookahead, World};
@@ -675,15 +675,6 @@ impl Shield {
         }
     }
 
-    fn set_centres(&mut self, targets: impl ExactSizeIterator<Item = Vec2>) -> Result<()> {
-        self.check_count(targets.len())?;
-        for (c, p) in self.centres.iter_mut().zip(targets) {
-            *c = check_vec("target position", p)?;
-        }
-        self.update_zones();
-        Ok(())
-    }
-
     /// The octagons of the regions to avoid at the current centres.
     #[inline]
     fn update_zones(&mut self) {
@@ -719,8 +710,12 @@ impl Shield {
             self.limitations.truncate(self.static_limitations);
             self.limitations.extend(motion);
         }
+        // Checked above: into the frame.
         let frame = self.frame;
-        self.set_centres(targets.iter().map(|&p| frame.point(p)))?;
+        for (c, &p) in self.centres.iter_mut().zip(targets) {
+            *c = frame.point(p);
+        }
+        self.update_zones();
         let world_agent = agent;
         let agent = frame.point(agent);
         if let Some(a) = &mut self.avoid {
@@ -747,11 +742,11 @@ impl Shield {
     /// and nothing is claimed.
     fn check_resolution(&self, agent: Vec2, targets: &[Vec2]) -> Result<()> {
         let (cfg, _) = &self.given;
-        let travel = (cfg.u_max + cfg.d_max) * self.horizon as f64;
+        let horizon = self.horizon as f64;
         let (lo, hi) = targets.iter().fold((agent, agent), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
-        let coordinates = max_abs(lo).max(max_abs(hi)) + travel;
+        let floor = margin_floor_in(cfg.u_max, cfg.d_max, (lo, hi), horizon);
+        let coordinates = max_abs(lo).max(max_abs(hi)) + (cfg.u_max + cfg.d_max) * horizon;
         let extent = robust_norm(hi - lo);
-        let floor = margin_floor(cfg.u_max, coordinates, extent, self.horizon as f64);
         if cfg.margin >= floor {
             return Ok(());
         }

@@ -79,15 +79,16 @@ pub(crate) fn disturbance(
     if let Some(r) = nearest_avoid {
         dirs.extend(unit(centres[r] - z));
     }
-    let mut worst = (f64::INFINITY, Vec2::zeros());
+    // The first of the worst candidates.
+    let mut worst: Option<(f64, Vec2)> = None;
     for dir in dirs {
         let d = dir * d_max;
         let s = score(shield, z + d, centres, t + 1);
-        if s < worst.0 || worst.0 == f64::INFINITY && worst.1 == Vec2::zeros() {
-            worst = (s, d);
+        if worst.is_none_or(|(w, _)| s < w) {
+            worst = Some((s, d));
         }
     }
-    worst.1
+    worst.map_or(Vec2::zeros(), |(_, d)| d)
 }
 
 /// Region `k`'s move after the agent reached `x` (time `t + 1`), with the regions before it

@@ -33,15 +33,10 @@ impl World {
         self.min.abs().max().max(self.max.abs().max()) + travel
     }
 
-    /// [`shield::margin_floor`] for this world and `horizon`.
+    /// [`shield::margin_floor_in`] for this world and `horizon`.
     pub(super) fn margin_floor(&self, config: &shield::Config, horizon: u32) -> f64 {
-        let extent = (self.max - self.min).norm();
-        shield::margin_floor(
-            config.u_max,
-            self.coordinates(config, horizon),
-            extent,
-            f64::from(horizon),
-        )
+        let (u, d, h) = (config.u_max, config.d_max, f64::from(horizon));
+        shield::margin_floor_in(u, d, (self.min, self.max), h)
     }
 
     /// `[x0, x1] x [y0, y1]`, for messages.
