@@ -7,10 +7,14 @@
 //! (a region to avoid, the region an until keeps, the region of a visit being held or waited
 //! in). The disturbance, exactly `d_max` long, is the worst of sixteen directions, against
 //! the action, and toward or away from the first event's region and the nearest region to
-//! avoid. Each region, in table order, then makes the worst of eight moves at full speed,
-//! straight at the agent or away from it, around it either way, or staying put, within the
-//! world's bounds. Greedy, step by step: no claim to the worst case over a whole episode,
-//! only a strong adversary that needs no knowledge of the shield's internals.
+//! avoid. Each region, in table order, then makes the worst of nine moves at full speed,
+//! straight at the agent or away from it, around it either way, along an axis, or staying
+//! put, within the world's bounds. Greedy, step by step, except for feints: in three of four
+//! episodes the regions alternate phases of [`FEINTS`] steps (by episode) in which each makes
+//! the *best* of its moves for the shield (a target comes to meet the agent, a region to
+//! avoid backs off, baiting the shield's choice among alternatives and its route) with phases
+//! of the worst. No claim to the worst case over a whole episode, only a strong adversary
+//! that needs no knowledge of the shield's internals.
 
 use shield::{Engagement, Shield, TaskKind, Vec2};
 
@@ -91,9 +95,20 @@ pub(crate) fn disturbance(
     worst.map_or(Vec2::zeros(), |(_, d)| d)
 }
 
+/// The half-periods of the regions' feints, by episode: `FEINTS[(seed + index + episode) % 4]`
+/// for the episode's RNG stream `(seed, index, episode)`; 0 is greedy throughout.
+pub(crate) const FEINTS: [u32; 4] = [0, 3, 10, 40];
+
+/// Whether, under a feint of half-period `feint`, the regions bait the shield at time `t`
+/// (the first half of every period) rather than fight it.
+pub(crate) fn baiting(feint: u32, t: u32) -> bool {
+    feint > 0 && (t / feint) % 2 == 0
+}
+
 /// Region `k`'s move after the agent reached `x` (time `t + 1`), with the regions before it
 /// in the table already moved in `centres`: the worst of its candidate moves of length
-/// `v_max`, held inside `[min, max]`. Writes the new centre into `centres[k]`.
+/// `v_max` (the best one if `bait`), held inside `[min, max]`. Writes the new centre into
+/// `centres[k]`.
 pub(crate) fn region_move(
     shield: &Shield,
     k: usize,
@@ -101,6 +116,7 @@ pub(crate) fn region_move(
     centres: &mut [Vec2],
     t: i64,
     (min, max): (Vec2, Vec2),
+    bait: bool,
 ) {
     let v = shield.regions()[k].v_max;
     let from = centres[k];
@@ -118,14 +134,43 @@ pub(crate) fn region_move(
         moves.push(Vec2::new(-away.y, away.x) * v);
         moves.push(Vec2::new(away.y, -away.x) * v);
     }
-    let mut worst = (f64::INFINITY, from);
+    // The worst candidate (the best one when baiting), the first of equals.
+    let sign = if bait { -1.0 } else { 1.0 };
+    let mut chosen: Option<(f64, Vec2)> = None;
     for m in moves {
         let p = from + m;
         centres[k] = Vec2::new(p.x.clamp(min.x, max.x), p.y.clamp(min.y, max.y));
-        let s = score(shield, x, centres, t + 1);
-        if s < worst.0 {
-            worst = (s, centres[k]);
+        let s = sign * score(shield, x, centres, t + 1);
+        if chosen.is_none_or(|(w, _)| s < w) {
+            chosen = Some((s, centres[k]));
         }
     }
-    centres[k] = worst.1;
+    centres[k] = chosen.map_or(from, |(_, c)| c);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shield::{Config, Region, Shape};
+
+    /// A target to visit flees the agent when it fights and comes to meet it when it baits,
+    /// and a feint alternates the two in phases of its half-period.
+    #[test]
+    fn a_target_flees_when_fighting_and_comes_when_baiting() {
+        let spec = stl::parse("F[0,60] goal").unwrap();
+        let region =
+            Region { name: "goal".into(), shape: Shape::Disc { radius: 0.5 }, v_max: 0.05 };
+        let mut shield = Shield::new(&spec, vec![region], Config::new(0.2, 0.0)).unwrap();
+        let (x, c) = (Vec2::new(0.0, 0.0), Vec2::new(5.0, 0.0));
+        assert!(shield.reset(x, &[c], 0).unwrap() >= 0.0);
+        let bounds = (Vec2::new(-10.0, -10.0), Vec2::new(10.0, 10.0));
+        for (bait, expected) in [(false, 5.05), (true, 4.95)] {
+            let mut centres = [c];
+            region_move(&shield, 0, x, &mut centres, 0, bounds, bait);
+            assert!((centres[0] - Vec2::new(expected, 0.0)).norm() < 1e-12, "{bait}: {centres:?}");
+        }
+        let phases: Vec<bool> = (0..8).map(|t| baiting(2, t)).collect();
+        assert_eq!(phases, [true, true, false, false, true, true, false, false]);
+        assert!((0..100).all(|t| !baiting(0, t)));
+    }
 }

@@ -109,6 +109,9 @@ pub struct Env {
     barrier: f64,
     /// Whether some region's motion fights back (`Motion::Adversarial`).
     adversarial: bool,
+    /// The half-period of this episode's feints by the regions that fight back (0: none;
+    /// [`crate::adversary::FEINTS`]).
+    feint: u32,
 }
 
 impl Env {
@@ -150,6 +153,7 @@ impl Env {
                 .targets
                 .iter()
                 .any(|t| matches!(t.motion, crate::scenario::Motion::Adversarial { .. })),
+            feint: 0,
             scenario,
         })
     }
@@ -218,6 +222,8 @@ impl Env {
         self.rng = stream(seed, index, episode);
         let sc = Arc::clone(&self.scenario);
         self.t = 0;
+        self.feint =
+            crate::adversary::FEINTS[(seed.wrapping_add(index).wrapping_add(episode) % 4) as usize];
         self.motion.clear();
         for target in &sc.targets {
             let state = target.motion.start(&mut self.rng);
@@ -403,11 +409,12 @@ impl Env {
     fn adversarial_moves(&self) -> Vec<Vec2> {
         let sc = &*self.scenario;
         let mut centres: Vec<Vec2> = self.targets.iter().map(|s| s.position).collect();
+        let bait = crate::adversary::baiting(self.feint, self.t);
         for (k, target) in sc.targets.iter().enumerate() {
             if let crate::scenario::Motion::Adversarial { .. } = target.motion {
                 let bounds = (sc.world_min, sc.world_max);
-                let t = i64::from(self.t);
-                crate::adversary::region_move(&self.shield, k, self.x, &mut centres, t, bounds);
+                let (x, t) = (self.x, i64::from(self.t));
+                crate::adversary::region_move(&self.shield, k, x, &mut centres, t, bounds, bait);
             }
         }
         centres

@@ -271,8 +271,9 @@ impl Scenario {
 
     /// The same scenario in a world that fights back (`crate::adversary`): the disturbance
     /// and every target's moves chosen after the shield has acted, each the worst of several
-    /// candidates for the state it leads to, every target at its `v_max` from where it starts.
-    /// What the exact shield claims holds in this world too; the `--world adversarial` of
+    /// candidates for the state it leads to, every target at its `v_max` from where it starts,
+    /// with feints in three of four episodes (phases of baiting the shield with its best
+    /// move). What the exact shield claims holds in this world too; the `--world adversarial` of
     /// `shieldsim rollout`.
     pub fn adversarial(&self) -> Scenario {
         let mut sc = self.clone();
