@@ -10,15 +10,15 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 
 
-def find_shieldsim() -> Path | None:
-    """`$SHIELDSIM`, else `<repo>/target/debug/shieldsim`, else
-    `<repo>/target/release/shieldsim`."""
+def find_shieldsim(repo: Path = REPO) -> Path | None:
+    """`$SHIELDSIM`, else `<repo>/target/release/shieldsim` (what `scripts/test.sh` builds,
+    and the one to time), else `<repo>/target/debug/shieldsim`."""
     env = os.environ.get("SHIELDSIM")
     if env:
         p = Path(env)
         return p if p.is_file() and os.access(p, os.X_OK) else None
-    for profile in ("debug", "release"):
-        p = REPO / "target" / profile / "shieldsim"
+    for profile in ("release", "debug"):
+        p = repo / "target" / profile / "shieldsim"
         if p.is_file() and os.access(p, os.X_OK):
             return p
     return None
@@ -32,10 +32,10 @@ def shieldsim() -> Path:
         where = (
             f"SHIELDSIM={env!r} is not an executable file"
             if env
-            else f"neither {REPO}/target/debug/shieldsim nor {REPO}/target/release/shieldsim exists"
+            else f"neither {REPO}/target/release/shieldsim nor {REPO}/target/debug/shieldsim exists"
         )
         pytest.fail(
-            f"shieldsim binary not found: {where}. Build it with `cargo build -p sim` "
+            f"shieldsim binary not found: {where}. Build it with `cargo build --release -p sim` "
             "or point SHIELDSIM at it.",
             pytrace=False,
         )

@@ -6,6 +6,7 @@ import json
 import subprocess
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 
 TOPICS = {
@@ -199,3 +200,42 @@ def test_a_python_env_writes_its_episodes_to_mcap(tmp_path: Path) -> None:
     assert {s["episode"] for s in shield} == {0, 1}
     times = [time for _, time, _ in messages]
     assert times == sorted(times)
+
+
+def test_the_agent_channel_logs_the_executed_action_without_a_shield(tmp_path: Path) -> None:
+    """With no shield the learner's action is still held to `u_max` before it runs; `/agent`
+    logs what ran (the info's `u`), not the learner's request."""
+    import numpy as np
+    import pyshield
+
+    path = tmp_path / "none.mcap"
+    env = pyshield.ShieldedEnv("case1", shield="none", record_mcap=path)
+    env.reset(seed=2)
+    executed = []
+    truncated = False
+    while not truncated:
+        _obs, _r, _term, truncated, info = env.step(np.array([1.0, 1.0], dtype=np.float32))
+        executed.append(info["u"])
+    env.close()
+    agent = [json.loads(d) for t, _, d in _messages(path) if t == "/agent"]
+    assert len(agent) == len(executed) == 300
+    for logged, u in zip(agent, executed, strict=True):
+        assert np.linalg.norm(logged["action"]) <= env.u_max * (1 + 1e-12)
+        assert np.allclose(logged["action"], u, rtol=0, atol=1e-15)
+        assert np.linalg.norm(logged["u_rl"]) > env.u_max  # the request was beyond the bound
+
+
+def test_the_tests_take_the_release_cli_when_both_builds_exist(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from conftest import find_shieldsim
+
+    monkeypatch.delenv("SHIELDSIM", raising=False)
+    for profile in ("debug", "release"):
+        p = tmp_path / "target" / profile / "shieldsim"
+        p.parent.mkdir(parents=True)
+        p.write_text("#!/bin/sh\n")
+        p.chmod(0o755)
+    assert find_shieldsim(tmp_path) == tmp_path / "target" / "release" / "shieldsim"
+    (tmp_path / "target" / "release" / "shieldsim").unlink()
+    assert find_shieldsim(tmp_path) == tmp_path / "target" / "debug" / "shieldsim"

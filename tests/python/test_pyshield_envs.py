@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -55,9 +56,46 @@ def test_a_greedy_learner_is_kept_on_task_in_every_episode() -> None:
         assert len(traj) == 301
         assert info["satisfied"] is True and info["robustness"] > 0
         assert info["episode_stats"]["length"] == 300
+        assert info["episode_stats"]["proven_start"] is True
     unshielded = gym.make("pyshield/Case1-v0", shield="none")
     _, info = run_episode(unshielded, 10, greedy)
     assert info["satisfied"] is False, "the greedy learner alone must miss the chargers"
+    assert info["episode_stats"]["proven_start"] is False, "no shield proves nothing"
+
+
+def _case1_with(spec: str, start: str, extra: str = "") -> str:
+    """case1.toml with another spec, start and lines of `[shield]`."""
+    case1 = Path(__file__).resolve().parents[2] / "scenarios" / "case1.toml"
+    out = case1.read_text().replace("G[0,210] F[0,90] (charger1 | charger2)", spec, 1)
+    lines = [
+        f"start = {start}" if line.startswith("start = ") else line for line in out.splitlines()
+    ]
+    return "\n".join(lines).replace("[shield]", "[shield]\n" + extra, 1) + "\n"
+
+
+def test_shield_params_hold_a_fixed_start_to_the_loaders_check(tmp_path: Path) -> None:
+    """A fixed start 2 steps inside its worst case: a margin of 2 cm takes the closing speed
+    from 0.16 to 0.12 m/step, and the start is refused as the loader refuses it."""
+    path = tmp_path / "tight.toml"
+    path.write_text(_case1_with("F[0,40] charger2", '{ type = "fixed", position = [3.12, 9.0] }'))
+    env = pyshield.make_env(str(path))
+    env.reset(seed=0)
+    with pytest.raises(pyshield.InfeasibleStartError, match="barrier there is"):
+        pyshield.make_env(str(path), shield_params={"margin": 0.02})
+
+
+def test_best_effort_runs_from_a_start_it_cannot_prove(tmp_path: Path) -> None:
+    path = tmp_path / "late.toml"
+    start = '{ type = "fixed", position = [1.0, 9.0] }'
+    path.write_text(_case1_with("F[0,3] charger2", start, 'guarantee = "best-effort"'))
+    env = pyshield.make_env(str(path))
+    env.reset(seed=0)
+    truncated = False
+    while not truncated:
+        _obs, _r, _term, truncated, info = env.step(np.zeros(2, dtype=np.float32))
+    assert info["satisfied"] is False
+    assert info["episode_stats"]["proven_start"] is False
+    assert info["episode_stats"]["max_lateness"] > 30
 
 
 def test_info_carries_the_shield_report_and_executed_action() -> None:

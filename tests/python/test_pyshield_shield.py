@@ -163,6 +163,16 @@ def test_a_spec_outside_the_proof_is_refused_unless_best_effort_is_asked_for() -
         pyshield.Shield(spec, regions, u_max=0.25, d_max=0.05, guarantee="sure")
 
 
+@pytest.mark.parametrize("mode", ["cbf-qp", "none"])
+def test_the_shields_that_prove_nothing_say_so(mode: str) -> None:
+    """Only the exact shield proves anything in discrete time; the others report 'none', as
+    the CLI's summary does, whatever the proof's conditions."""
+    shield = make(mode)
+    assert shield.reset([2.0, 2.0], [[1.0, 1.5], [8.5, 9.0]]) >= 0
+    assert shield.guarantee == "none"
+    assert make("exact").guarantee == "proven"
+
+
 def test_a_scene_in_millimetres_a_billion_metres_out_is_shielded_as_in_metres() -> None:
     """The shield computes in a frame of its own (origin near the scene, lengths in steps): the
     same loop written in millimetres around 1e12 mm gives the same actions, in its units, and

@@ -137,7 +137,9 @@ fn shield_error(e: ShieldError) -> Raise {
         ShieldError::NonFinite { .. } | ShieldError::TargetCount { .. } => {
             Raise::new("InputError", message)
         }
-        ShieldError::InfeasibleStart { .. } => Raise::new("InfeasibleStartError", message),
+        ShieldError::InfeasibleStart { .. } | ShieldError::StartRefused { .. } => {
+            Raise::new("InfeasibleStartError", message)
+        }
         ShieldError::Solver { .. } => Raise::new("SolverError", message),
         ShieldError::NotReset | ShieldError::TimeWentBack { .. } => {
             Raise::new("StateError", message)

@@ -197,11 +197,12 @@ impl Shield {
         self.inner.config().mode.name()
     }
 
-    /// What the exact shield proves for this specification: 'proven', or 'best-effort' when it
-    /// was asked for and the proof does not cover it (see `limitations`).
+    /// What this shield proves: with `mode="exact"`, 'proven', or 'best-effort' when it was
+    /// asked for and the proof does not cover the specification (see `limitations`); 'none'
+    /// for 'cbf-qp' and 'none', which prove nothing in discrete time.
     #[getter]
     fn guarantee(&self) -> &'static str {
-        if self.inner.limitations().is_empty() { "proven" } else { "best-effort" }
+        self.inner.guarantee()
     }
 
     /// The conditions of the exact shield's proof the specification breaks (as of the last

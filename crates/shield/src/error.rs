@@ -100,6 +100,12 @@ pub enum Error {
         /// What to change.
         hint: String,
     },
+    /// A given start from which the run cannot begin as asked.
+    #[error("start: {reason}")]
+    StartRefused {
+        /// Why, and where the start was given.
+        reason: String,
+    },
     /// The QP solver did not report a solution.
     #[error("QP solver failed: {status}")]
     Solver {

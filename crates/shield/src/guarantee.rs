@@ -42,6 +42,17 @@ impl Guarantee {
     }
 }
 
+/// What a run proves, as every report names it: `"proven"` for the exact shield when every
+/// condition of its proof holds, `"best-effort"` when some does not (`limitations`), and
+/// `"none"` for the CBF-QP and no shield, which prove nothing in discrete time.
+pub fn reported(mode: crate::shield::Mode, limitations: &[Limitation]) -> &'static str {
+    match mode {
+        crate::shield::Mode::Exact if limitations.is_empty() => "proven",
+        crate::shield::Mode::Exact => "best-effort",
+        _ => "none",
+    }
+}
+
 impl fmt::Display for Guarantee {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())

@@ -20,7 +20,9 @@ pub use frame::{default_margin, margin_floor, margin_floor_in, ulp};
 pub use geometry::{Shape, Short, Vec2, robust_norm};
 pub use guarantee::{Guarantee, Limitation};
 pub use plan::{Engagement, Event};
-pub use shield::{Config, EventInfo, Hit, Mode, QpSolver, Report, Shield, TargetState};
+pub use shield::{
+    Config, EventInfo, Hit, Mode, QpSolver, Report, Shield, StartProblem, TargetState,
+};
 pub use smallvec;
 pub use stl;
 pub use task::{Region, Task, TaskKind, compile};

@@ -314,6 +314,36 @@ impl Default for Report {
     }
 }
 
+/// Why a state cannot start an episode ([`Shield::start_problem`]): the region it breaks.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StartProblem {
+    /// The region's name.
+    pub region: String,
+    /// Whether the start is inside a region to avoid (else outside, or too near the edge of, a
+    /// region an until keeps from the start).
+    pub avoided: bool,
+}
+
+impl std::fmt::Display for StartProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.avoided {
+            write!(
+                f,
+                "the start is inside region '{}', which is to be avoided (the shield keeps it out \
+                 from the start, before its window opens too)",
+                self.region
+            )
+        } else {
+            write!(
+                f,
+                "the start is not inside region '{}' (or too near its edge to stay in it), which \
+                 is to be kept from t = 0",
+                self.region
+            )
+        }
+    }
+}
+
 /// The shield: tasks compiled from a specification, the current plan, and the filter.
 ///
 /// Call [`reset`](Self::reset) at the start of an episode, then [`filter`](Self::filter) once
@@ -574,6 +604,12 @@ impl Shield {
         &self.limitations
     }
 
+    /// What this shield's runs prove, as reported ([`guarantee::reported`]): `"proven"` or
+    /// `"best-effort"` for the exact shield, `"none"` for the others.
+    pub fn guarantee(&self) -> &'static str {
+        guarantee::reported(self.config().mode, &self.limitations)
+    }
+
     /// Every condition of the proof the specification breaks with the regions' centres at
     /// `centres` at time `t` (where they start): the static ones and those of their motions.
     pub fn assess(&self, centres: &[Vec2], t: i64) -> Result<Vec<Limitation>> {
@@ -587,32 +623,24 @@ impl Shield {
     /// Why `x` cannot start an episode with the regions where the last reset put them, if it
     /// cannot: it is inside a region to avoid, or outside (or too near the edge of) a region
     /// an until keeps from the start. The barrier says whether the visits can be made.
-    pub fn start_problem(&self, x: Vec2) -> Option<String> {
+    pub fn start_problem(&self, x: Vec2) -> Option<StartProblem> {
         self.start_problem_at(self.frame.point(x))
     }
 
     /// [`start_problem`](Self::start_problem) for a point of the frame.
-    fn start_problem_at(&self, x: Vec2) -> Option<String> {
+    fn start_problem_at(&self, x: Vec2) -> Option<StartProblem> {
         for (region, inside) in self.keep_constraints(self.t) {
             let reg = &self.regions[region];
             let c = self.centres[region];
             let sd = reg.shape.signed_distance(c, x);
             if !inside && sd <= self.config.margin {
-                return Some(format!(
-                    "the start is inside region '{}', which is to be avoided (the shield keeps \
-                     it out from the start, before its window opens too)",
-                    reg.name
-                ));
+                return Some(StartProblem { region: reg.name.clone(), avoided: true });
             }
             if inside {
                 let rho = guarantee::clearance(&self.config, reg);
                 let core = crate::exact::Rounded::level_set(&reg.shape, c, -rho);
                 if sd > 0.0 || core.is_none_or(|k| k.excess(x) > rho) {
-                    return Some(format!(
-                        "the start is not inside region '{}' (or too near its edge to stay in it), \
-                         which is to be kept from t = 0",
-                        reg.name
-                    ));
+                    return Some(StartProblem { region: reg.name.clone(), avoided: false });
                 }
             }
         }

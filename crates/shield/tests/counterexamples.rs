@@ -113,7 +113,7 @@ fn a_region_to_avoid_is_kept_out_before_its_window_opens() {
     let formula = stl::parse(spec).unwrap();
     let mut sh = Shield::new(&formula, regions.to_vec(), config).unwrap();
     assert_eq!(sh.reset(Vec2::zeros(), &centres, 0).unwrap(), f64::NEG_INFINITY);
-    assert!(sh.start_problem(Vec2::zeros()).is_some_and(|why| why.contains("'A'")));
+    assert!(sh.start_problem(Vec2::zeros()).is_some_and(|why| why.to_string().contains("'A'")));
     let learner = |_: i64, x: Vec2| toward(Vec2::zeros(), x, 1.0);
     let (ok, infeasible, log) =
         run(spec, &regions, &centres, config, Vec2::new(3.5, 0.0), 12, learner);

@@ -74,7 +74,9 @@ pub struct StepRecord {
     pub agent: Vec2,
     /// The learner's action.
     pub u_rl: Vec2,
-    /// The shield's report (executed action, barrier, ...).
+    /// The action executed: the shield's (with no shield, the learner's), held to `u_max`.
+    pub action: Vec2,
+    /// The shield's report (its action, barrier, ...).
     pub report: Report,
     /// Region centres before the step.
     pub centres: Vec<Vec2>,
@@ -241,7 +243,11 @@ impl Env {
                 p
             }
             Start::Sample { around, max_draws } => {
+                // The first draw the task can be enforced from; under best effort, failing
+                // that, the draw of the largest barrier outside the regions to avoid.
+                let best_effort = sc.shield.guarantee == shield::Guarantee::BestEffort;
                 let mut found = None;
+                let mut best: Option<(f64, Vec2)> = None;
                 while draws < max_draws {
                     draws += 1;
                     let p = match around {
@@ -258,21 +264,41 @@ impl Env {
                     if in_world {
                         let b = self.shield.reset(p, &centres, 0)?;
                         if b >= 0.0 {
-                            self.barrier = b;
-                            found = Some(p);
+                            found = Some((b, p));
                             break;
+                        }
+                        let runs = self.shield.start_problem(p).is_none_or(|why| !why.avoided);
+                        if best_effort && runs && best.is_none_or(|(w, _)| b > w) {
+                            best = Some((b, p));
                         }
                     }
                 }
-                found.ok_or(shield::Error::InfeasibleStart {
+                if found.is_none()
+                    && let Some((_, p)) = best
+                {
+                    // The shield was last reset at another draw.
+                    found = Some((self.shield.reset(p, &centres, 0)?, p));
+                }
+                let (b, p) = found.ok_or(shield::Error::InfeasibleStart {
                     draws,
-                    hint: format!(
-                        "none of them lets the shield enforce the task of scenario '{}' in the \
-                         worst case ({}: agent.start); raise agent.start.max_draws, sample \
-                         nearer the first region, or loosen the deadlines",
-                        sc.name, sc.start_at
-                    ),
-                })?
+                    hint: if best_effort {
+                        format!(
+                            "every one lies outside the world or inside a region to avoid \
+                             ({}: agent.start); sample elsewhere",
+                            sc.start_at
+                        )
+                    } else {
+                        format!(
+                            "none of them lets the shield enforce the task of scenario '{}' in \
+                             the worst case ({}: agent.start); raise agent.start.max_draws, \
+                             sample nearer the first region, loosen the deadlines, or ask for \
+                             guarantee = \"best-effort\"",
+                            sc.name, sc.start_at
+                        )
+                    },
+                })?;
+                self.barrier = b;
+                p
             }
         };
         self.agent_trace.clear();
@@ -281,7 +307,13 @@ impl Env {
             column.clear();
         }
         sample(&mut self.signals, &sc, &self.targets, self.x);
-        self.stats = EpisodeStats { start_draws: draws, ..EpisodeStats::default() };
+        // Proven: the exact shield, every condition of its proof met, a start it can enforce
+        // the task from (and none it must refuse).
+        let proven_start = self.mode == Mode::Exact
+            && self.shield.limitations().is_empty()
+            && self.barrier >= 0.0
+            && self.shield.start_problem(self.x).is_none();
+        self.stats = EpisodeStats { start_draws: draws, proven_start, ..EpisodeStats::default() };
         if let Some(r) = &mut self.record {
             r.clear();
         }
@@ -330,6 +362,7 @@ impl Env {
                 t: self.t,
                 agent: self.x,
                 u_rl,
+                action: u,
                 report: report.clone(),
                 centres: self.targets.iter().map(|s| s.position).collect(),
             });

@@ -260,7 +260,7 @@ impl McapLog {
                 "lines": [{ "type": 0, "pose": pose(Vec2::zeros(), 0.0), "thickness": 0.03, "scale_invariant": false,
                             "points": track, "color": colour(1.0, 1.0, 0.3, 0.8), "colors": [], "indices": [] }] }));
             self.write(0, ns, &json!({ "deletions": [], "entities": entities }))?;
-            let a = r.report.action;
+            let a = r.action;
             self.write(1, ns, &json!({ "episode": episode, "t": r.t, "x": r.agent.x, "y": r.agent.y,
                 "u_rl": [r.u_rl.x, r.u_rl.y], "action": [a.x, a.y], "u_cbf": [r.report.u_cbf.x, r.report.u_cbf.y] }))?;
             let targets: Vec<Value> = scenario

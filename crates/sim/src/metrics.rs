@@ -28,6 +28,10 @@ pub struct EpisodeStats {
     pub infeasible_steps: u64,
     /// Draws needed for a feasible start.
     pub start_draws: usize,
+    /// Whether the start was proven: the exact shield, every condition of its proof met, and
+    /// a start it can enforce the task from in the worst case (under best effort, a start
+    /// that is not is run too).
+    pub proven_start: bool,
 }
 
 /// The value of one episode statistic.
@@ -57,8 +61,8 @@ impl Serialize for Stat {
 impl EpisodeStats {
     /// The statistics by name, in order: `satisfied`, `robustness`, `return`, `length` (steps),
     /// `max_lateness`, `min_barrier`, `total_slack`, `interventions`, `intervention_rate`,
-    /// `infeasible_steps`, `start_draws`.
-    pub fn fields(&self) -> [(&'static str, Stat); 11] {
+    /// `infeasible_steps`, `start_draws`, `proven_start`.
+    pub fn fields(&self) -> [(&'static str, Stat); 12] {
         [
             ("satisfied", Stat::Bool(self.satisfied)),
             ("robustness", Stat::Real(self.robustness)),
@@ -71,11 +75,12 @@ impl EpisodeStats {
             ("intervention_rate", Stat::Real(self.intervention_rate())),
             ("infeasible_steps", Stat::Count(self.infeasible_steps)),
             ("start_draws", Stat::Count(self.start_draws as u64)),
+            ("proven_start", Stat::Bool(self.proven_start)),
         ]
     }
 
     /// The names of [`fields`](Self::fields).
-    pub fn keys() -> [&'static str; 11] {
+    pub fn keys() -> [&'static str; 12] {
         EpisodeStats::default().fields().map(|(k, _)| k)
     }
 
@@ -110,6 +115,7 @@ impl Default for EpisodeStats {
             interventions: 0,
             infeasible_steps: 0,
             start_draws: 0,
+            proven_start: false,
         }
     }
 }
@@ -167,6 +173,9 @@ pub struct Summary {
     /// Draws for a feasible start, all episodes.
     #[serde(default)]
     pub start_draws: u64,
+    /// Episodes whose start was proven ([`EpisodeStats::proven_start`]).
+    #[serde(default)]
+    pub proven_episodes: u64,
     /// The exact sums the means come from.
     #[serde(default)]
     pub sums: Sums,
@@ -261,6 +270,7 @@ impl Summary {
             infeasible_steps: stats.iter().map(|s| s.infeasible_steps).sum(),
             mean_start_draws: 0.0,
             start_draws: stats.iter().map(|s| s.start_draws as u64).sum(),
+            proven_episodes: stats.iter().filter(|s| s.proven_start).count() as u64,
             sums,
             steps_per_second: 0.0,
             wall_seconds: 0.0,
@@ -326,6 +336,7 @@ impl Summary {
             out.interventions += p.interventions;
             out.infeasible_steps += p.infeasible_steps;
             out.start_draws += p.start_draws;
+            out.proven_episodes += p.proven_episodes;
             ret.merge(&ExactSum::of(&p.sums.ret));
             rob.merge(&ExactSum::of(&p.sums.robustness));
             slack.merge(&ExactSum::of(&p.sums.slack));

@@ -280,12 +280,9 @@ pub fn run(
     summary.shield = cfg.mode.to_string();
     summary.policy = cfg.policy.name().to_owned();
     summary.policy_noise = cfg.policy_noise;
+    summary.guarantee = shield::guarantee::reported(cfg.mode, &scenario.limitations).to_owned();
     if cfg.mode == Mode::Exact {
-        summary.guarantee =
-            if scenario.limitations.is_empty() { "proven" } else { "best-effort" }.to_owned();
         summary.limitations = scenario.limitations.iter().map(|l| l.reason.clone()).collect();
-    } else {
-        summary.guarantee = "none".to_owned();
     }
     summary.interrupted = interrupted;
     Ok(Rollout { summary, episodes })

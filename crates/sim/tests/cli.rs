@@ -427,3 +427,52 @@ fn robustness_in_rtamt_meaning() {
     assert_eq!(iff.status.code(), Some(2));
     assert!(stderr(&iff).contains("(a implies b) and (b implies a)"), "{}", stderr(&iff));
 }
+
+/// Best effort runs from every start outside the regions to avoid: a sampled start no draw of
+/// which is proven takes the draw of the largest barrier, a fixed start with a negative
+/// barrier loads, and the summary counts the proven episodes (none here).
+#[test]
+fn best_effort_runs_from_starts_it_cannot_prove_and_counts_them() {
+    let hopeless = include_str!("../../../scenarios/case1.toml")
+        .replacen("G[0,210] F[0,90] (charger1 | charger2)", "F[0,3] charger2", 1)
+        .replacen("max_draws = 1000", "max_draws = 3", 1)
+        .replacen("[shield]", "[shield]\nguarantee = \"best-effort\"", 1);
+    assert!(hopeless.contains("best-effort") && hopeless.contains("max_draws = 3"));
+    let path = temp_csv("hopeless_best_effort.toml", &hopeless);
+    let args = ["rollout", "--scenario", path.to_str().unwrap(), "--episodes", "4"];
+    let o = shieldsim(&[&args[..], &["--json"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!((j["episodes"].as_u64(), j["proven_episodes"].as_u64()), (Some(4), Some(0)));
+    assert_eq!(j["violations"], 4, "F[0,3] from far away cannot be met");
+    assert_eq!(j["mean_start_draws"], 3.0);
+    let o = shieldsim(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("proven starts       0 of 4 (4 run as best effort"),
+        "{}",
+        stdout(&o)
+    );
+    // A fixed start with a negative barrier: refused asking for a proof, run under best effort.
+    let fixed = include_str!("../../../scenarios/case1.toml").replacen(
+        "G[0,210] F[0,90] (charger1 | charger2)",
+        "F[0,3] charger2",
+        1,
+    );
+    let start = fixed.lines().find(|l| l.trim_start().starts_with("start")).unwrap().to_owned();
+    let fixed = fixed.replacen(&start, "start = { type = \"fixed\", position = [1.0, 9.0] }", 1);
+    let proven = temp_csv("fixed_hopeless.toml", &fixed);
+    let o = shieldsim(&["check", "--scenario", proven.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("barrier there is"), "{}", stderr(&o));
+    let best = temp_csv(
+        "fixed_best_effort.toml",
+        &fixed.replacen("[shield]", "[shield]\nguarantee = \"best-effort\"", 1),
+    );
+    let o =
+        shieldsim(&["rollout", "--scenario", best.to_str().unwrap(), "--episodes", "2", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Every condition of the proof holds (the scenario's guarantee), but not from this start.
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!((j["proven_episodes"].as_u64(), j["guarantee"].as_str()), (Some(0), Some("proven")));
+}

@@ -244,3 +244,71 @@ fn the_readme_example_is_a_valid_scenario() {
     assert_eq!(s.targets, preset.targets);
     assert_eq!(s.shield, preset.shield);
 }
+
+/// case 1 with one visit due at t = 3 and a fixed start 7.5 m from it.
+fn hopeless(guarantee: &str) -> String {
+    include_str!("../../../scenarios/case1.toml")
+        .replacen("G[0,210] F[0,90] (charger1 | charger2)", "F[0,3] charger2", 1)
+        .replacen(
+            "start = { type = \"sample\", around = \"charger1\", radius = 3.0, max_draws = 1000 }",
+            "start = { type = \"fixed\", position = [1.0, 9.0] }",
+            1,
+        )
+        .replacen("[shield]", &format!("[shield]\nguarantee = \"{guarantee}\""), 1)
+}
+
+/// Other shield parameters are held to the loader's check of a fixed start: a start best effort
+/// runs is refused when a proof is asked for, as the loader refuses it.
+#[test]
+fn with_shield_checks_a_fixed_start_as_the_loader_does() {
+    assert!(Scenario::from_toml(&hopeless("proven"), "h.toml", "h").is_err());
+    let sc = Scenario::from_toml(&hopeless("best-effort"), "h.toml", "h").expect("best effort");
+    assert!(matches!(sc.start, sim::scenario::Start::Fixed(_)));
+    let proven = shield::Config { guarantee: shield::Guarantee::Proven, ..sc.shield };
+    let e = sc.with_shield(proven).unwrap_err();
+    assert!(matches!(e, shield::Error::StartRefused { .. }), "{e}");
+    let text = e.to_string();
+    assert!(text.contains("barrier there is") && text.contains("h.toml:"), "{text}");
+    assert!(sc.with_shield(sc.shield).is_ok());
+}
+
+/// From a start it cannot prove, best effort closes in as fast as it can: in the world that
+/// fights back the gap to the region shrinks by `u_max - d_max - v_max` every step until the
+/// visit (the proof's witness, late), and the episode says its start was not proven; case 1's
+/// starts are.
+#[test]
+fn best_effort_from_an_unproven_start_closes_in_at_full_speed() {
+    use std::sync::Arc;
+    let sc = Scenario::from_toml(&hopeless("best-effort"), "h.toml", "h").unwrap();
+    let gain = sc.u_max - sc.d_max - sc.targets[1].region.v_max;
+    let mut env = sim::Env::new(Arc::new(sc.adversarial()), shield::Mode::Exact).unwrap();
+    env.reset(0, 0, 0).unwrap();
+    assert!(env.barrier() < -30.0, "{}", env.barrier());
+    let gap = |env: &sim::Env| (env.agent() - env.targets()[1].position).norm() - 0.5;
+    let mut last = gap(&env);
+    let mut visited = false;
+    while !visited {
+        let u = sim::Policy::Adversarial.act(&mut env);
+        assert!(!env.step(u).unwrap().1, "the visit is made before the horizon");
+        let g = gap(&env);
+        visited = env.barrier().is_infinite();
+        if !visited {
+            assert!(g <= last - gain + 1e-9, "the gap went from {last} to {g} at t = {}", env.t());
+        }
+        last = g;
+    }
+    let stats = loop {
+        let u = sim::Policy::Adversarial.act(&mut env);
+        if env.step(u).unwrap().1 {
+            break env.finish().unwrap();
+        }
+    };
+    assert!(!stats.proven_start && !stats.satisfied);
+    assert!(stats.max_lateness > 30, "{}", stats.max_lateness);
+    let case1 = Arc::new(Scenario::preset("case1").unwrap());
+    let mut env = sim::Env::new(case1, shield::Mode::Exact).unwrap();
+    env.reset(0, 0, 0).unwrap();
+    assert!(env.barrier() >= 0.0);
+    while !env.step(Vec2::zeros()).unwrap().1 {}
+    assert!(env.finish().unwrap().proven_start);
+}

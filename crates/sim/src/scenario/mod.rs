@@ -238,8 +238,9 @@ impl Scenario {
     }
 
     /// The same scenario with other shield parameters (`[shield]`); the bounds `u_max` and
-    /// `d_max` stay the scenario's. Refused as the shield would refuse them, and, asking for a
-    /// proven guarantee, when the exact shield's proof does not cover the scenario with them.
+    /// `d_max` stay the scenario's. Refused as the shield would refuse them, when the exact
+    /// shield's proof does not cover the scenario with them and a proven guarantee is asked
+    /// for, and when a fixed start fails the loader's check with them (`StartRefused`).
     pub fn with_shield(&self, config: shield::Config) -> Result<Scenario, shield::Error> {
         let config = shield::Config {
             u_max: self.u_max,
@@ -262,9 +263,19 @@ impl Scenario {
             });
         }
         let regions = self.regions();
-        let limitations = exact_probe(&self.spec, &regions, config)?.assess(&self.starts(), 0)?;
+        let mut probe = exact_probe(&self.spec, &regions, config)?;
+        let centres = self.starts();
+        let limitations = probe.assess(&centres, 0)?;
         if config.guarantee == shield::Guarantee::Proven && !limitations.is_empty() {
             return Err(shield::Error::Unproven { limitations });
+        }
+        // A fixed start is held to the loader's check with the new parameters.
+        if let Start::Fixed(p) = self.start {
+            validate::fixed_start(&mut probe, p, &centres, config.guarantee).map_err(|why| {
+                shield::Error::StartRefused {
+                    reason: format!("{why} ({}: agent.start)", self.start_at),
+                }
+            })?;
         }
         Ok(Scenario { shield: config, limitations, ..self.clone() })
     }

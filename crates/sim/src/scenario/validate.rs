@@ -74,7 +74,7 @@ pub(super) fn scenario(
             ),
         ));
     }
-    let start = start(&f, ctx, &world, &targets, probe, &centres)?;
+    let start = start(&f, ctx, &world, &targets, (probe, config.guarantee), &centres)?;
     let reward = reward(&f, ctx)?;
     let (line, column) = stl::line_column(ctx.text, f.agent.start.span().start);
     Ok(Scenario {
@@ -329,15 +329,46 @@ fn guarantee(
     Ok((probe, limitations))
 }
 
-/// `agent.start`: a fixed start must lie in the world, out of every region to avoid and where
-/// the task can be enforced in the worst case (paper Def. 2); a sampled one needs a positive
-/// radius, at least one draw and, to sample around a target, a target of that name.
+/// Whether an episode can begin at the fixed start `p` with the targets at `centres` (`probe`
+/// the exact shield with the scenario's parameters, `guarantee` what the scenario asks for):
+/// `Ok(proven)`, else why not. Every start
+/// outside the regions to avoid runs under best effort; asking for a proof, it must also lie
+/// inside every region an until keeps from the start, and the task be enforceable from it in
+/// the worst case (a non-negative barrier, paper Def. 2).
+pub(crate) fn fixed_start(
+    probe: &mut shield::Shield,
+    p: Vec2,
+    centres: &[Vec2],
+    guarantee: shield::Guarantee,
+) -> Result<bool, String> {
+    let b = probe.reset(p, centres, 0).map_err(|e| e.to_string())?;
+    let at = format!("from ({}, {})", p.x, p.y);
+    let best_effort = guarantee == shield::Guarantee::BestEffort;
+    match probe.start_problem(p) {
+        Some(why) if why.avoided || !best_effort => return Err(format!("{at}: {why}")),
+        Some(_) => return Ok(false),
+        None => {}
+    }
+    if b < 0.0 && !best_effort {
+        return Err(format!(
+            "{at} the task cannot be enforced: the shield's barrier there is {} < 0, so some \
+             deadline is missed in the worst case (paper Def. 2). Move the start closer to the \
+             first region, use a sampled start, or ask for guarantee = \"best-effort\"",
+            shield::Short(b)
+        ));
+    }
+    Ok(b >= 0.0 && probe.limitations().is_empty())
+}
+
+/// `agent.start`: a fixed start must lie in the world and pass [`fixed_start`]; a sampled one
+/// needs a positive radius, at least one draw and, to sample around a target, a target of
+/// that name.
 fn start(
     f: &ScenarioFile,
     ctx: &Ctx<'_>,
     world: &World,
     targets: &[Target],
-    mut probe: shield::Shield,
+    (mut probe, guarantee): (shield::Shield, shield::Guarantee),
     centres: &[Vec2],
 ) -> Result<Start, ScenarioError> {
     let span = f.agent.start.span();
@@ -355,26 +386,8 @@ fn start(
                     ),
                 ));
             }
-            let b = probe
-                .reset(p, centres, 0)
-                .map_err(|e| ctx.err(span.clone(), format!("start: {e}")))?;
-            if let Some(why) = probe.start_problem(p) {
-                return Err(ctx.err(span, format!("start: from ({}, {}): {why}", p.x, p.y)));
-            }
-            if b < 0.0 {
-                return Err(ctx.err(
-                    span,
-                    format!(
-                        "start: from ({}, {}) the task cannot be enforced: the shield's barrier \
-                         there is {} < 0, so some deadline is missed in the worst case (paper \
-                         Def. 2). Move the start closer to the first region, or use a sampled \
-                         start",
-                        p.x,
-                        p.y,
-                        shield::Short(b)
-                    ),
-                ));
-            }
+            fixed_start(&mut probe, p, centres, guarantee)
+                .map_err(|why| ctx.err(span, format!("start: {why}")))?;
             Ok(Start::Fixed(p))
         }
         file::StartFile::Sample { around, radius, max_draws } => {

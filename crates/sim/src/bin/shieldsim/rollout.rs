@@ -120,6 +120,20 @@ fn print_summary(
         writeln!(out, "  not covered: {l}")?;
     }
     writeln!(out, "episodes            {}", s.episodes)?;
+    if s.guarantee != "none" {
+        let unproven = s.episodes - s.proven_episodes;
+        writeln!(
+            out,
+            "proven starts       {} of {}{}",
+            s.proven_episodes,
+            s.episodes,
+            if unproven > 0 {
+                format!(" ({unproven} run as best effort: nothing is claimed for them)")
+            } else {
+                String::new()
+            }
+        )?;
+    }
     writeln!(
         out,
         "satisfaction rate   {:.4}  ({} violated, judged by the STL monitor)",
