@@ -226,3 +226,41 @@ def test_a_scene_in_millimetres_a_billion_metres_out_is_shielded_as_in_metres() 
             np.array([1e12 + 2000.0, 1e12 + 2000.0]),
             np.array([[1e12 + 1000.0, 1e12 + 1500.0], [1e12 + 8500.0, 1e12 + 9000.0]]),
         )
+
+
+def test_envelopes_let_chargers_on_roads_pass_a_pillar() -> None:
+    """Case 1's chargers with a pillar to avoid between their roads: proven when the shield
+    knows the roads, refused (naming both regions) when a charger might go anywhere; a centre
+    given off its road, and envelopes that are not convex sets, are refused."""
+    spec = "G[0,210] F[0,90] (charger1 | charger2) & G[0,300] !pillar"
+    roads = {
+        "charger1": {"type": "segment", "from": [1.0, 1.5], "to": [9.0, 1.5]},
+        "charger2": {"type": "segment", "from": [8.5, 9.0], "to": [8.5, 1.0]},
+    }
+
+    def regions(with_roads: bool) -> dict[str, dict[str, object]]:
+        out: dict[str, dict[str, object]] = {
+            name: {"radius": 0.5, "v_max": 0.03} for name in ("charger1", "charger2")
+        }
+        if with_roads:
+            for name, road in roads.items():
+                out[name]["envelope"] = road
+        out["pillar"] = {"radius": 0.6}
+        return out
+
+    centres = [[1.0, 1.5], [8.5, 9.0], [4.5, 5.5]]
+    shield = pyshield.Shield(spec, regions(True), u_max=0.2, d_max=0.04)
+    assert shield.reset([1.0, 2.0], centres) >= 0 and shield.guarantee == "proven"
+    with pytest.raises(pyshield.SpecError) as err:
+        pyshield.Shield(spec, regions(False), u_max=0.2, d_max=0.04).reset([1.0, 2.0], centres)
+    assert any("'pillar'" in m and "'charger1'" in m for m in err.value.limitations)
+    off = [[1.0, 1.5], [8.0, 9.0], [4.5, 5.5]]
+    with pytest.raises(pyshield.InputError, match="outside its envelope"):
+        shield.reset([1.0, 2.0], off)
+    bad = regions(True)
+    bad["charger1"]["envelope"] = {"type": "polygon", "points": [[0, 0], [1, 0], [2, 0]]}
+    with pytest.raises(pyshield.ParameterError, match="envelope"):
+        pyshield.Shield(spec, bad, u_max=0.2, d_max=0.04)
+    bad["charger1"]["envelope"] = {"type": "circle", "radius": 1.0}
+    with pytest.raises(pyshield.InputError, match="unknown type 'circle'"):
+        pyshield.Shield(spec, bad, u_max=0.2, d_max=0.04)

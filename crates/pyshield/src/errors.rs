@@ -134,9 +134,9 @@ fn shield_error(e: ShieldError) -> Raise {
             .with("end", Attr::Int(None))
             .with("limitations", Attr::List(limitations.into_iter().map(|l| l.reason).collect())),
         ShieldError::InvalidParameter { .. } => Raise::new("ParameterError", message),
-        ShieldError::NonFinite { .. } | ShieldError::TargetCount { .. } => {
-            Raise::new("InputError", message)
-        }
+        ShieldError::NonFinite { .. }
+        | ShieldError::TargetCount { .. }
+        | ShieldError::OutsideEnvelope { .. } => Raise::new("InputError", message),
         ShieldError::InfeasibleStart { .. } | ShieldError::StartRefused { .. } => {
             Raise::new("InfeasibleStartError", message)
         }

@@ -44,10 +44,10 @@ fn read_regions(regions: &Bound<'_, PyAny>) -> Result<Vec<Region>> {
         };
         for k in spec.keys().map_err(|e| Failure::Input(format!("region '{name}': {e}")))? {
             let k: String = k.extract().unwrap_or_default();
-            if !matches!(k.as_str(), "radius" | "half" | "v_max") {
+            if !matches!(k.as_str(), "radius" | "half" | "v_max" | "envelope") {
                 return Err(Failure::Input(format!(
-                    "region '{name}': unknown key '{k}' (expected 'radius' or 'half', and \
-                     'v_max')"
+                    "region '{name}': unknown key '{k}' (expected 'radius' or 'half', \
+                     'v_max' and 'envelope')"
                 )));
             }
         }
@@ -65,9 +65,65 @@ fn read_regions(regions: &Bound<'_, PyAny>) -> Result<Vec<Region>> {
             Some(v) => number(v, "v_max")?,
             None => 0.0,
         };
-        out.push(Region { name, shape, v_max });
+        let envelope = match get("envelope")? {
+            Some(e) => Some(envelope(&e, &format!("region '{name}': envelope"))?),
+            None => None,
+        };
+        out.push(Region { name, shape, v_max, envelope });
     }
     Ok(out)
+}
+
+/// A motion envelope from its mapping: `{"type": "segment", "from": [x, y], "to": [x, y]}`,
+/// `{"type": "box", "min": [x, y], "max": [x, y]}` or `{"type": "polygon", "points": [[x, y],
+/// ...]}` (checked by the shield: convex, with an area, ...).
+fn envelope(obj: &Bound<'_, PyAny>, what: &str) -> Result<shield::Envelope> {
+    let map = obj.cast::<PyMapping>().map_err(|_| {
+        Failure::Input(format!(
+            "{what}: expected a mapping such as {{'type': 'segment', 'from': [0, 0], 'to': [1, 0]}}"
+        ))
+    })?;
+    let item = |k: &str| -> Result<Bound<'_, PyAny>> {
+        map.get_item(k).map_err(|_| Failure::Input(format!("{what}: missing '{k}'")))
+    };
+    let kind: String = item("type")?
+        .extract()
+        .map_err(|_| Failure::Input(format!("{what}: 'type' must be a string")))?;
+    let expect = |keys: &[&str]| -> Result<()> {
+        for k in map.keys().map_err(|e| Failure::Input(format!("{what}: {e}")))? {
+            let k: String = k.extract().unwrap_or_default();
+            if k != "type" && !keys.contains(&k.as_str()) {
+                return Err(Failure::Input(format!(
+                    "{what}: unknown key '{k}' for a {kind} (expected {})",
+                    keys.iter().map(|k| format!("'{k}'")).collect::<Vec<_>>().join(", ")
+                )));
+            }
+        }
+        Ok(())
+    };
+    let p = |k: &str| -> Result<shield::Vec2> { point(&item(k)?, &format!("{what}: {k}")) };
+    Ok(match kind.as_str() {
+        "segment" => {
+            expect(&["from", "to"])?;
+            shield::Envelope::Segment { from: p("from")?, to: p("to")? }
+        }
+        "box" => {
+            expect(&["min", "max"])?;
+            shield::Envelope::Box { min: p("min")?, max: p("max")? }
+        }
+        "polygon" => {
+            expect(&["points"])?;
+            let pts = item("points")?;
+            let n =
+                pts.len().map_err(|_| Failure::Input(format!("{what}: points must be a list")))?;
+            shield::Envelope::Polygon { points: points(&pts, n, &format!("{what}: points"))? }
+        }
+        other => {
+            return Err(Failure::Input(format!(
+                "{what}: unknown type '{other}' (expected 'segment', 'box' or 'polygon')"
+            )));
+        }
+    })
 }
 
 /// The STL shield as a filter: `reset` at the start of an episode, then `filter` every step.

@@ -12,7 +12,7 @@ use shield::search::{Progress, search, task_events};
 use shield::{Config, Mode, QpSolver, Region, Shape, Shield, TargetState, Vec2};
 
 fn disc(name: &str, r: f64, v: f64) -> Region {
-    Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: v }
+    Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: v, envelope: None }
 }
 
 fn case1() -> (&'static str, Vec<Region>, Vec<Vec2>) {

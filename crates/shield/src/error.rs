@@ -25,6 +25,8 @@ pub enum Parameter {
     Shape(usize),
     /// The speed bound `v_max` of region `i` of the table.
     Speed(usize),
+    /// The motion envelope of region `i` of the table.
+    Envelope(usize),
 }
 
 impl Parameter {
@@ -38,7 +40,10 @@ impl Parameter {
             Parameter::Margin => "margin",
             Parameter::QpMargin => "qp_margin",
             Parameter::Origin => "origin",
-            Parameter::Name(_) | Parameter::Shape(_) | Parameter::Speed(_) => return None,
+            Parameter::Name(_)
+            | Parameter::Shape(_)
+            | Parameter::Speed(_)
+            | Parameter::Envelope(_) => return None,
         })
     }
 }
@@ -99,6 +104,23 @@ pub enum Error {
         draws: usize,
         /// What to change.
         hint: String,
+    },
+    /// A region's centre given outside its motion envelope.
+    #[error(
+        "region '{region}' is at ({}, {}) at t = {t}, outside its envelope ({envelope}): the \
+         proof assumes it never leaves it",
+        position.0,
+        position.1
+    )]
+    OutsideEnvelope {
+        /// The region.
+        region: String,
+        /// Where it was given.
+        position: (f64, f64),
+        /// When.
+        t: i64,
+        /// The envelope, in words.
+        envelope: String,
     },
     /// A given start from which the run cannot begin as asked.
     #[error("start: {reason}")]

@@ -70,9 +70,15 @@ impl Frame {
         }
     }
 
-    /// A region in the frame's units.
+    /// A region in the frame's units, without its envelope: the frame's origin may still move
+    /// at the first reset, which places the envelopes (`Shield::reset`).
     pub(crate) fn region(&self, r: &Region) -> Region {
-        Region { name: r.name.clone(), shape: r.shape.scaled(self.inv), v_max: r.v_max * self.inv }
+        Region {
+            name: r.name.clone(),
+            shape: r.shape.scaled(self.inv),
+            v_max: r.v_max * self.inv,
+            envelope: None,
+        }
     }
 }
 

@@ -12,6 +12,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+use crate::envelope::circumradius;
 use crate::geometry::{Shape, Short, Vec2, sup_signed_distance};
 use crate::plan::World;
 use crate::search::KeepWindow;
@@ -208,6 +209,58 @@ pub(crate) fn avoidance(
     })
 }
 
+/// The extra length of each leg between two events around the octagons, row-major by region
+/// (`docs/exact-shield.md`, "Regions to avoid with visits"): half the perimeter of each octagon
+/// that may meet the leg. A leg from region `i` to region `j` goes straight from a point of
+/// one to a point of the other, so within the hull of the sets their centres can be in over
+/// the next `span` steps (their envelopes, else the discs their speeds reach), grown by the
+/// farther of their circumradii; an octagon whose own set (its region's envelope or reach,
+/// grown by the octagon's circumradius) stays clear of that never meets it. Positions and
+/// lengths in one frame; `tol` the distance a centre may lie outside its envelope.
+pub(crate) fn leg_detours(
+    regions: &[Region],
+    centres: &[Vec2],
+    span: f64,
+    avoided: &[usize],
+    octagons: &[crate::route::Polygon],
+    tol: f64,
+) -> Vec<f64> {
+    // Each region's centres as the hull of some points grown by a radius.
+    let set = |r: usize, grow: f64| -> (Vec<Vec2>, f64) {
+        let region = &regions[r];
+        match &region.envelope {
+            Some(e) => (e.vertices(), grow + tol),
+            None => (vec![centres[r]], grow + region.v_max * span),
+        }
+    };
+    let blobs: Vec<(Vec<Vec2>, f64)> =
+        (0..regions.len()).map(|r| set(r, circumradius(&regions[r].shape))).collect();
+    let zones: Vec<((Vec<Vec2>, f64), f64)> = avoided
+        .iter()
+        .zip(octagons)
+        .map(|(&a, o)| {
+            let reach = o.vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            (set(a, reach), 0.5 * o.perimeter())
+        })
+        .collect();
+    let n = regions.len();
+    let mut out = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            let (pi, ri) = &blobs[i];
+            let (pj, rj) = &blobs[j];
+            let leg = crate::envelope::hull(&[&pi[..], &pj[..]].concat());
+            let r = ri.max(*rj);
+            out[i * n + j] = zones
+                .iter()
+                .filter(|((pa, ra), _)| leg.distance(&crate::envelope::hull(pa)) <= r + ra + tol)
+                .map(|(_, half)| half)
+                .sum();
+        }
+    }
+    out
+}
+
 /// The extra length a leg between two events may need to go around the octagons: half of each
 /// one's perimeter (a straight leg crosses a convex octagon at most once, and the shorter way
 /// around it along its boundary is at most half its perimeter).
@@ -220,9 +273,100 @@ pub fn detour(zones: &crate::route::Zones) -> f64 {
 pub fn inside_keep(world: &World<'_>, region: usize, keep: &KeepWindow, t: i64) -> bool {
     let (p, k) = (&world.regions[region], &world.regions[keep.region]);
     let span = (keep.until - t).max(0) as f64;
-    sup_signed_distance(&p.shape, world.centres[region], &k.shape, world.centres[keep.region])
-        + (p.v_max + k.v_max) * span
-        <= -keep.rho
+    let (cp, ck) = (world.centres[region], world.centres[keep.region]);
+    worst_depth(p, cp, k, ck, span, keep.tol) <= -keep.rho
+}
+
+/// An upper bound, over the next `span` steps, on how far the farthest point of region `p`
+/// lies outside region `k` (`sup_{y in P} sd_K(y)`, negative when `P` lies inside `K` with
+/// room to spare), from their centres `cp` and `ck` now (`docs/exact-shield.md`, "Motion
+/// envelopes"). Each centre stays within its speed's reach and, if it has one, in its
+/// envelope (given within `tol` of it); `sup sd` is 1-Lipschitz in each centre and convex in
+/// their difference (`K` convex), so over an envelope it is largest at a vertex. The least
+/// of the bounds that apply holds.
+pub(crate) fn worst_depth(p: &Region, cp: Vec2, k: &Region, ck: Vec2, span: f64, tol: f64) -> f64 {
+    depth_bounds(p, cp, k, ck, tol)
+        .map(|(a, b)| a + b * span)
+        .into_iter()
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The bounds of [`worst_depth`] as `(value now, growth per step)`: by speed, and by envelope
+/// (growing only by the speed of a centre without one; `+inf` now when neither has one).
+fn depth_bounds(p: &Region, cp: Vec2, k: &Region, ck: Vec2, tol: f64) -> [(f64, f64); 2] {
+    let sup = |a: Vec2, b: Vec2| sup_signed_distance(&p.shape, a, &k.shape, b);
+    let reach = (sup(cp, ck), p.v_max + k.v_max);
+    let worst = |ps: &[Vec2], ks: &[Vec2]| {
+        ps.iter()
+            .flat_map(|&a| ks.iter().map(move |&b| sup(a, b)))
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let bound = match (&p.envelope, &k.envelope) {
+        (None, None) => (f64::INFINITY, 0.0),
+        (Some(ep), None) => (worst(&ep.vertices(), &[ck]) + tol, k.v_max),
+        (None, Some(ek)) => (worst(&[cp], &ek.vertices()) + tol, p.v_max),
+        (Some(ep), Some(ek)) => (worst(&ep.vertices(), &ek.vertices()) + 2.0 * tol, 0.0),
+    };
+    [reach, bound]
+}
+
+/// How many more steps each of `targets` surely lies inside region `keep` shrunk by `rho`
+/// ([`worst_depth`] at most `-rho`), from the centres now: the largest whole number for
+/// which every target's bound holds, `-1` when one does not hold now, `i64::MAX` when none
+/// can ever break it (`docs/exact-shield.md`, "Untils").
+pub(crate) fn until_room(
+    regions: &[Region],
+    centres: &[Vec2],
+    keep: usize,
+    targets: &[usize],
+    rho: f64,
+    tol: f64,
+) -> i64 {
+    let k = &regions[keep];
+    let mut room = i64::MAX;
+    for &p in targets {
+        let bounds = depth_bounds(&regions[p], centres[p], k, centres[keep], tol);
+        // The longest span each bound holds for; the target is inside while either does.
+        let longest = bounds
+            .iter()
+            .map(|&(a, b)| {
+                // NaN holds nothing.
+                if a.is_nan() || a > -rho {
+                    -1
+                } else if b <= 0.0 {
+                    i64::MAX
+                } else {
+                    let mut s = ((-rho - a) / b).floor().min(1e15) as i64;
+                    // The division rounds: step back to where the bound holds as computed.
+                    while s >= 0 && a + b * s as f64 > -rho {
+                        s -= 1;
+                    }
+                    s
+                }
+            })
+            .max()
+            .unwrap_or(-1);
+        room = room.min(longest);
+    }
+    room
+}
+
+/// A lower bound on the distance between regions `a` and `b` at every step of the next `span`,
+/// from their centres `ca` and `cb` now (`docs/exact-shield.md`, "Motion envelopes"): by their
+/// speeds, and where they have envelopes (centres given within `tol` of them) by the distance
+/// between the sets their centres stay in, less how far each shape reaches from its centre.
+/// Both bounds hold, so the larger does.
+pub(crate) fn worst_gap(a: &Region, ca: Vec2, b: &Region, cb: Vec2, span: f64, tol: f64) -> f64 {
+    let reach = gap(&a.shape, ca, &b.shape, cb) - (a.v_max + b.v_max) * span;
+    let centres = match (&a.envelope, &b.envelope) {
+        (None, None) => return reach,
+        (Some(ea), None) => ea.distance_to_point(cb) - b.v_max * span - tol,
+        (None, Some(eb)) => eb.distance_to_point(ca) - a.v_max * span - tol,
+        (Some(ea), Some(eb)) => (ea.distance(eb) - 2.0 * tol)
+            .max(ea.distance_to_point(cb) - b.v_max * span - tol)
+            .max(eb.distance_to_point(ca) - a.v_max * span - tol),
+    };
+    reach.max(centres - circumradius(&a.shape) - circumradius(&b.shape))
 }
 
 /// The regions the agent must enter or stay in: every visit's alternatives, an until's left
@@ -354,25 +498,23 @@ pub fn motion_limitations(
     t: i64,
 ) -> Vec<Limitation> {
     let mut out = Vec::new();
-    let untils: Vec<(usize, &Vec<usize>, i64)> = tasks
+    let untils: Vec<(usize, &Vec<usize>, i64, i64)> = tasks
         .iter()
         .filter_map(|task| match &task.kind {
-            TaskKind::Until { keep, regions, deadline, .. } => Some((*keep, regions, *deadline)),
+            TaskKind::Until { keep, regions, release, deadline } => {
+                Some((*keep, regions, *release, *deadline))
+            }
             _ => None,
         })
         .collect();
-    for &(keep, targets, deadline) in &untils {
+    for &(keep, targets, _, deadline) in &untils {
         let k = &regions[keep];
         let rho = clearance(config, k);
-        let span = (deadline - t).max(0) as f64;
-        let inside = |p: usize| {
-            let r = &regions[p];
-            sup_signed_distance(&r.shape, centres[p], &k.shape, centres[keep])
-                + (r.v_max + k.v_max) * span
-                <= -rho
-        };
-        // Every alternative: the agent may enter any of them, and the shield then waits or
-        // holds there.
+        // Every alternative, up to the deadline: the agent may enter any of them, and the
+        // shield then waits or holds there.
+        let need = (deadline - t).max(0);
+        let inside =
+            |p: usize| until_room(regions, centres, keep, &[p], rho, config.margin) >= need;
         if !targets.iter().all(|&p| inside(p)) {
             let names: Vec<String> =
                 targets.iter().filter(|&&p| !inside(p)).map(|&p| regions[p].name.clone()).collect();
@@ -380,8 +522,8 @@ pub fn motion_limitations(
                 reason: format!(
                     "until: {} may not lie inside '{}' shrunk by d_max + v_max = {short_rho} m at \
                      every step up to t = {deadline} (worst case of both motions from their \
-                     starts), so a visit there could need leaving '{}' (every alternative of an \
-                     until's target must stay inside what it keeps)",
+                     starts, and of their envelopes), so a visit there could need leaving '{}' \
+                     (every alternative of an until's target must stay inside what it keeps)",
                     names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(" and "),
                     k.name,
                     k.name,
@@ -391,18 +533,17 @@ pub fn motion_limitations(
             });
         }
     }
-    for (i, &(k1, _, d1)) in untils.iter().enumerate() {
-        for &(k2, _, d2) in &untils[..i] {
+    for (i, &(k1, _, _, d1)) in untils.iter().enumerate() {
+        for &(k2, _, _, d2) in &untils[..i] {
             if k1 == k2 {
                 continue;
             }
             let span = (d1.min(d2) - t).max(0) as f64;
             let (a, b) = (&regions[k1], &regions[k2]);
-            let drift = (a.v_max + b.v_max) * span;
             let nested = |p: usize, q: usize| {
-                sup_signed_distance(&regions[p].shape, centres[p], &regions[q].shape, centres[q])
-                    + drift
-                    <= -clearance(config, &regions[q])
+                let (rp, rq) = (&regions[p], &regions[q]);
+                worst_depth(rp, centres[p], rq, centres[q], span, config.margin)
+                    <= -clearance(config, rq)
             };
             if !nested(k1, k2) && !nested(k2, k1) {
                 out.push(Limitation {
@@ -431,7 +572,7 @@ pub fn motion_limitations(
             let (p, q) = (&regions[r1], &regions[r2]);
             let span = (b1.min(b2) - t).max(0) as f64;
             let need = 2.0 * (clearance(config, p) + clearance(config, q));
-            let g = gap(&p.shape, centres[r1], &q.shape, centres[r2]) - (p.v_max + q.v_max) * span;
+            let g = worst_gap(p, centres[r1], q, centres[r2], span, config.margin);
             if g < need {
                 out.push(Limitation {
                     regions: vec![p.name.clone(), q.name.clone()],
@@ -496,10 +637,7 @@ fn route_limitations(
     };
     let mut check = |a: usize, b: usize, what: &str| {
         let (p, q) = (&regions[a], &regions[b]);
-        let g = gap(&p.shape, centres[a], &q.shape, centres[b])
-            - (p.v_max + q.v_max) * span
-            - reach(a)
-            - reach(b);
+        let g = worst_gap(p, centres[a], q, centres[b], span, config.margin) - reach(a) - reach(b);
         if g < room {
             out.push(Limitation {
                 regions: vec![p.name.clone(), q.name.clone()],
@@ -540,4 +678,61 @@ fn route_limitations(
         });
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envelope::Envelope;
+
+    fn disc(name: &str, r: f64, v: f64) -> Region {
+        Region::new(name, Shape::Disc { radius: r }, v)
+    }
+
+    /// A leg adds the detour of an octagon only where the octagon can come near it: by the
+    /// regions' speeds over the rest of the episode, or by their envelopes.
+    #[test]
+    fn legs_pay_only_for_the_octagons_that_can_reach_them() {
+        let pillar = disc("pillar", 0.6, 0.0);
+        let octagon = crate::route::Polygon::around(&pillar.shape, Vec2::zeros(), 0.05);
+        let half = 0.5 * octagon.perimeter();
+        let road = |from: Vec2, to: Vec2| Envelope::Segment { from, to };
+        let a = disc("a", 0.5, 0.03).with_envelope(road(Vec2::new(1.0, 1.5), Vec2::new(9.0, 1.5)));
+        let b = disc("b", 0.5, 0.03).with_envelope(road(Vec2::new(8.5, 9.0), Vec2::new(8.5, 1.0)));
+        let centres = [Vec2::new(1.0, 1.5), Vec2::new(8.5, 9.0), Vec2::new(4.5, 5.5)];
+        let regions = [a.clone(), b.clone(), pillar.clone()];
+        let legs =
+            leg_detours(&regions, &centres, 300.0, &[2], std::slice::from_ref(&octagon), 1e-9);
+        // a to a stays on its road, far from the pillar; a to b may cut across near it.
+        assert_eq!(legs[0], 0.0);
+        assert_eq!(legs[1], half);
+        assert_eq!(legs[3 + 1], 0.0);
+        // Without envelopes, 300 steps at 0.03 m/step reach the pillar from anywhere.
+        let free = [disc("a", 0.5, 0.03), disc("b", 0.5, 0.03), pillar.clone()];
+        let legs = leg_detours(&free, &centres, 300.0, &[2], std::slice::from_ref(&octagon), 1e-9);
+        assert_eq!(legs[0], half);
+        // With 10 steps left they cannot.
+        let legs = leg_detours(&free, &centres, 10.0, &[2], &[octagon], 1e-9);
+        assert_eq!(legs[0], 0.0);
+        assert!(worst_gap(&a, centres[0], &pillar, centres[2], 300.0, 1e-9) > 2.8);
+        assert!(worst_gap(&free[0], centres[0], &pillar, centres[2], 300.0, 1e-9) < 0.0);
+    }
+
+    /// An until's target on a road inside the corridor stays inside it however long the
+    /// episode; without the road its speed takes it out.
+    #[test]
+    fn a_target_on_a_road_inside_what_an_until_keeps_stays_inside() {
+        let corridor = Region::new("corridor", Shape::Box { half: Vec2::new(5.5, 1.0) }, 0.0);
+        let line = Envelope::Segment { from: Vec2::new(2.0, 3.0), to: Vec2::new(10.5, 3.0) };
+        let pickup = disc("pickup", 0.4, 0.02);
+        let centres = [Vec2::new(6.0, 3.0), Vec2::new(8.0, 3.0)];
+        let free = [corridor.clone(), pickup.clone()];
+        // 0.56 m of room at 0.02 m/step: 28 steps, or 27 as the division rounds.
+        let room = until_room(&free, &centres, 0, &[1], 0.04, 1e-9);
+        assert!((27..=28).contains(&room), "{room}");
+        let kept = [corridor, pickup.with_envelope(line)];
+        assert_eq!(until_room(&kept, &centres, 0, &[1], 0.04, 1e-9), i64::MAX);
+        let d = worst_depth(&kept[1], centres[1], &kept[0], centres[0], 1e6, 1e-9);
+        assert!((d + 0.6).abs() < 1e-8, "{d}");
+    }
 }

@@ -53,12 +53,15 @@ pub(crate) struct LeanStep {
 }
 
 impl Shield {
-    /// Whether this shield's steps may take [`lean_step`](Self::lean_step): no untils, and for
-    /// the exact shield no regions to keep or avoid (an until keeps one); never for the CBF-QP.
+    /// Whether this shield's steps may take [`lean_step`](Self::lean_step): no untils and no
+    /// regions to avoid among visits, and for the exact shield no regions to keep or avoid at
+    /// all (an until keeps one); never for the CBF-QP.
     pub(crate) fn lean_applies(&self) -> bool {
         match self.config.mode {
             Mode::Exact => !self.has_keeps && self.avoid.is_none(),
-            Mode::None => !self.has_untils,
+            // Around regions to avoid each leg has its own detour (`World::leg_detour`), which
+            // the common step does not read.
+            Mode::None => !self.has_untils && self.avoid.is_none(),
             Mode::CbfQp => false,
         }
     }
@@ -302,11 +305,12 @@ impl Shield {
             t_dep = if waiting { dep_alpha } else { drift(tau_1.max(wait1), h) };
         }
         let (mut shape_p, mut cp, mut vp) = (&first.shape, self.centres[first.region], first.v_max);
+        // No regions to avoid here (`lean_applies`), so no leg goes around one.
         for e in rest {
             let tau_j = tau(e);
             let (cj, vj) = (self.centres[e.at.region], e.at.v_max);
             let gap = sup_inf_value(shape_p, cp, &e.at.entry, cj);
-            let gap = if inflate { gap + vp + vj } else { gap } + self.detour;
+            let gap = if inflate { gap + vp + vj } else { gap };
             let travel = s * (gap + vp * t_dep + vj * tau_j);
             let release = e.release - tf;
             let arrive = dep_alpha + travel;
@@ -454,7 +458,7 @@ mod tests {
     use crate::shield::{Config, Report, TargetState};
 
     fn disc(name: &str, r: f64, v: f64) -> Region {
-        Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: v }
+        Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: v, envelope: None }
     }
 
     /// A small xorshift: uniform in [-1, 1).
@@ -483,6 +487,7 @@ mod tests {
             name: name.into(),
             shape: Shape::Box { half: Vec2::new(hx, hy) },
             v_max: v,
+            envelope: None,
         };
         let cases: Vec<(&str, Vec<Region>, &[Mode])> = vec![
             (

@@ -2,6 +2,7 @@
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 mod cbf_qp;
+mod envelope;
 mod error;
 pub mod exact;
 mod frame;
@@ -15,6 +16,7 @@ pub mod search;
 mod shield;
 mod task;
 
+pub use envelope::Envelope;
 pub use error::{Error, Parameter, Result};
 pub use frame::{default_margin, margin_floor, margin_floor_in, ulp};
 pub use geometry::{Shape, Short, Vec2, robust_norm};

@@ -137,6 +137,17 @@ pub struct World<'a> {
 }
 
 impl<'a> World<'a> {
+    /// The extra length of a leg from region `from` to region `to` around the regions to
+    /// avoid: the zones' own for that leg (`Zones::legs`, only the octagons that can come near
+    /// it), else `detour`.
+    #[inline(always)]
+    pub fn leg_detour(&self, from: usize, to: usize) -> f64 {
+        match self.zones.and_then(|z| z.legs.get(from * self.regions.len() + to)) {
+            Some(&d) => d,
+            None => self.detour,
+        }
+    }
+
     /// A world without regions to avoid.
     pub fn new(
         regions: &'a [Region],
@@ -294,7 +305,7 @@ impl Tail {
         for (j, e) in events.iter().enumerate().skip(HEAD) {
             let (rp, rj) = (prev.region(), e.region());
             let (vp, vj) = (world.regions[rp].v_max, world.regions[rj].v_max);
-            let gap = world.gap(rp, rj) + world.detour;
+            let gap = world.gap(rp, rj) + world.leg_detour(rp, rj);
             let travel = s * (gap + vp * t_dep + vj * tau(j));
             let d = e.deadline as f64;
             let (ac, ad) = ((e.release as f64).max(ca + travel), da + travel);
@@ -491,7 +502,7 @@ impl Run {
         let (rp, rj) = (self.prev, e.region());
         let (vp, vj) = (world.regions[rp].v_max, world.regions[rj].v_max);
         let gap = world.gap(rp, rj);
-        let gap = if inflate { gap + vp + vj } else { gap } + world.detour;
+        let gap = if inflate { gap + vp + vj } else { gap } + world.leg_detour(rp, rj);
         let travel = s * (gap + vp * self.t_dep + vj * tau_j);
         let travel_dt = s * (vp * self.t_dep_dt - if tau_j > 0.0 { vj } else { 0.0 });
         let release = e.release as f64 - tf;
@@ -679,6 +690,7 @@ mod tests {
             name: name.into(),
             shape: Shape::Disc { radius: r },
             v_max: v,
+            envelope: None,
         };
         let regions = vec![disc("a", 0.5, 0.002), disc("b", 0.6, 0.001), disc("c", 0.4, 0.0)];
         let spec = stl::parse("G[0,3000] F[0,140] (a | b) & F[400,500] G[0,5] c").unwrap();

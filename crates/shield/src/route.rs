@@ -450,6 +450,10 @@ pub struct Zones {
     to_goal: std::sync::Mutex<ToGoal>,
     /// The push radius `r = d_max + w_max` of the measure `M`.
     pub ball: f64,
+    /// The extra length of a leg between two events from each region to each other
+    /// (row-major by region, `guarantee::leg_detours`, set at every reset); empty when every
+    /// leg may need to go around every polygon.
+    pub legs: Vec<f64>,
     /// Where the last step's action aimed, carried along by the region to avoid next to it:
     /// a point outside every octagon within `r` of the agent whose `D + |y - x|` the last step
     /// bounded (`docs/exact-shield.md`). `None` at a start or when the agent did not move as the

@@ -139,6 +139,8 @@ pub struct KeepWindow {
     pub rho: f64,
     /// The until's deadline: the keep lasts until the visit, at the latest then.
     pub until: i64,
+    /// How far outside its envelope a region's centre may be given (the margin).
+    pub tol: f64,
 }
 
 /// How many prefixes the search may evaluate before it settles for the best found.
@@ -602,6 +604,7 @@ mod tests {
             name: name.into(),
             shape: Shape::Disc { radius: r },
             v_max: v,
+            envelope: None,
         };
         let cases: Vec<(&str, Vec<Region>)> = vec![
             ("G[0,210] F[0,90] (a | b)", vec![disc("a", 0.5, 0.03), disc("b", 0.5, 0.03)]),
@@ -640,9 +643,13 @@ mod tests {
                     .iter()
                     .enumerate()
                     .filter_map(|(i, task)| match task.kind {
-                        TaskKind::Until { keep, deadline, .. } => {
-                            Some(KeepWindow { task: i, region: keep, rho: 0.1, until: deadline })
-                        }
+                        TaskKind::Until { keep, deadline, .. } => Some(KeepWindow {
+                            task: i,
+                            region: keep,
+                            rho: 0.1,
+                            until: deadline,
+                            tol: 0.0,
+                        }),
                         _ => None,
                     })
                     .collect();

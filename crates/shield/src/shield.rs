@@ -221,6 +221,9 @@ impl Config {
                     format!("v_max = {} must be a non-negative speed (m/step)", r.v_max),
                 );
             }
+            if let Some(why) = r.envelope.as_ref().and_then(crate::envelope::Envelope::problem) {
+                return bad(Parameter::Envelope(i), format!("envelope: {why}"));
+            }
             if r.v_max >= closing {
                 return bad(
                     Parameter::Speed(i),
@@ -402,6 +405,8 @@ pub struct Shield {
     /// The plan's events past `plan::HEAD`, summarised when the plan was set (never for the
     /// CBF-QP, whose gradient reads every event).
     pub(crate) tail: Option<crate::plan::Tail>,
+    /// Whether some region has a motion envelope, whose centre every step then checks.
+    enveloped: bool,
 }
 
 /// What the resets at time `t` with the region centres at `centres` know of their plans.
@@ -481,9 +486,9 @@ impl Avoidance {
     /// Moves the octagons to `centres`.
     pub(crate) fn place(&mut self, centres: &[Vec2]) {
         if self.placed.len() != self.regions.len() {
-            let base = self.zones.base;
+            let (base, legs) = (self.zones.base, std::mem::take(&mut self.zones.legs));
             self.zones = self.zones_at(centres);
-            self.zones.base = base;
+            (self.zones.base, self.zones.legs) = (base, legs);
             self.placed = self.regions.iter().map(|&r| centres[r]).collect();
             return;
         }
@@ -566,6 +571,7 @@ impl Shield {
         let velocities = vec![Vec2::zeros(); regions.len()];
         let has_keeps = has_untils
             || tasks.iter().any(|t| matches!(t.kind, TaskKind::Invariant { inside: false, .. }));
+        let enveloped = given.1.iter().any(|r| r.envelope.is_some());
         let mut shield = Shield {
             tasks,
             regions,
@@ -593,6 +599,7 @@ impl Shield {
             horizon,
             velocities,
             tail: None,
+            enveloped,
         };
         shield.lean = shield.lean_applies();
         Ok(shield)
@@ -703,6 +710,27 @@ impl Shield {
         }
     }
 
+    /// Whether every region with a motion envelope has its centre in it, within the margin
+    /// (positions in the caller's units): the proof's conditions assume it.
+    #[cold]
+    fn check_envelopes(&self, mut positions: impl Iterator<Item = Vec2>, t: i64) -> Result<()> {
+        let (cfg, regions) = &self.given;
+        for r in regions {
+            let Some(p) = positions.next() else { break };
+            if let Some(e) = &r.envelope
+                && !e.contains(p, cfg.margin)
+            {
+                return Err(Error::OutsideEnvelope {
+                    region: r.name.clone(),
+                    position: (p.x, p.y),
+                    t,
+                    envelope: e.to_string(),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// The octagons of the regions to avoid at the current centres.
     #[inline]
     fn update_zones(&mut self) {
@@ -723,9 +751,19 @@ impl Shield {
         for &p in targets {
             check_vec("target position", p)?;
         }
+        if self.enveloped {
+            self.check_envelopes(targets.iter().copied(), t)?;
+        }
         if !self.placed {
             self.frame.origin = agent;
             self.placed = true;
+        }
+        if self.enveloped {
+            // The envelopes in the frame (its origin is fixed by now).
+            let frame = self.frame;
+            for (r, g) in self.regions.iter_mut().zip(&self.given.1) {
+                r.envelope = g.envelope.as_ref().map(|e| e.map(|p| frame.point(p)));
+            }
         }
         self.progress = self.tasks.iter().map(Progress::start).collect();
         self.t = t;
@@ -744,6 +782,15 @@ impl Shield {
             *c = frame.point(p);
         }
         self.update_zones();
+        if let Some(a) = &self.avoid {
+            let span = (self.horizon - t).max(0) as f64;
+            let (regions, centres, margin) = (&self.regions, &self.centres, self.config.margin);
+            let legs =
+                guarantee::leg_detours(regions, centres, span, &a.regions, &a.origin, margin);
+            if let Some(a) = &mut self.avoid {
+                a.zones.legs = legs;
+            }
+        }
         let world_agent = agent;
         let agent = frame.point(agent);
         if let Some(a) = &mut self.avoid {
@@ -882,6 +929,7 @@ impl Shield {
                         region: keep,
                         rho: guarantee::clearance(&self.config, &self.regions[keep]),
                         until: deadline,
+                        tol: self.config.margin,
                     })
                 }
                 _ => None,
@@ -1248,6 +1296,9 @@ impl Shield {
                     value: local,
                 });
             }
+        }
+        if self.enveloped {
+            self.check_envelopes(targets.iter().map(|s| s.position), t)?;
         }
         self.update_zones();
         if self.config.mode == Mode::CbfQp {

@@ -15,6 +15,21 @@ pub struct Region {
     pub shape: Shape,
     /// Bound on the speed of its centre (m per step).
     pub v_max: f64,
+    /// Where its centre stays besides the speed bound (`None`: anywhere its speed takes it).
+    pub envelope: Option<crate::envelope::Envelope>,
+}
+
+impl Region {
+    /// A region of `shape` whose centre moves at most `v_max` per step, anywhere.
+    pub fn new(name: impl Into<String>, shape: Shape, v_max: f64) -> Region {
+        Region { name: name.into(), shape, v_max, envelope: None }
+    }
+
+    /// The same region, its centre kept to `envelope` (`docs/exact-shield.md`, "Motion
+    /// envelopes").
+    pub fn with_envelope(self, envelope: crate::envelope::Envelope) -> Region {
+        Region { envelope: Some(envelope), ..self }
+    }
 }
 
 /// One conjunct of the specification, as the shield reads it. Times are steps from the start of
@@ -137,7 +152,7 @@ fn reach_regions(f: &Formula, regions: &[Region]) -> Result<Vec<usize>> {
 ///
 /// ```
 /// use shield::{Region, Shape, TaskKind, compile};
-/// let disc = |name: &str| Region { name: name.into(), shape: Shape::Disc { radius: 0.5 }, v_max: 0.03 };
+/// let disc = |name: &str| Region { name: name.into(), shape: Shape::Disc { radius: 0.5 }, v_max: 0.03, envelope: None };
 /// let spec = stl::parse("G[0,210] F[0,90] (charger1 | charger2)").unwrap();
 /// let tasks = compile(&spec, &[disc("charger1"), disc("charger2")]).unwrap();
 /// assert_eq!(tasks[0].kind, TaskKind::Periodic { regions: vec![0, 1], from: 0, to: 210, period: 90 });
@@ -249,6 +264,7 @@ mod tests {
                 name: (*n).into(),
                 shape: Shape::Box { half: Vec2::new(1.0, 1.0) },
                 v_max: 0.01,
+                envelope: None,
             })
             .collect()
     }

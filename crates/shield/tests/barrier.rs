@@ -37,6 +37,7 @@ fn instance(seed: u64, boxes: bool) -> Instance {
                 Shape::Disc { radius: 0.2 + 0.8 * rng.next() }
             },
             v_max: 0.05 * rng.next(),
+            envelope: None,
         })
         .collect();
     let centres: Vec<Vec2> =

@@ -6,7 +6,7 @@ use shield::{Config, Error, Region, Shape, Shield, TargetState, Vec2};
 use stl::{Mode as EndMode, Monitor};
 
 fn disc(name: &str, r: f64) -> Region {
-    Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: 0.0 }
+    Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: 0.0, envelope: None }
 }
 
 /// Static regions at `centres`, no disturbance, the learner scripted by `learner(t, x)`.

@@ -104,7 +104,12 @@ fn bad_inputs_are_errors_not_panics() {
 
     let spec = stl::parse(case.spec).unwrap();
     let fast = vec![
-        Region { name: "charger1".into(), shape: Shape::Disc { radius: 0.5 }, v_max: 0.5 },
+        Region {
+            name: "charger1".into(),
+            shape: Shape::Disc { radius: 0.5 },
+            v_max: 0.5,
+            envelope: None,
+        },
         case.regions[1].clone(),
     ];
     let err = Shield::new(&spec, fast, Config::new(0.2, 0.04)).unwrap_err();
@@ -127,8 +132,12 @@ fn bad_inputs_are_errors_not_panics() {
 fn a_plan_of_thousands_of_visits_needs_no_deep_call_stack() {
     let run = || {
         let spec = stl::parse("G[0,699000] F[0,100] dock").unwrap();
-        let regions =
-            vec![Region { name: "dock".into(), shape: Shape::Disc { radius: 0.5 }, v_max: 0.0 }];
+        let regions = vec![Region {
+            name: "dock".into(),
+            shape: Shape::Disc { radius: 0.5 },
+            v_max: 0.0,
+            envelope: None,
+        }];
         let mut sh = Shield::new(&spec, regions, Config::new(0.2, 0.04)).unwrap();
         let centre = [Vec2::new(5.0, 5.0)];
         let b = sh.reset(Vec2::new(5.0, 6.0), &centre, 0).unwrap();

@@ -41,7 +41,8 @@ fn filter_into_a_used_report_equals_filter() {
 fn region_errors_name_the_region_and_what_is_wrong() {
     let spec = stl::parse("F[0,50] charger1").unwrap();
     let with = |shape, v_max| {
-        let regions = vec![shield::Region { name: "charger1".into(), shape, v_max }];
+        let regions =
+            vec![shield::Region { name: "charger1".into(), shape, v_max, envelope: None }];
         let mut config = shield::Config::new(0.2, 0.04);
         config.qp_margin = 0.05;
         shield::Shield::new(&spec, regions, config).unwrap_err().to_string()

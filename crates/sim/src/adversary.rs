@@ -107,7 +107,7 @@ pub(crate) fn baiting(feint: u32, t: u32) -> bool {
 
 /// Region `k`'s move after the agent reached `x` (time `t + 1`), with the regions before it
 /// in the table already moved in `centres`: the worst of its candidate moves of length
-/// `v_max` (the best one if `bait`), held inside `[min, max]`. Writes the new centre into
+/// `v_max` (the best one if `bait`), held inside `[min, max]` and its envelope. Writes the new centre into
 /// `centres[k]`.
 pub(crate) fn region_move(
     shield: &Shield,
@@ -118,7 +118,8 @@ pub(crate) fn region_move(
     (min, max): (Vec2, Vec2),
     bait: bool,
 ) {
-    let v = shield.regions()[k].v_max;
+    let region = &shield.regions()[k];
+    let v = region.v_max;
     let from = centres[k];
     if v == 0.0 {
         return;
@@ -139,7 +140,9 @@ pub(crate) fn region_move(
     let mut chosen: Option<(f64, Vec2)> = None;
     for m in moves {
         let p = from + m;
-        centres[k] = Vec2::new(p.x.clamp(min.x, max.x), p.y.clamp(min.y, max.y));
+        let p = Vec2::new(p.x.clamp(min.x, max.x), p.y.clamp(min.y, max.y));
+        // Inside its envelope too: the nearest point of it is no farther than `p`.
+        centres[k] = region.envelope.as_ref().map_or(p, |e| e.nearest(p));
         let s = sign * score(shield, x, centres, t + 1);
         if chosen.is_none_or(|(w, _)| s < w) {
             chosen = Some((s, centres[k]));
@@ -158,8 +161,12 @@ mod tests {
     #[test]
     fn a_target_flees_when_fighting_and_comes_when_baiting() {
         let spec = stl::parse("F[0,60] goal").unwrap();
-        let region =
-            Region { name: "goal".into(), shape: Shape::Disc { radius: 0.5 }, v_max: 0.05 };
+        let region = Region {
+            name: "goal".into(),
+            shape: Shape::Disc { radius: 0.5 },
+            v_max: 0.05,
+            envelope: None,
+        };
         let mut shield = Shield::new(&spec, vec![region], Config::new(0.2, 0.0)).unwrap();
         let (x, c) = (Vec2::new(0.0, 0.0), Vec2::new(5.0, 0.0));
         assert!(shield.reset(x, &[c], 0).unwrap() >= 0.0);

@@ -267,8 +267,10 @@ impl Env {
                             found = Some((b, p));
                             break;
                         }
-                        let runs = self.shield.start_problem(p).is_none_or(|why| !why.avoided);
-                        if best_effort && runs && best.is_none_or(|(w, _)| b > w) {
+                        if best_effort
+                            && best.is_none_or(|(w, _)| b > w)
+                            && self.shield.start_problem(p).is_none_or(|why| !why.avoided)
+                        {
                             best = Some((b, p));
                         }
                     }
@@ -308,11 +310,9 @@ impl Env {
         }
         sample(&mut self.signals, &sc, &self.targets, self.x);
         // Proven: the exact shield, every condition of its proof met, a start it can enforce
-        // the task from (and none it must refuse).
-        let proven_start = self.mode == Mode::Exact
-            && self.shield.limitations().is_empty()
-            && self.barrier >= 0.0
-            && self.shield.start_problem(self.x).is_none();
+        // the task from (a start it must refuse has the barrier -inf).
+        let proven_start =
+            self.mode == Mode::Exact && self.shield.limitations().is_empty() && self.barrier >= 0.0;
         self.stats = EpisodeStats { start_draws: draws, proven_start, ..EpisodeStats::default() };
         if let Some(r) = &mut self.record {
             r.clear();
@@ -394,6 +394,7 @@ impl Env {
                     state,
                     self.t,
                     (sc.world_min, sc.world_max),
+                    target.region.envelope.as_ref(),
                     self.x,
                     &mut self.rng,
                 ),

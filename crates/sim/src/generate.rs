@@ -55,11 +55,13 @@ pub struct Generated {
 }
 
 /// Variants of the task kinds that are easy to get wrong, named in [`Generated::features`].
-pub const FEATURES: [&str; 4] = [
+pub const FEATURES: [&str; 6] = [
     "alternatives with a hold",
     "alternatives in an until",
     "a region to avoid whose window opens later",
     "a large disc to avoid",
+    "a region kept to an envelope",
+    "a region to avoid kept to an envelope",
 ];
 
 #[derive(Debug, Clone, Copy)]
@@ -99,6 +101,8 @@ struct Region {
     v_max: f64,
     motion: String,
     start: (f64, f64),
+    /// Its `envelope = ...` line, if it has one.
+    envelope: Option<String>,
 }
 
 struct Gen {
@@ -157,36 +161,87 @@ impl Gen {
         let name = format!("r{}", self.regions.len());
         let start = at.unwrap_or_else(|| self.point(1.0));
         let (x, y) = start;
+        // Where it stays, for two in five moving regions: the road a shuttle runs on, a box
+        // around a circle, a box or diamond zone around the start of the others.
+        let enveloped = v_max > 0.0 && self.chance(0.4);
+        let room = x.min(self.w - x).min(y).min(self.h - y);
+        let mut envelope = None;
         let motion = if v_max == 0.0 {
             format!("{{ type = \"static\", position = [{x}, {y}] }}")
         } else {
             match self.int(0, 4) {
                 0 => {
                     let (tx, ty) = self.point(1.0);
+                    if enveloped {
+                        envelope = Some(format!(
+                            "{{ type = \"segment\", from = [{x}, {y}], to = [{tx}, {ty}] }}"
+                        ));
+                    }
                     format!(
                         "{{ type = \"shuttle\", from = [{x}, {y}], to = [{tx}, {ty}], speed = {v_max} }}"
                     )
                 }
-                1 if x.min(self.w - x).min(y).min(self.h - y) > 0.2 => {
+                1 if room > 0.2 => {
                     // A circle through the start, inside the world.
-                    let room = x.min(self.w - x).min(y).min(self.h - y) / 2.0;
-                    let rad = r3(self.uniform(0.05, 1.0).min(room) - 0.001).max(0.01);
+                    let rad = r3(self.uniform(0.05, 1.0).min(room / 2.0) - 0.001).max(0.01);
+                    let cx = r3(x - rad);
+                    if enveloped {
+                        // Its bounding box, grown by what the world leaves.
+                        let grow = self.uniform(0.0, 1.0);
+                        let (lo, hi) = (cx - rad, cx + rad);
+                        let (bl, br) = (r3((lo - grow).max(0.0)), r3((hi + grow).min(self.w)));
+                        let (bb, bt) =
+                            (r3((y - rad - grow).max(0.0)), r3((y + rad + grow).min(self.h)));
+                        envelope = Some(format!(
+                            "{{ type = \"box\", min = [{}, {}], max = [{}, {}] }}",
+                            bl.min(lo),
+                            bb.min(y - rad),
+                            br.max(hi),
+                            bt.max(y + rad)
+                        ));
+                    }
                     format!(
-                        "{{ type = \"circle\", centre = [{}, {y}], radius = {rad}, speed = {v_max}, phase = 0.0 }}",
-                        r3(x - rad)
+                        "{{ type = \"circle\", centre = [{cx}, {y}], radius = {rad}, speed = {v_max}, phase = 0.0 }}"
                     )
                 }
-                1 | 2 => {
-                    let turn = self.uniform(0.0, 0.6);
-                    format!(
-                        "{{ type = \"random_walk\", start = [{x}, {y}], speed = {v_max}, turn = {turn} }}"
-                    )
+                k => {
+                    if enveloped && room > 0.05 {
+                        let r = r3(self.uniform(0.3, 3.0).min(room));
+                        envelope = Some(if self.chance(0.5) {
+                            let (a, b) = (r3(self.uniform(0.1, r)), r3(self.uniform(0.1, r)));
+                            format!(
+                                "{{ type = \"box\", min = [{}, {}], max = [{}, {}] }}",
+                                r3(x - a),
+                                r3(y - b),
+                                r3(x + r - a + 0.05).min(self.w),
+                                r3(y + r - b + 0.05).min(self.h)
+                            )
+                        } else {
+                            format!(
+                                "{{ type = \"polygon\", points = [[{}, {y}], [{x}, {}], [{}, {y}], [{x}, {}]] }}",
+                                r3(x - r),
+                                r3(y - r),
+                                r3(x + r),
+                                r3(y + r)
+                            )
+                        });
+                    }
+                    match k {
+                        1 | 2 => {
+                            let turn = self.uniform(0.0, 0.6);
+                            format!(
+                                "{{ type = \"random_walk\", start = [{x}, {y}], speed = {v_max}, turn = {turn} }}"
+                            )
+                        }
+                        3 => format!("{{ type = \"flee\", start = [{x}, {y}], speed = {v_max} }}"),
+                        _ => {
+                            format!("{{ type = \"pursue\", start = [{x}, {y}], speed = {v_max} }}")
+                        }
+                    }
                 }
-                3 => format!("{{ type = \"flee\", start = [{x}, {y}], speed = {v_max} }}"),
-                _ => format!("{{ type = \"pursue\", start = [{x}, {y}], speed = {v_max} }}"),
             }
         };
-        self.regions.push(Region { name, shape, v_max, motion, start });
+        self.regions.push(Region { name, shape, v_max, motion, start, envelope });
         self.regions.len() - 1
     }
 
@@ -426,6 +481,19 @@ pub fn scenario(seed: u64) -> Generated {
             r.v_max,
             r.motion
         );
+        if let Some(e) = &r.envelope {
+            let _ = writeln!(toml, "envelope = {e}");
+        }
+    }
+    let avoided = |r: &Region| {
+        let word = format!("!{}", r.name);
+        spec.split([' ', '(', ')']).any(|w| w == word)
+    };
+    if g.regions.iter().any(|r| r.envelope.is_some()) {
+        features.push(FEATURES[4]);
+    }
+    if g.regions.iter().any(|r| r.envelope.is_some() && avoided(r)) {
+        features.push(FEATURES[5]);
     }
     kinds.sort();
     kinds.dedup();
@@ -512,6 +580,12 @@ pub fn transform(text: &str, offset: [f64; 2], scale: f64) -> Result<String, Str
             }
             if let Some(Value::Table(motion)) = t.get_mut("motion") {
                 apply(motion, &["position", "from", "to", "centre", "start"], &["speed", "radius"]);
+            }
+            if let Some(Value::Table(envelope)) = t.get_mut("envelope") {
+                apply(envelope, &["from", "to", "min", "max"], &[]);
+                if let Some(Value::Array(points)) = envelope.get_mut("points") {
+                    points.iter_mut().for_each(point);
+                }
             }
         }
     }

@@ -312,3 +312,79 @@ fn best_effort_from_an_unproven_start_closes_in_at_full_speed() {
     while !env.step(Vec2::zeros()).unwrap().1 {}
     assert!(env.finish().unwrap().proven_start);
 }
+
+/// Motion envelopes: read from the file, refused at their own line when they are not convex
+/// sets inside the world or the motion could leave them, and kept by the motions that react.
+#[test]
+fn envelopes_are_read_checked_and_kept() {
+    let text = include_str!("../../../scenarios/case1.toml");
+    let road = "envelope = { type = \"segment\", from = [1.0, 1.5], to = [9.0, 1.5] }";
+    let with = |envelope: &str| {
+        text.replacen(
+            "motion = { type = \"shuttle\", from = [1.0, 1.5], to = [9.0, 1.5], speed = 0.03 }",
+            &format!(
+                "motion = {{ type = \"shuttle\", from = [1.0, 1.5], to = [9.0, 1.5], speed = 0.03 }}\n{envelope}"
+            ),
+            1,
+        )
+    };
+    let sc = Scenario::from_toml(&with(road), "e.toml", "e").unwrap();
+    assert_eq!(
+        sc.targets[0].region.envelope,
+        Some(shield::Envelope::Segment { from: Vec2::new(1.0, 1.5), to: Vec2::new(9.0, 1.5) })
+    );
+    let cases = [
+        (
+            "envelope = { type = \"segment\", from = [1.0, 1.5], to = [8.0, 1.5] }",
+            "reaches (9, 1.5)",
+        ),
+        ("envelope = { type = \"box\", min = [0.5, 1.0], max = [11.0, 2.0] }", "outside the world"),
+        ("envelope = { type = \"box\", min = [2.0, 1.0], max = [1.0, 2.0] }", "below and left"),
+        (
+            "envelope = { type = \"polygon\", points = [[0.0, 0.0], [10.0, 0.0], [5.0, 1.0], [0.0, 3.0]] }",
+            "convex",
+        ),
+        ("envelope = { type = \"polygon\", points = [[0.0, 0.0], [1.0, 0.0]] }", "at least 3"),
+        ("envelope = { type = \"disc\", radius = 1.0 }", "unknown variant `disc`"),
+    ];
+    for (envelope, reason) in cases {
+        let t = with(envelope);
+        let err = Scenario::from_toml(&t, "e.toml", "e").unwrap_err();
+        let line = t.lines().position(|l| l.starts_with("envelope")).unwrap() + 1;
+        assert_eq!(err.line, line, "{envelope}: {err}");
+        assert!(err.to_string().contains(reason), "{envelope}: missing {reason:?} in {err}");
+    }
+    // A circle must fit, and a reactive motion start inside.
+    let zone = "envelope = { type = \"box\", min = [1.0, 1.0], max = [4.0, 4.0] }";
+    let circle = text.replacen(
+        "motion = { type = \"shuttle\", from = [1.0, 1.5], to = [9.0, 1.5], speed = 0.03 }",
+        &format!("motion = {{ type = \"circle\", centre = [2.5, 2.5], radius = 1.6, speed = 0.03 }}\n{zone}"),
+        1,
+    );
+    let err = Scenario::from_toml(&circle, "e.toml", "e").unwrap_err();
+    assert!(err.to_string().contains("circles around (2.5, 2.5) at radius 1.6"), "{err}");
+    let flee = text.replacen(
+        "motion = { type = \"shuttle\", from = [1.0, 1.5], to = [9.0, 1.5], speed = 0.03 }",
+        &format!("motion = {{ type = \"flee\", start = [1.0, 1.5], speed = 0.03 }}\n{zone}"),
+        1,
+    );
+    let sc = std::sync::Arc::new(Scenario::from_toml(&flee, "e.toml", "e").unwrap());
+    for world in [std::sync::Arc::clone(&sc), std::sync::Arc::new(sc.adversarial())] {
+        let mut env = sim::Env::new(world, shield::Mode::Exact).unwrap();
+        env.reset(1, 0, 0).unwrap();
+        let e = sc.targets[0].region.envelope.clone().unwrap();
+        let mut moved = 0.0f64;
+        loop {
+            let u = sim::Policy::Adversarial.act(&mut env);
+            let done = env.step(u).unwrap().1;
+            let p = env.targets()[0].position;
+            assert!(e.contains(p, 1e-12), "{p:?} left {e}");
+            moved = moved.max((p - Vec2::new(1.0, 1.5)).norm());
+            if done {
+                break;
+            }
+        }
+        assert!(moved > 0.1, "the charger moved: {moved}");
+        assert!(env.finish().unwrap().satisfied);
+    }
+}

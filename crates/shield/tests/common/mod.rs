@@ -14,7 +14,7 @@ pub struct Case {
 }
 
 fn disc(name: &str, r: f64, v: f64) -> Region {
-    Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: v }
+    Region { name: name.into(), shape: Shape::Disc { radius: r }, v_max: v, envelope: None }
 }
 
 pub fn case1() -> Case {

@@ -193,6 +193,34 @@ pub struct TargetFile {
     pub v_max: Spanned<f64>,
     /// How it moves (unknown to the shield).
     pub motion: Spanned<MotionFile>,
+    /// Where its centre stays, known to the shield (`None`: anywhere its speed takes it).
+    #[serde(default)]
+    pub envelope: Option<Spanned<EnvelopeFile>>,
+}
+
+/// `targets.envelope`: a convex set the centre never leaves.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EnvelopeFile {
+    /// A road: the segment between two points.
+    Segment {
+        /// One end.
+        from: Point,
+        /// The other end.
+        to: Point,
+    },
+    /// A zone: an axis-aligned box.
+    Box {
+        /// Lower-left corner.
+        min: Point,
+        /// Upper-right corner.
+        max: Point,
+    },
+    /// A zone: a convex polygon, its points in order.
+    Polygon {
+        /// Its vertices.
+        points: Vec<Point>,
+    },
 }
 
 /// `targets.shape`.

@@ -241,13 +241,41 @@ impl Motion {
         MotionState { position: self.position(0), heading }
     }
 
-    /// Advances `state` from step `t` to `t + 1` inside the world `[min, max]`, the agent
-    /// being at `agent` (after its own move).
+    /// Where it would leave `envelope` by more than `tol`, if it could: the point, or for a
+    /// motion that reacts to the agent its start (it is then held inside, as at the world's
+    /// bounds).
+    pub fn leaves(&self, envelope: &shield::Envelope, tol: f64) -> Option<String> {
+        let at = |p: Vec2| format!("reaches ({}, {})", p.x, p.y);
+        match *self {
+            Motion::Circle { centre, radius, .. } => (!envelope
+                .contains_circle(centre, radius, tol))
+            .then(|| format!("circles around ({}, {}) at radius {radius}", centre.x, centre.y)),
+            Motion::Static(p) | Motion::Shuttle { from: p, .. } if !envelope.contains(p, tol) => {
+                Some(at(p))
+            }
+            Motion::Shuttle { to, .. } if !envelope.contains(to, tol) => Some(at(to)),
+            Motion::RandomWalk { start, .. }
+            | Motion::Flee { start, .. }
+            | Motion::Pursue { start, .. }
+            | Motion::Adversarial { start, .. }
+                if !envelope.contains(start, tol) =>
+            {
+                Some(format!("starts at ({}, {})", start.x, start.y))
+            }
+            _ => None,
+        }
+    }
+
+    /// Advances `state` from step `t` to `t + 1` inside the world `[min, max]` and the
+    /// `envelope` if any (a motion that reacts is held to both: the nearest point of the
+    /// envelope is no farther from where it was than where it aimed, so its speed holds), the
+    /// agent being at `agent` (after its own move).
     pub fn step(
         &self,
         state: &mut MotionState,
         t: u32,
         (min, max): (Vec2, Vec2),
+        envelope: Option<&shield::Envelope>,
         agent: Vec2,
         rng: &mut impl Rng,
     ) {
@@ -264,7 +292,8 @@ impl Motion {
                 };
                 let p = state.position + step;
                 // Held inside the world: the clamp only shortens the move.
-                state.position = Vec2::new(p.x.clamp(min.x, max.x), p.y.clamp(min.y, max.y));
+                let p = Vec2::new(p.x.clamp(min.x, max.x), p.y.clamp(min.y, max.y));
+                state.position = envelope.map_or(p, |e| e.nearest(p));
             }
             Motion::RandomWalk { speed, turn, .. } => {
                 if turn > 0.0 {
@@ -286,6 +315,14 @@ impl Motion {
                 }
                 state.heading = dy.atan2(dx);
                 state.position = p;
+                // At the envelope's edge, turned back into it.
+                if let Some(e) = envelope {
+                    let q = e.nearest(p);
+                    if q != p {
+                        state.heading += std::f64::consts::PI;
+                        state.position = q;
+                    }
+                }
             }
             // Moved by the environment, which knows the shield (`crate::adversary`).
             Motion::Adversarial { .. } => {}

@@ -171,7 +171,8 @@ fn targets(
             file::ShapeFile::Disc { radius } => Shape::Disc { radius },
             file::ShapeFile::Box { half } => Shape::Box { half: v(half) },
         };
-        let region = Region { name: name.clone(), shape, v_max: *t.v_max.get_ref() };
+        let envelope = t.envelope.as_ref().map(|e| envelope(e, ctx, world, name)).transpose()?;
+        let region = Region { name: name.clone(), shape, v_max: *t.v_max.get_ref(), envelope };
         // The shield's own checks (shape, speed against the agent's), placed in the file.
         config.check_regions(std::slice::from_ref(&region)).map_err(|e| match e {
             shield::Error::InvalidParameter { parameter, reason, .. } => {
@@ -206,9 +207,58 @@ fn targets(
                 ),
             ));
         }
+        if let (Some(e), Some(span)) = (&region.envelope, t.envelope.as_ref().map(|e| e.span())) {
+            // A few ulps of its coordinates: a shuttle's far end, recomputed along the road,
+            // may round off it.
+            let tol = 4.0 * shield::ulp(e.extent());
+            if let Some(why) = motion.leaves(e, tol) {
+                return Err(ctx.err(
+                    span,
+                    format!(
+                        "target '{name}': its motion ({motion}) {why}, outside its envelope ({e})"
+                    ),
+                ));
+            }
+        }
         targets.push(Target { region, motion });
     }
     Ok(targets)
+}
+
+/// `targets.envelope`: a usable convex set inside the world.
+fn envelope(
+    e: &toml::Spanned<file::EnvelopeFile>,
+    ctx: &Ctx<'_>,
+    world: &World,
+    name: &str,
+) -> Result<shield::Envelope, ScenarioError> {
+    let out = match e.get_ref() {
+        file::EnvelopeFile::Segment { from, to } => {
+            shield::Envelope::Segment { from: v(*from), to: v(*to) }
+        }
+        file::EnvelopeFile::Box { min, max } => {
+            shield::Envelope::Box { min: v(*min), max: v(*max) }
+        }
+        file::EnvelopeFile::Polygon { points } => {
+            shield::Envelope::Polygon { points: points.iter().map(|&p| v(p)).collect() }
+        }
+    };
+    if let Some(why) = out.problem() {
+        return Err(ctx.err(e.span(), format!("target '{name}': envelope ({}): {why}", out.kind())));
+    }
+    if let Some(p) = out.vertices().into_iter().find(|&p| !world.contains(p)) {
+        return Err(ctx.err(
+            e.span(),
+            format!(
+                "target '{name}': envelope ({}) reaches ({}, {}), outside the world {}",
+                out.kind(),
+                p.x,
+                p.y,
+                world.describe()
+            ),
+        ));
+    }
+    Ok(out)
 }
 
 /// `spec`: parsed, and compiled against the targets (a spec outside the shield's fragment, or

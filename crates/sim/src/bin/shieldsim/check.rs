@@ -40,6 +40,9 @@ pub(crate) fn check_scenario(out: &mut impl Write, name: &str, seed: u64) -> any
     for t in &sc.targets {
         let (shape, motion) = (t.region.shape, t.motion);
         writeln!(out, "target:   {} {shape}, v_max {}, {motion}", t.region.name, t.region.v_max)?;
+        if let Some(e) = &t.region.envelope {
+            writeln!(out, "          its centre stays {e}")?;
+        }
     }
     let mut env = sim::Env::new(Arc::clone(&sc), shield::Mode::Exact)?;
     for (k, task) in env.shield().tasks().iter().enumerate() {
