@@ -407,6 +407,9 @@ pub struct Shield {
     pub(crate) tail: Option<crate::plan::Tail>,
     /// Whether some region has a motion envelope, whose centre every step then checks.
     enveloped: bool,
+    /// NaN when `enveloped`, else 0: the start of `filter_into`'s finiteness sum, which sends
+    /// every step of such a shield through the checks.
+    poison: f64,
 }
 
 /// What the resets at time `t` with the region centres at `centres` know of their plans.
@@ -600,6 +603,7 @@ impl Shield {
             velocities,
             tail: None,
             enveloped,
+            poison: if enveloped { f64::NAN } else { 0.0 },
         };
         shield.lean = shield.lean_applies();
         Ok(shield)
@@ -713,6 +717,7 @@ impl Shield {
     /// Whether every region with a motion envelope has its centre in it, within the margin
     /// (positions in the caller's units): the proof's conditions assume it.
     #[cold]
+    #[inline(never)]
     fn check_envelopes(&self, mut positions: impl Iterator<Item = Vec2>, t: i64) -> Result<()> {
         let (cfg, regions) = &self.given;
         for r in regions {
@@ -1272,7 +1277,9 @@ impl Shield {
         let frame = self.frame;
         let mut x = frame.point(agent);
         let mut u = frame.vector(u_rl);
-        let mut sum = x.x + x.y + u.x + u.y;
+        // NaN from the start when some region has an envelope: the checks below then also
+        // look at where the regions are.
+        let mut sum = self.poison + x.x + x.y + u.x + u.y;
         for (c, s) in self.centres.iter_mut().zip(targets) {
             *c = frame.point(s.position);
             sum += c.x + c.y + s.velocity.x + s.velocity.y;
@@ -1296,9 +1303,9 @@ impl Shield {
                     value: local,
                 });
             }
-        }
-        if self.enveloped {
-            self.check_envelopes(targets.iter().map(|s| s.position), t)?;
+            if self.enveloped {
+                self.check_envelopes(targets.iter().map(|s| s.position), t)?;
+            }
         }
         self.update_zones();
         if self.config.mode == Mode::CbfQp {
