@@ -507,12 +507,14 @@ pub fn motion_limitations(
             _ => None,
         })
         .collect();
-    for &(keep, targets, _, deadline) in &untils {
+    for &(keep, targets, release, _) in &untils {
         let k = &regions[keep];
         let rho = clearance(config, k);
-        // Every alternative, up to the deadline: the agent may enter any of them, and the
-        // shield then waits or holds there.
-        let need = (deadline - t).max(0);
+        // Each alternative must stay inside until the until's window opens; the shield then
+        // plans the visit before any may leave (`until_room`, `Shield::tighten_untils`).
+        // Every alternative: the agent may enter any of them, and the shield then waits or
+        // holds there.
+        let need = (release - t).max(0);
         let inside =
             |p: usize| until_room(regions, centres, keep, &[p], rho, config.margin) >= need;
         if !targets.iter().all(|&p| inside(p)) {
@@ -520,13 +522,15 @@ pub fn motion_limitations(
                 targets.iter().filter(|&&p| !inside(p)).map(|&p| regions[p].name.clone()).collect();
             out.push(Limitation {
                 reason: format!(
-                    "until: {} may not lie inside '{}' shrunk by d_max + v_max = {short_rho} m at \
-                     every step up to t = {deadline} (worst case of both motions from their \
-                     starts, and of their envelopes), so a visit there could need leaving '{}' \
-                     (every alternative of an until's target must stay inside what it keeps)",
+                    "until: {} may not lie inside '{}' shrunk by d_max + v_max = {short_rho} m \
+                     up to t = {opens}, when the until's window opens (worst case of both \
+                     motions from their starts, and of their envelopes), so a visit there could \
+                     need leaving '{}' (every alternative of an until's target must stay inside \
+                     what it keeps until it is visited)",
                     names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(" and "),
                     k.name,
                     k.name,
+                    opens = t + need,
                     short_rho = Short(rho)
                 ),
                 regions: std::iter::once(k.name.clone()).chain(names).collect(),

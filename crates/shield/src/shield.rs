@@ -410,6 +410,9 @@ pub struct Shield {
     /// NaN when `enveloped`, else 0: the start of `filter_into`'s finiteness sum, which sends
     /// every step of such a shield through the checks.
     poison: f64,
+    /// The tasks as compiled; `tasks` holds them with each until's deadline for the episode
+    /// (`tighten_untils`).
+    compiled: Vec<Task>,
 }
 
 /// What the resets at time `t` with the region centres at `centres` know of their plans.
@@ -554,6 +557,7 @@ impl Shield {
             return Err(Error::Unproven { limitations });
         }
         let progress = tasks.iter().map(Progress::start).collect();
+        let compiled = tasks.clone();
         let centres = vec![Vec2::zeros(); regions.len()];
         // The exact shield's proof lowers the closing speed for untils and moving regions to
         // avoid; the other modes keep the paper's u_max - d_max.
@@ -604,6 +608,7 @@ impl Shield {
             tail: None,
             enveloped,
             poison: if enveloped { f64::NAN } else { 0.0 },
+            compiled,
         };
         shield.lean = shield.lean_applies();
         Ok(shield)
@@ -714,6 +719,28 @@ impl Shield {
         }
     }
 
+    /// Each until's deadline for this episode (`docs/exact-shield.md`, "Untils"): the earlier
+    /// of its own and the last step at which every alternative of its target surely still
+    /// lies inside the region it keeps (`guarantee::until_room`), so the visit is planned
+    /// before any could leave. Left as written when one may leave before the window opens
+    /// (a condition the proof then reports broken).
+    fn tighten_untils(&mut self, t: i64) {
+        for (task, compiled) in self.tasks.iter_mut().zip(&self.compiled) {
+            let TaskKind::Until { keep, ref regions, release, deadline } = compiled.kind else {
+                continue;
+            };
+            let rho = guarantee::clearance(&self.config, &self.regions[keep]);
+            let tol = self.config.margin;
+            let room = guarantee::until_room(&self.regions, &self.centres, keep, regions, rho, tol);
+            let last = t.saturating_add(room.max(0));
+            let effective =
+                if room >= 0 && last >= release { deadline.min(last) } else { deadline };
+            if let TaskKind::Until { deadline: d, .. } = &mut task.kind {
+                *d = effective;
+            }
+        }
+    }
+
     /// Whether every region with a motion envelope has its centre in it, within the margin
     /// (positions in the caller's units): the proof's conditions assume it.
     #[cold]
@@ -785,6 +812,9 @@ impl Shield {
         let frame = self.frame;
         for (c, &p) in self.centres.iter_mut().zip(targets) {
             *c = frame.point(p);
+        }
+        if self.has_untils && self.config.mode != Mode::CbfQp {
+            self.tighten_untils(t);
         }
         self.update_zones();
         if let Some(a) = &self.avoid {
@@ -1064,7 +1094,9 @@ impl Shield {
                         self.engagement = Engagement::Approach;
                         break;
                     }
-                    if k != planned && self.engagement == Engagement::Approach {
+                    if k != planned {
+                        // Whether waiting or not, a switch must leave no less time than the
+                        // plan's own choice does (its barrier as the agent is engaged now).
                         let before = self.barrier_in_frame(x);
                         self.plan[0].choice = k;
                         let world = self.world();
@@ -1072,6 +1104,9 @@ impl Shield {
                             self.plan_chain(&world, t, Engagement::Waiting, Lookahead::default());
                         if wait.floor < before {
                             self.plan[0].choice = planned;
+                            if !self.inside(self.plan[0].region(), x) {
+                                self.engagement = Engagement::Approach;
+                            }
                             break;
                         }
                     }

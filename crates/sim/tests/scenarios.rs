@@ -388,3 +388,44 @@ fn envelopes_are_read_checked_and_kept() {
         assert!(env.finish().unwrap().satisfied);
     }
 }
+
+/// An until that a straight dash wins early: stay in a corridor until a pickup 6.5 m away,
+/// moving at 0.02 m/step in any way (no envelope), is reached by t = 120. By t = 120 the pickup
+/// could leave the corridor, but it cannot before the shield plans to be there (by t = 67 from
+/// this start), so the until's deadline is taken as that, and the scenario is proven; the world
+/// that fights back does not break it.
+#[test]
+fn an_until_won_by_a_straight_dash_is_proven() {
+    use std::sync::Arc;
+    let text = include_str!("../../../scenarios/examples/pickup_corridor.toml")
+        .lines()
+        .filter(|l| !l.starts_with("envelope"))
+        .collect::<Vec<_>>()
+        .join("\n")
+        .replace("half = [5.5, 1.0]", "half = [5.5, 1.8]");
+    let sc = Scenario::from_toml(&text, "dash.toml", "dash").expect("proven");
+    assert!(sc.limitations.is_empty());
+    assert!(sc.targets[1].region.envelope.is_none());
+    // The same corridor at its first width is refused: the pickup could leave it in 28 steps.
+    let narrow = text.replace("half = [5.5, 1.8]", "half = [5.5, 1.0]");
+    assert!(Scenario::from_toml(&narrow, "narrow.toml", "narrow").is_err());
+    for world in [Arc::new(sc.clone()), Arc::new(sc.adversarial())] {
+        let mut env = sim::Env::new(world, shield::Mode::Exact).unwrap();
+        for (p, policy) in sim::Policy::ALL.into_iter().enumerate() {
+            for e in 0..20 {
+                env.reset(7, p as u64, e).unwrap();
+                loop {
+                    let u = policy.act(&mut env);
+                    if env.step(u).unwrap().1 {
+                        break;
+                    }
+                }
+                let s = env.finish().unwrap();
+                assert!(
+                    s.satisfied && s.infeasible_steps == 0 && s.proven_start,
+                    "{policy}: {s:?}"
+                );
+            }
+        }
+    }
+}
