@@ -340,9 +340,13 @@ impl Env {
             _ => report.action,
         };
         // The input bound holds whatever the mode (the QP meets it only to solver accuracy).
-        let n = shield::robust_norm(u);
-        if n > sc.u_max {
-            u *= sc.u_max / n;
+        // The squares decide first: `sqrt(fl(u_max^2)) = u_max`, so an action they pass has
+        // `|u| <= u_max`, and one they stop is measured without overflow before it is scaled.
+        if u.norm_squared() > sc.u_max * sc.u_max {
+            let n = shield::robust_norm(u);
+            if n > sc.u_max {
+                u *= sc.u_max / n;
+            }
         }
         let d = match sc.disturbance {
             Disturbance::UniformDisc => in_disc(&mut self.rng, sc.d_max),
