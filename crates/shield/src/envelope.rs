@@ -4,6 +4,8 @@
 //! between the sets their centres can be in, and these sets are the envelopes intersected with
 //! the discs their speeds reach; the functions here give the envelope's part of that.
 
+use smallvec::{SmallVec, smallvec};
+
 use crate::geometry::{Shape, Vec2};
 
 /// Where a region's centre stays.
@@ -71,15 +73,16 @@ impl Envelope {
         }
     }
 
-    /// Its vertices in counter-clockwise order (a segment's two ends).
-    pub fn vertices(&self) -> Vec<Vec2> {
+    /// Its vertices in counter-clockwise order (a segment's two ends). Inline up to eight:
+    /// the shield asks for them at every step to check a centre against its envelope.
+    pub fn vertices(&self) -> SmallVec<[Vec2; 8]> {
         match self {
-            Envelope::Segment { from, to } => vec![*from, *to],
+            Envelope::Segment { from, to } => smallvec![*from, *to],
             Envelope::Box { min, max } => {
-                vec![*min, Vec2::new(max.x, min.y), *max, Vec2::new(min.x, max.y)]
+                smallvec![*min, Vec2::new(max.x, min.y), *max, Vec2::new(min.x, max.y)]
             }
             Envelope::Polygon { points } => {
-                let mut p = points.clone();
+                let mut p: SmallVec<[Vec2; 8]> = points.iter().copied().collect();
                 if signed_area(&p) < 0.0 {
                     p.reverse();
                 }

@@ -229,7 +229,7 @@ pub(crate) fn leg_detours(
     let set = |r: usize, grow: f64| -> (Vec<Vec2>, f64) {
         let region = &regions[r];
         match &region.envelope {
-            Some(e) => (e.vertices(), grow + tol),
+            Some(e) => (e.vertices().to_vec(), grow + tol),
             None => (vec![centres[r]], grow + region.v_max * span),
         }
     };

@@ -405,10 +405,9 @@ pub struct Shield {
     /// The plan's events past `plan::HEAD`, summarised when the plan was set (never for the
     /// CBF-QP, whose gradient reads every event).
     pub(crate) tail: Option<crate::plan::Tail>,
-    /// Whether some region has a motion envelope, whose centre every step then checks.
-    enveloped: bool,
-    /// NaN when `enveloped`, else 0: the start of `filter_into`'s finiteness sum, which sends
-    /// every step of such a shield through the checks.
+    /// NaN when some region has a motion envelope ([`enveloped`](Self::enveloped)), else 0:
+    /// the start of `filter_into`'s finiteness sum, which sends every step of such a shield
+    /// through its checks, the centres' against their envelopes among them.
     poison: f64,
     /// The tasks as compiled; `tasks` holds them with each until's deadline for the episode
     /// (`tighten_untils`).
@@ -606,7 +605,6 @@ impl Shield {
             horizon,
             velocities,
             tail: None,
-            enveloped,
             poison: if enveloped { f64::NAN } else { 0.0 },
             compiled,
         };
@@ -741,6 +739,12 @@ impl Shield {
         }
     }
 
+    /// Whether some region has a motion envelope.
+    #[inline]
+    fn enveloped(&self) -> bool {
+        self.poison.is_nan()
+    }
+
     /// Whether every region with a motion envelope has its centre in it, within the margin
     /// (positions in the caller's units): the proof's conditions assume it.
     #[cold]
@@ -783,14 +787,14 @@ impl Shield {
         for &p in targets {
             check_vec("target position", p)?;
         }
-        if self.enveloped {
+        if self.enveloped() {
             self.check_envelopes(targets.iter().copied(), t)?;
         }
         if !self.placed {
             self.frame.origin = agent;
             self.placed = true;
         }
-        if self.enveloped {
+        if self.enveloped() {
             // The envelopes in the frame (its origin is fixed by now).
             let frame = self.frame;
             for (r, g) in self.regions.iter_mut().zip(&self.given.1) {
@@ -1338,7 +1342,7 @@ impl Shield {
                     value: local,
                 });
             }
-            if self.enveloped {
+            if self.enveloped() {
                 self.check_envelopes(targets.iter().map(|s| s.position), t)?;
             }
         }
